@@ -1,0 +1,372 @@
+//! Pinhole camera: intrinsics `K`, pose `R`, `T`, and the projection of Eq. (4)-(5).
+//!
+//! Conventions (also in the README):
+//! - pixel (u, v) is centred on integer coordinates, u right, v down;
+//! - camera frame: x right, y down, z forward along the optical axis;
+//! - `R` rotates world coordinates into camera coordinates and `T` is the camera
+//!   centre in world coordinates, so `M_c = R·(M_s − T)` (Eq. 4) and
+//!   `s·m = K·M_c` (Eq. 5).
+
+use nalgebra::{Matrix3, Point2, Vector3};
+
+use crate::error::{Error, Result};
+
+/// Points nearer than this along the optical axis are treated as behind the camera:
+/// projecting them would divide by (almost) zero.
+pub const MIN_DEPTH_M: f64 = 1e-6;
+
+/// Largest accepted image side, so that every buffer the detector sizes from the
+/// camera stays bounded (16384² RGB is 805 MB, beyond any flight camera).
+pub const MAX_SIDE: u32 = 16384;
+
+/// Largest accepted |RᵀR − I| entry. Navigation attitudes come as f32 or f64 matrices;
+/// 1e-6 admits f32 round-off and rejects anything that is not a rotation.
+pub const ROTATION_TOLERANCE: f64 = 1e-6;
+
+/// Camera intrinsics in pixels: `K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+}
+
+fn positive(field: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::InvalidIntrinsics { field, value })
+    }
+}
+
+fn finite(field: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::NonFinite { field, value })
+    }
+}
+
+impl Intrinsics {
+    /// Intrinsics from pixel focal lengths and principal point.
+    ///
+    /// # Errors
+    /// A zero or oversized image side, a focal length that is not finite and
+    /// positive, or a non-finite principal point.
+    pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Result<Self> {
+        if width == 0 || height == 0 {
+            return Err(Error::ZeroSize { width, height });
+        }
+        if width > MAX_SIDE || height > MAX_SIDE {
+            return Err(Error::FrameTooLarge { width, height, max: MAX_SIDE });
+        }
+        Ok(Self {
+            width,
+            height,
+            fx: positive("fx", fx)?,
+            fy: positive("fy", fy)?,
+            cx: finite("cx", cx)?,
+            cy: finite("cy", cy)?,
+        })
+    }
+
+    /// Intrinsics as the paper states them (Table 1): focal length and pixel size in
+    /// millimetres, square pixels, principal point at the image centre
+    /// (`cx = (width − 1)/2`, `cy = (height − 1)/2`).
+    ///
+    /// # Errors
+    /// As [`Intrinsics::new`], and a focal length or pixel size that is not finite
+    /// and positive.
+    pub fn from_sensor(
+        width: u32,
+        height: u32,
+        focal_length_mm: f64,
+        pixel_size_mm: f64,
+    ) -> Result<Self> {
+        let f = positive("focal_length_mm", focal_length_mm)?;
+        let p = positive("pixel_size_mm", pixel_size_mm)?;
+        let focal_px = f / p;
+        Self::new(
+            width,
+            height,
+            focal_px,
+            focal_px,
+            centre(width),
+            centre(height),
+        )
+    }
+
+    /// Image width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    /// Image height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+    /// Horizontal focal length in pixels.
+    pub fn fx(&self) -> f64 {
+        self.fx
+    }
+    /// Vertical focal length in pixels.
+    pub fn fy(&self) -> f64 {
+        self.fy
+    }
+    /// Principal point, horizontal.
+    pub fn cx(&self) -> f64 {
+        self.cx
+    }
+    /// Principal point, vertical.
+    pub fn cy(&self) -> f64 {
+        self.cy
+    }
+
+    /// The matrix `K` of Eq. (5).
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    }
+
+    /// Eq. (5): camera coordinates to a pixel; `None` when the point is not in front
+    /// of the camera.
+    pub fn project(&self, p_cam: &Vector3<f64>) -> Option<Point2<f64>> {
+        if !(p_cam.z > MIN_DEPTH_M) {
+            return None;
+        }
+        let u = self.fx * p_cam.x / p_cam.z + self.cx;
+        let v = self.fy * p_cam.y / p_cam.z + self.cy;
+        (u.is_finite() && v.is_finite()).then(|| Point2::new(u, v))
+    }
+
+    /// The inverse of [`Intrinsics::project`]: the camera-frame direction through a
+    /// pixel, scaled so that z = 1.
+    pub fn unproject(&self, pixel: &Point2<f64>) -> Vector3<f64> {
+        Vector3::new(
+            (pixel.x - self.cx) / self.fx,
+            (pixel.y - self.cy) / self.fy,
+            1.0,
+        )
+    }
+}
+
+/// The principal point coordinate of an image side: pixel centres are at integers,
+/// so the centre of `n` pixels is at `(n − 1)/2`.
+pub fn centre(n: u32) -> f64 {
+    (f64::from(n) - 1.0) / 2.0
+}
+
+/// Camera attitude and position: `R` world→camera, `T` camera centre in world
+/// coordinates (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    rotation: Matrix3<f64>,
+    position: Vector3<f64>,
+}
+
+/// Passive (frame) rotation about x by `a` radians.
+fn rx(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
+}
+/// Passive (frame) rotation about y by `a` radians.
+fn ry(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
+}
+/// Passive (frame) rotation about z by `a` radians.
+fn rz(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+impl Pose {
+    /// A pose from a world→camera rotation matrix and the camera centre.
+    ///
+    /// # Errors
+    /// Non-finite entries, or a matrix that is not a proper rotation within
+    /// [`ROTATION_TOLERANCE`].
+    pub fn new(rotation: Matrix3<f64>, position: Vector3<f64>) -> Result<Self> {
+        for &p in position.iter() {
+            finite("position", p)?;
+        }
+        let det = rotation.determinant();
+        let deviation = if rotation.iter().all(|x| x.is_finite()) {
+            (rotation.transpose() * rotation - Matrix3::identity()).amax()
+        } else {
+            f64::INFINITY
+        };
+        if !(deviation <= ROTATION_TOLERANCE) || !((det - 1.0).abs() <= ROTATION_TOLERANCE) {
+            return Err(Error::InvalidRotation {
+                deviation,
+                determinant: det,
+            });
+        }
+        Ok(Self { rotation, position })
+    }
+
+    /// A pose from rows of `R` (as the TOML config writes it) and the camera centre.
+    ///
+    /// # Errors
+    /// As [`Pose::new`].
+    pub fn from_rows(rows: [[f64; 3]; 3], position: [f64; 3]) -> Result<Self> {
+        let r = Matrix3::new(
+            rows[0][0], rows[0][1], rows[0][2], rows[1][0], rows[1][1], rows[1][2], rows[2][0],
+            rows[2][1], rows[2][2],
+        );
+        Self::new(r, Vector3::from(position))
+    }
+
+    /// The paper's attitude angles (ψ, θ, φ) in degrees.
+    ///
+    /// Convention: the camera frame is reached from the world frame by turning ψ
+    /// about world z, then θ about the new y, then φ about the newest x (z-y'-x''),
+    /// so `R = Rx(φ)·Ry(θ)·Rz(ψ)` with passive rotations
+    /// `Rz(a) = [[cos a, sin a, 0], [−sin a, cos a, 0], [0, 0, 1]]` and likewise for
+    /// x and y. All zero gives `R = I`: the camera looks along world +z.
+    ///
+    /// # Errors
+    /// Non-finite angles or position.
+    pub fn from_euler_deg(psi: f64, theta: f64, phi: f64, position: [f64; 3]) -> Result<Self> {
+        finite("psi", psi)?;
+        finite("theta", theta)?;
+        finite("phi", phi)?;
+        let r = rx(phi.to_radians()) * ry(theta.to_radians()) * rz(psi.to_radians());
+        Self::new(r, Vector3::from(position))
+    }
+
+    /// The attitude angles (ψ, θ, φ) in degrees of [`Pose::from_euler_deg`]'s
+    /// convention; θ is in [−90°, 90°].
+    pub fn euler_deg(&self) -> (f64, f64, f64) {
+        let r = &self.rotation;
+        // R = Rx(φ)Ry(θ)Rz(ψ): R[0][2] = −sin θ, R[0][1]/R[0][0] = tan ψ,
+        // R[1][2]/R[2][2] = tan φ.
+        let theta = (-r[(0, 2)]).clamp(-1.0, 1.0).asin();
+        let psi = r[(0, 1)].atan2(r[(0, 0)]);
+        let phi = r[(1, 2)].atan2(r[(2, 2)]);
+        (psi.to_degrees(), theta.to_degrees(), phi.to_degrees())
+    }
+
+    /// A camera at `position` whose optical axis points at `target`, with image "up"
+    /// as close as possible to `up`, then rolled by `roll_deg` about its optical axis
+    /// (positive turns the scene clockwise in the image).
+    ///
+    /// # Errors
+    /// Non-finite input, `target` at `position`, or `up` parallel to the view.
+    pub fn look_at(
+        position: [f64; 3],
+        target: [f64; 3],
+        up: [f64; 3],
+        roll_deg: f64,
+    ) -> Result<Self> {
+        finite("roll_deg", roll_deg)?;
+        let p = Vector3::from(position);
+        let z = Vector3::from(target) - p;
+        let zn = z.norm();
+        if !(zn.is_finite() && zn > MIN_DEPTH_M) {
+            return Err(Error::NonFinite {
+                field: "look_at target distance",
+                value: zn,
+            });
+        }
+        let z = z / zn;
+        // Image y points down, so the camera's y is the negative of "up" made
+        // perpendicular to the axis.
+        let up = Vector3::from(up);
+        let y = -(up - z * z.dot(&up));
+        let yn = y.norm();
+        if !(yn.is_finite() && yn > 1e-9) {
+            return Err(Error::NonFinite {
+                field: "look_at up",
+                value: yn,
+            });
+        }
+        let y = y / yn;
+        let x = y.cross(&z);
+        let r = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+        // rz is passive: turning the camera frame by −roll turns the scene by +roll.
+        let r = rz(-roll_deg.to_radians()) * r;
+        Self::new(r, p)
+    }
+
+    /// `R`, world→camera.
+    pub fn rotation(&self) -> &Matrix3<f64> {
+        &self.rotation
+    }
+    /// `T`, the camera centre in world coordinates.
+    pub fn position(&self) -> &Vector3<f64> {
+        &self.position
+    }
+
+    /// Eq. (4): `M_c = R·(M_s − T)`.
+    pub fn to_camera(&self, m_world: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation * (m_world - self.position)
+    }
+
+    /// The inverse of [`Pose::to_camera`].
+    pub fn to_world(&self, m_cam: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation.transpose() * m_cam + self.position
+    }
+}
+
+/// Eq. (4)-(5) together: a world point to a pixel, `None` behind the camera.
+pub fn project(intrinsics: &Intrinsics, pose: &Pose, m_world: &Vector3<f64>) -> Option<Point2<f64>> {
+    intrinsics.project(&pose.to_camera(m_world))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    const EPS: f64 = 1e-9; // double-precision round-off on metre-to-kilometre values
+
+    #[test]
+    fn euler_round_trip() {
+        let pose = Pose::from_euler_deg(30.0, -20.0, 40.0, [1.0, 2.0, 3.0]).unwrap();
+        let (psi, theta, phi) = pose.euler_deg();
+        assert!((psi - 30.0).abs() < EPS && (theta + 20.0).abs() < EPS && (phi - 40.0).abs() < EPS);
+    }
+
+    #[test]
+    fn project_unproject() {
+        let k = Intrinsics::from_sensor(1280, 720, 50.0, 0.00345).unwrap();
+        assert!((k.fx() - 14492.753623188406).abs() < 1e-6);
+        let pose = Pose::from_euler_deg(5.0, 1.0, -3.0, [10.0, -4.0, -2000.0]).unwrap();
+        let m = Vector3::new(3.0, 4.0, 0.0);
+        let px = project(&k, &pose, &m).unwrap();
+        let ray = k.unproject(&px) * pose.to_camera(&m).z;
+        assert!((pose.to_world(&ray) - m).norm() < 1e-6);
+    }
+
+    #[test]
+    fn behind_camera_is_none() {
+        let k = Intrinsics::new(10, 10, 5.0, 5.0, 4.5, 4.5).unwrap();
+        assert!(k.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+        assert!(k.project(&Vector3::new(0.0, 0.0, 0.0)).is_none());
+    }
+
+    #[test]
+    fn look_at_centres_target_and_rolls() {
+        let k = Intrinsics::new(101, 101, 100.0, 100.0, 50.0, 50.0).unwrap();
+        let pose = Pose::look_at([0.0, 0.0, -100.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0], 0.0).unwrap();
+        let c = project(&k, &pose, &Vector3::zeros()).unwrap();
+        assert!((c.x - 50.0).abs() < EPS && (c.y - 50.0).abs() < EPS);
+        // World +x appears to the right with "up" = world −y.
+        let r = project(&k, &pose, &Vector3::new(10.0, 0.0, 0.0)).unwrap();
+        assert!(r.x > 50.0 && (r.y - 50.0).abs() < EPS);
+        let rolled = Pose::look_at([0.0, 0.0, -100.0], [0.0; 3], [0.0, -1.0, 0.0], 90.0).unwrap();
+        let q = project(&k, &rolled, &Vector3::new(10.0, 0.0, 0.0)).unwrap();
+        assert!(q.y > 50.0 && (q.x - 50.0).abs() < 1e-6, "clockwise roll moves right to down");
+    }
+
+    #[test]
+    fn rejects_bad_rotation() {
+        let mut m = Matrix3::identity();
+        m[(0, 0)] = 1.1;
+        assert!(matches!(Pose::new(m, Vector3::zeros()), Err(Error::InvalidRotation { .. })));
+        let reflect = Matrix3::new(-1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(matches!(Pose::new(reflect, Vector3::zeros()), Err(Error::InvalidRotation { .. })));
+    }
+}
