@@ -3,11 +3,23 @@
 #![deny(missing_docs)]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod blobs;
 pub mod camera;
+mod classify;
+pub mod detector;
+pub mod direction;
 pub mod error;
+pub mod frame;
+pub mod gamut;
+pub mod matching;
 pub mod pattern;
 pub mod synth;
 
+pub use blobs::Blob;
 pub use camera::{Intrinsics, Pose};
+pub use detector::{Detection, Detector, DetectorConfig, NotFound};
 pub use error::{Error, Result};
+pub use frame::{Frame, PixelFormat};
+pub use gamut::{Gamut, Preset};
+pub use matching::MatchParams;
 pub use pattern::Pattern;

@@ -1,0 +1,208 @@
+//! Runs → 8-connected components → blobs with area, bounding box and centroid
+//! (Eq. 1-3 with I(x, y) = 1 on the binarised gamut).
+
+use crate::classify::Runs;
+
+/// One connected region of in-gamut pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Blob {
+    /// Eq. (1): number of pixels.
+    pub area: u32,
+    /// Inclusive bounding box `[x_min, y_min, x_max, y_max]`.
+    pub bbox: [u32; 4],
+    /// Eq. (2)-(3): centre of gravity, pixel-centre coordinates.
+    pub centroid: [f64; 2],
+}
+
+/// Integer moments of one component, summed exactly.
+#[derive(Debug, Clone, Copy)]
+struct Moments {
+    area: u64,
+    sum_x: u64,
+    sum_y: u64,
+    bbox: [u32; 4],
+}
+
+/// Connected-component labelling on runs with union-find. Owns its buffers.
+#[derive(Debug, Default)]
+pub(crate) struct Labeller {
+    parent: Vec<u32>,
+    /// Run index → blob index (after flattening).
+    blob_of: Vec<u32>,
+    moments: Vec<Moments>,
+}
+
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    // Path halving; indices are always in range because parents only point at
+    // earlier runs of the same buffer.
+    while let Some(&p) = parent.get(i as usize) {
+        if p == i {
+            break;
+        }
+        let gp = parent.get(p as usize).copied().unwrap_or(p);
+        if let Some(slot) = parent.get_mut(i as usize) {
+            *slot = gp;
+        }
+        i = gp;
+    }
+    i
+}
+
+impl Labeller {
+    /// Labels `runs` into `blobs` (cleared first). Returns the number of components
+    /// found; when it exceeds `max_blobs`, `blobs` is left empty so no caller can
+    /// mistake a truncated list for the whole.
+    pub(crate) fn label(&mut self, runs: &Runs, height: u32, max_blobs: usize, blobs: &mut Vec<Blob>) -> usize {
+        blobs.clear();
+        let n = runs.runs.len();
+        self.parent.clear();
+        self.parent.extend(0..n as u32);
+        // Union runs that touch 8-connectedly across consecutive rows: a two-pointer
+        // sweep, linear in the number of runs.
+        let mut prev_base = 0usize;
+        for y in 1..height as usize {
+            let prev = runs.row(y - 1);
+            let cur = runs.row(y);
+            let cur_base = prev_base + prev.len();
+            let (mut i, mut j) = (0usize, 0usize);
+            while i < prev.len() && j < cur.len() {
+                let (a, b) = (prev[i], cur[j]);
+                if a.x0 <= b.x1 && b.x0 <= a.x1 {
+                    let ra = find(&mut self.parent, (prev_base + i) as u32);
+                    let rb = find(&mut self.parent, (cur_base + j) as u32);
+                    if ra != rb {
+                        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                        if let Some(s) = self.parent.get_mut(hi as usize) {
+                            *s = lo;
+                        }
+                    }
+                }
+                // Advance whichever run ends first; on a tie both may still touch
+                // the other row's next run, so advance the previous-row one.
+                if a.x1 <= b.x1 {
+                    i += 1;
+                } else {
+                    j += 1;
+                }
+            }
+            prev_base = cur_base;
+        }
+        // Flatten and accumulate exact integer moments per component.
+        self.blob_of.clear();
+        self.blob_of.resize(n, u32::MAX);
+        self.moments.clear();
+        let mut base = 0usize;
+        for y in 0..height as usize {
+            let row = runs.row(y);
+            for (k, run) in row.iter().enumerate() {
+                let idx = base + k;
+                let root = find(&mut self.parent, idx as u32) as usize;
+                let blob = match self.blob_of.get(root).copied() {
+                    Some(b) if b != u32::MAX => b as usize,
+                    _ => {
+                        let b = self.moments.len();
+                        self.moments.push(Moments {
+                            area: 0,
+                            sum_x: 0,
+                            sum_y: 0,
+                            bbox: [u32::MAX, u32::MAX, 0, 0],
+                        });
+                        if let Some(s) = self.blob_of.get_mut(root) {
+                            *s = b as u32;
+                        }
+                        b
+                    }
+                };
+                if let Some(s) = self.blob_of.get_mut(idx) {
+                    *s = blob as u32;
+                }
+                if let Some(m) = self.moments.get_mut(blob) {
+                    let len = u64::from(run.x1 - run.x0);
+                    // Σx over [x0, x1) = len·(x0 + x1 − 1)/2, exact in integers.
+                    let sx = len * (u64::from(run.x0) + u64::from(run.x1) - 1) / 2;
+                    m.area += len;
+                    m.sum_x += sx;
+                    m.sum_y += len * y as u64;
+                    m.bbox[0] = m.bbox[0].min(run.x0);
+                    m.bbox[1] = m.bbox[1].min(y as u32);
+                    m.bbox[2] = m.bbox[2].max(run.x1 - 1);
+                    m.bbox[3] = m.bbox[3].max(y as u32);
+                }
+            }
+            base += row.len();
+        }
+        let count = self.moments.len();
+        if count > max_blobs {
+            return count;
+        }
+        blobs.extend(self.moments.iter().map(|m| {
+            let a = m.area as f64;
+            Blob {
+                area: u32::try_from(m.area).unwrap_or(u32::MAX),
+                bbox: m.bbox,
+                centroid: [m.sum_x as f64 / a, m.sum_y as f64 / a],
+            }
+        }));
+        count
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::classify::Run;
+
+    /// Builds runs from a literal mask, one string a row, `#` in gamut.
+    fn runs_of(rows: &[&str]) -> Runs {
+        let mut r = Runs::default();
+        for row in rows {
+            let mut start = None;
+            for (x, c) in row.chars().chain(std::iter::once('.')).enumerate() {
+                match (c == '#', start) {
+                    (true, None) => start = Some(x as u32),
+                    (false, Some(s)) => {
+                        r.runs.push(Run { x0: s, x1: x as u32 });
+                        start = None;
+                    }
+                    _ => {}
+                }
+            }
+            r.row_end.push(r.runs.len() as u32);
+        }
+        r
+    }
+
+    #[test]
+    fn eight_connected_components_and_moments() {
+        let rows = ["##....#", "..#...#", "...#...", "......#", "##.#.##"];
+        let runs = runs_of(&rows);
+        let mut l = Labeller::default();
+        let mut blobs = Vec::new();
+        let n = l.label(&runs, rows.len() as u32, 100, &mut blobs);
+        assert_eq!(n, 5, "{blobs:?}");
+        // The diagonal chain ##, #, # is one blob of 4 pixels.
+        let chain = blobs.iter().find(|b| b.bbox == [0, 0, 3, 2]).unwrap();
+        assert_eq!(chain.area, 4);
+        assert!((chain.centroid[0] - 1.5).abs() < 1e-12 && (chain.centroid[1] - 0.75).abs() < 1e-12);
+        let total: u32 = blobs.iter().map(|b| b.area).sum();
+        assert_eq!(total, rows.iter().map(|r| r.matches('#').count() as u32).sum::<u32>());
+    }
+
+    #[test]
+    fn u_shape_merges() {
+        let rows = ["#...#", "#...#", "#####"];
+        let runs = runs_of(&rows);
+        let mut blobs = Vec::new();
+        assert_eq!(Labeller::default().label(&runs, 3, 10, &mut blobs), 1);
+        assert_eq!(blobs[0].area, 9);
+    }
+
+    #[test]
+    fn too_many_blobs_leaves_list_empty() {
+        let rows = ["#.#.#.#", ".......", "#.#.#.#"];
+        let runs = runs_of(&rows);
+        let mut blobs = Vec::new();
+        assert_eq!(Labeller::default().label(&runs, 3, 5, &mut blobs), 8);
+        assert!(blobs.is_empty());
+    }
+}
