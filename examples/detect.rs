@@ -1,1 +1,274 @@
-fn main(){}
+//! Detects the marker pattern in still images and prints one JSON line per image.
+//!
+//! ```text
+//! cargo run --release --example detect -- [--config FILE.toml] [--overlay DIR] IMAGE...
+//! ```
+//! Without `--config`, each image uses its sidecar: the same path with `.toml`.
+//! Errors (unreadable image, invalid config) print one line on stderr naming the
+//! file and the field; the other images are still processed and the exit status
+//! is 1. `elapsed_ms` times `Detector::detect` alone, not decoding.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use colormark::{Detection, Detector, FileConfig, Frame};
+use image::{Rgb, RgbImage};
+use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut};
+use imageproc::rect::Rect;
+
+struct Args {
+    config: Option<PathBuf>,
+    overlay: Option<PathBuf>,
+    images: Vec<String>,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut a = Args { config: None, overlay: None, images: Vec::new() };
+    let mut it = std::env::args().skip(1);
+    while let Some(arg) = it.next() {
+        match arg.as_str() {
+            "--config" => a.config = Some(it.next().ok_or("--config needs a file")?.into()),
+            "--overlay" => a.overlay = Some(it.next().ok_or("--overlay needs a directory")?.into()),
+            "-h" | "--help" => {
+                return Err("usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...".into())
+            }
+            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
+            _ => a.images.push(arg),
+        }
+    }
+    if a.images.is_empty() {
+        return Err("usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...".into());
+    }
+    Ok(a)
+}
+
+/// JSON string literal.
+fn js(s: &str) -> String {
+    let mut o = String::with_capacity(s.len() + 2);
+    o.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            '\n' => o.push_str("\\n"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(o, "\\u{:04x}", c as u32);
+            }
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+/// JSON number (null when not finite, which a detection never produces).
+fn jn(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        "null".into()
+    }
+}
+
+fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
+    format!(
+        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}}}",
+        js(image),
+        jn(d.rcm_px[0]),
+        jn(d.rcm_px[1]),
+        jn(d.azimuth_deg),
+        jn(d.elevation_deg),
+        d.markers_matched,
+        jn(d.match_error_px),
+        jn(elapsed_ms)
+    )
+}
+
+fn main() -> ExitCode {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(dir) = &args.overlay {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            eprintln!("error: {}: cannot create overlay directory: {e}", dir.display());
+            return ExitCode::from(2);
+        }
+    }
+    let mut detectors: HashMap<PathBuf, Result<(Detector, FileConfig), String>> = HashMap::new();
+    let mut failed = false;
+    for image in &args.images {
+        let cfg_path = args.config.clone().unwrap_or_else(|| Path::new(image).with_extension("toml"));
+        let entry = detectors.entry(cfg_path.clone()).or_insert_with(|| {
+            let cfg = FileConfig::load(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+            let det = Detector::new(cfg.detector.clone()).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+            Ok((det, cfg))
+        });
+        let (det, cfg) = match entry {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("error: {image}: config {e}");
+                failed = true;
+                continue;
+            }
+        };
+        let img = match image::open(image) {
+            Ok(i) => i.to_rgb8(),
+            Err(e) => {
+                eprintln!("error: {image}: cannot read image: {e}");
+                failed = true;
+                continue;
+            }
+        };
+        let frame = match Frame::from_rgb_image(&img) {
+            Ok(f) => f,
+            Err(e) => {
+                eprintln!("error: {image}: {e}");
+                failed = true;
+                continue;
+            }
+        };
+        let t0 = Instant::now();
+        let result = det.detect(&frame, &cfg.pose);
+        let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let det_ref: &Detector = det;
+        match &result {
+            Ok(Some(d)) => println!("{}", found_json(image, d, elapsed_ms)),
+            Ok(None) => {
+                let reason = det_ref.not_found_reason().map_or("not found".to_string(), |r| r.to_string());
+                println!("{{\"image\": {}, \"found\": false, \"reason\": {}}}", js(image), js(&reason));
+            }
+            Err(e) => {
+                eprintln!("error: {image}: {e} (config {})", cfg_path.display());
+                failed = true;
+                continue;
+            }
+        }
+        if let Some(dir) = &args.overlay {
+            let detection = result.ok().flatten();
+            let out = overlay(&img, det_ref, cfg, detection.as_ref());
+            let stem = Path::new(image).file_stem().map_or("image".into(), |s| s.to_string_lossy().into_owned());
+            let path = dir.join(format!("{stem}.png"));
+            if let Err(e) = out.save(&path) {
+                eprintln!("error: {}: cannot write overlay: {e}", path.display());
+                failed = true;
+            }
+        }
+    }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+const YELLOW: Rgb<u8> = Rgb([255, 230, 0]);
+const BLUE: Rgb<u8> = Rgb([40, 140, 255]);
+const GREEN: Rgb<u8> = Rgb([0, 255, 80]);
+const MAGENTA: Rgb<u8> = Rgb([255, 0, 255]);
+const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
+
+/// The image with blobs (yellow boxes), the predicted pattern from the pose (blue
+/// crosses and edges), matched markers (green circles), the RCM (magenta), and the
+/// angles written at the top left.
+fn overlay(img: &RgbImage, det: &Detector, cfg: &FileConfig, d: Option<&Detection>) -> RgbImage {
+    let mut out = img.clone();
+    for b in det.blobs() {
+        let [x0, y0, x1, y1] = b.bbox;
+        let r = Rect::at(x0 as i32 - 1, y0 as i32 - 1).of_size(x1 - x0 + 3, y1 - y0 + 3);
+        draw_hollow_rect_mut(&mut out, r, YELLOW);
+    }
+    let k = &cfg.detector.intrinsics;
+    if let Ok(pred) = cfg.detector.pattern.predict(k, &cfg.pose) {
+        if let Some(p0) = pred.first() {
+            for p in &pred {
+                draw_line_segment_mut(&mut out, (p0.x as f32, p0.y as f32), (p.x as f32, p.y as f32), BLUE);
+                draw_cross_mut(&mut out, BLUE, p.x.round() as i32, p.y.round() as i32);
+            }
+        }
+    }
+    let text = match d {
+        Some(d) => {
+            for p in d.markers_px().iter().flatten() {
+                draw_hollow_circle_mut(&mut out, (p[0].round() as i32, p[1].round() as i32), 12, GREEN);
+            }
+            let (x, y) = (d.rcm_px[0].round() as i32, d.rcm_px[1].round() as i32);
+            for r in [16, 17, 18] {
+                draw_hollow_circle_mut(&mut out, (x, y), r, MAGENTA);
+            }
+            draw_cross_mut(&mut out, MAGENTA, x, y);
+            format!("AZ {:+.5} EL {:+.5} DEG", d.azimuth_deg, d.elevation_deg)
+        }
+        None => "NOT FOUND".to_string(),
+    };
+    draw_text(&mut out, 8, 8, 3, &text, WHITE);
+    out
+}
+
+/// 5×7 glyphs for the few characters the legend uses; rows top to bottom, bit 4 left.
+fn glyph(c: char) -> [u8; 7] {
+    match c {
+        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
+        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
+        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
+        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
+        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
+        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
+        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
+        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
+        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
+        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
+        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00],
+        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
+        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
+        'D' => [0x1E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x1E],
+        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
+        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
+        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
+        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
+        'N' => [0x11, 0x19, 0x15, 0x13, 0x11, 0x11, 0x11],
+        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
+        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
+        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
+        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
+        _ => [0; 7],
+    }
+}
+
+/// Writes `text` at (x, y) with each font pixel `scale` pixels wide, on a dark box
+/// so it reads over any background.
+fn draw_text(img: &mut RgbImage, x: u32, y: u32, scale: u32, text: &str, colour: Rgb<u8>) {
+    let (w, h) = img.dimensions();
+    let n = text.chars().count() as u32;
+    for yy in y.saturating_sub(scale)..(y + 8 * scale).min(h) {
+        for xx in x.saturating_sub(scale)..(x + n * 6 * scale).min(w) {
+            let p = img.get_pixel_mut(xx, yy);
+            p.0 = [p.0[0] / 4, p.0[1] / 4, p.0[2] / 4];
+        }
+    }
+    for (i, c) in text.chars().enumerate() {
+        let g = glyph(c);
+        for (row, bits) in g.iter().enumerate() {
+            for col in 0..5u32 {
+                if bits & (0x10 >> col) != 0 {
+                    for dy in 0..scale {
+                        for dx in 0..scale {
+                            let px = x + (i as u32 * 6 + col) * scale + dx;
+                            let py = y + row as u32 * scale + dy;
+                            if px < w && py < h {
+                                img.put_pixel(px, py, colour);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -6,6 +6,8 @@
 pub mod blobs;
 pub mod camera;
 mod classify;
+#[cfg(feature = "config")]
+pub mod config;
 pub mod detector;
 pub mod direction;
 pub mod error;
@@ -17,6 +19,8 @@ pub mod synth;
 
 pub use blobs::Blob;
 pub use camera::{Intrinsics, Pose};
+#[cfg(feature = "config")]
+pub use config::FileConfig;
 pub use detector::{Detection, Detector, DetectorConfig, NotFound};
 pub use error::{Error, Result};
 pub use frame::{Frame, PixelFormat};

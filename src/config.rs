@@ -1,0 +1,310 @@
+//! The TOML configuration file of the CLI, mapped onto [`DetectorConfig`] and a
+//! [`Pose`]. Every key is checked: unknown keys, wrong types and invalid values are
+//! errors that name the key.
+//!
+//! ```toml
+//! [camera]            # pixels; or focal_length_mm + pixel_size_mm (cx, cy default to the centre)
+//! width = 1280
+//! height = 720
+//! fx = 14492.75
+//! fy = 14492.75
+//! cx = 639.5
+//! cy = 359.5
+//!
+//! [pose]
+//! rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # world -> camera, rows
+//! position = [0.0, 0.0, -2000.0]                                   # camera centre, metres
+//!
+//! [pattern]
+//! marker_size = 2.0
+//! markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]  # the first is the RCM
+//!
+//! [color]
+//! preset = "red"   # or hue_deg = [340.0, 20.0], saturation = [0.4, 1.0], value = [0.25, 1.0]
+//!
+//! [matching]       # optional; defaults shown
+//! gate_fraction = 0.35
+//! area_ratio = [0.2, 4.0]
+//! max_missing = 0
+//! max_blobs = 100000
+//! ```
+
+use serde::Deserialize;
+
+use crate::camera::{centre, Intrinsics, Pose};
+use crate::detector::DetectorConfig;
+use crate::error::{Error, Result};
+use crate::gamut::{Gamut, Preset};
+use crate::matching::MatchParams;
+use crate::pattern::Pattern;
+
+/// A parsed configuration file: the detector's configuration and the pose to use.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileConfig {
+    /// The detector configuration.
+    pub detector: DetectorConfig,
+    /// The camera pose of `[pose]`.
+    pub pose: Pose,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    camera: RawCamera,
+    pose: RawPose,
+    pattern: RawPattern,
+    color: Option<RawColor>,
+    matching: Option<RawMatching>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    width: u32,
+    height: u32,
+    fx: Option<f64>,
+    fy: Option<f64>,
+    cx: Option<f64>,
+    cy: Option<f64>,
+    focal_length_mm: Option<f64>,
+    pixel_size_mm: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPose {
+    rotation: Option<[[f64; 3]; 3]>,
+    /// (ψ, θ, φ) degrees, see [`Pose::from_euler_deg`].
+    euler_deg: Option<[f64; 3]>,
+    position: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPattern {
+    marker_size: f64,
+    markers: Vec<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawColor {
+    preset: Option<String>,
+    hue_deg: Option<[f64; 2]>,
+    saturation: Option<[f64; 2]>,
+    value: Option<[f64; 2]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMatching {
+    gate_fraction: Option<f64>,
+    area_ratio: Option<[f64; 2]>,
+    max_missing: Option<usize>,
+    max_blobs: Option<usize>,
+}
+
+fn in_section(section: &str, e: Error) -> Error {
+    Error::Config { message: format!("[{section}]: {e}") }
+}
+
+fn conflict(message: &str) -> Error {
+    Error::Config { message: message.to_string() }
+}
+
+fn camera(c: &RawCamera) -> Result<Intrinsics> {
+    let wrap = |e| in_section("camera", e);
+    match (c.fx, c.focal_length_mm) {
+        (Some(fx), None) => {
+            if c.pixel_size_mm.is_some() {
+                return Err(conflict("[camera]: `pixel_size_mm` goes with `focal_length_mm`, not `fx`"));
+            }
+            let fy = c.fy.unwrap_or(fx);
+            Intrinsics::new(
+                c.width,
+                c.height,
+                fx,
+                fy,
+                c.cx.unwrap_or(centre(c.width)),
+                c.cy.unwrap_or(centre(c.height)),
+            )
+            .map_err(wrap)
+        }
+        (None, Some(f)) => {
+            if c.fy.is_some() {
+                return Err(conflict("[camera]: `fy` goes with `fx`, not `focal_length_mm`"));
+            }
+            let Some(p) = c.pixel_size_mm else {
+                return Err(conflict("[camera]: `focal_length_mm` needs `pixel_size_mm`"));
+            };
+            let k = Intrinsics::from_sensor(c.width, c.height, f, p).map_err(wrap)?;
+            Intrinsics::new(
+                c.width,
+                c.height,
+                k.fx(),
+                k.fy(),
+                c.cx.unwrap_or(k.cx()),
+                c.cy.unwrap_or(k.cy()),
+            )
+            .map_err(wrap)
+        }
+        (Some(_), Some(_)) => Err(conflict("[camera]: give either `fx` or `focal_length_mm`, not both")),
+        (None, None) => Err(conflict("[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`)")),
+    }
+}
+
+fn gamut(c: Option<&RawColor>) -> Result<Gamut> {
+    let Some(c) = c else { return Ok(Gamut::default()) };
+    let wrap = |e| in_section("color", e);
+    match (&c.preset, c.hue_deg) {
+        (Some(name), None) => {
+            if c.saturation.is_some() || c.value.is_some() {
+                return Err(conflict("[color]: `preset` cannot be combined with `saturation` or `value`"));
+            }
+            Preset::from_name(name).map(Gamut::preset).ok_or_else(|| Error::Config {
+                message: format!(
+                    "[color]: unknown `preset` \"{name}\" (one of {})",
+                    Preset::NAMES.join(", ")
+                ),
+            })
+        }
+        (None, Some(h)) => {
+            let s = c.saturation.unwrap_or([0.4, 1.0]);
+            let v = c.value.unwrap_or([0.25, 1.0]);
+            Gamut::new((h[0], h[1]), (s[0], s[1]), (v[0], v[1])).map_err(wrap)
+        }
+        (Some(_), Some(_)) => Err(conflict("[color]: give either `preset` or `hue_deg`, not both")),
+        (None, None) => Err(conflict("[color]: missing `preset` or `hue_deg`")),
+    }
+}
+
+fn matching(m: Option<&RawMatching>) -> MatchParams {
+    let d = MatchParams::default();
+    let Some(m) = m else { return d };
+    MatchParams {
+        gate_fraction: m.gate_fraction.unwrap_or(d.gate_fraction),
+        area_ratio: m.area_ratio.map_or(d.area_ratio, |a| (a[0], a[1])),
+        max_missing: m.max_missing.unwrap_or(d.max_missing),
+        max_blobs: m.max_blobs.unwrap_or(d.max_blobs),
+    }
+}
+
+impl FileConfig {
+    /// Parses a configuration from TOML text.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the key for syntax errors, unknown keys, missing keys
+    /// and wrong types; the crate's validation errors, prefixed by the section, for
+    /// invalid values.
+    pub fn parse(text: &str) -> Result<Self> {
+        let raw: RawFile = toml::from_str(text).map_err(|e| Error::Config {
+            message: e.message().to_string() + &span_note(text, e.span()),
+        })?;
+        let intrinsics = camera(&raw.camera)?;
+        let pose = match (raw.pose.rotation, raw.pose.euler_deg) {
+            (Some(r), None) => Pose::from_rows(r, raw.pose.position),
+            (None, Some(e)) => Pose::from_euler_deg(e[0], e[1], e[2], raw.pose.position),
+            (Some(_), Some(_)) => return Err(conflict("[pose]: give either `rotation` or `euler_deg`, not both")),
+            (None, None) => return Err(conflict("[pose]: missing `rotation` (or `euler_deg`)")),
+        }
+        .map_err(|e| in_section("pose", e))?;
+        let pattern = Pattern::new(&raw.pattern.markers, raw.pattern.marker_size)
+            .map_err(|e| in_section("pattern", e))?;
+        let gamut = gamut(raw.color.as_ref())?;
+        let matching = matching(raw.matching.as_ref());
+        matching
+            .validate(pattern.len())
+            .map_err(|e| in_section("matching", e))?;
+        Ok(Self {
+            detector: DetectorConfig { intrinsics, pattern, gamut, matching },
+            pose,
+        })
+    }
+
+    /// Reads and parses a configuration file.
+    ///
+    /// # Errors
+    /// As [`FileConfig::parse`], and an unreadable file.
+    pub fn load(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
+            message: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&text)
+    }
+}
+
+/// " (line L: `text`)" for a byte span, so that type errors, whose messages do
+/// not repeat the key, still name it.
+fn span_note(text: &str, span: Option<core::ops::Range<usize>>) -> String {
+    let Some(span) = span else { return String::new() };
+    let line = text.get(..span.start).map_or(0, |t| t.matches('\n').count());
+    let content = text.lines().nth(line).unwrap_or("").trim();
+    let content: String = content.chars().take(80).collect();
+    format!(" (line {}: `{content}`)", line + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[camera]
+width = 1280
+height = 720
+fx = 14492.75
+fy = 14492.75
+cx = 639.5
+cy = 359.5
+
+[pose]
+rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+position = [0.0, 0.0, -2000.0]
+
+[pattern]
+marker_size = 2.0
+markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]
+
+[color]
+preset = "red"
+"#;
+
+    fn err(text: &str) -> String {
+        match FileConfig::parse(text) {
+            Err(Error::Config { message }) => message,
+            other => panic!("expected a config error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn parses_the_documented_example() {
+        let c = FileConfig::parse(GOOD).unwrap();
+        assert_eq!(c.detector.pattern.len(), 3);
+        assert_eq!(c.detector.gamut, Gamut::preset(Preset::Red));
+        assert_eq!(c.pose.position().z, -2000.0);
+    }
+
+    #[test]
+    fn sensor_form() {
+        let t = GOOD.replace(
+            "fx = 14492.75\nfy = 14492.75\ncx = 639.5\ncy = 359.5",
+            "focal_length_mm = 50.0\npixel_size_mm = 0.00345",
+        );
+        let c = FileConfig::parse(&t).unwrap();
+        assert!((c.detector.intrinsics.fx() - 50.0 / 0.00345).abs() < 1e-9);
+        assert_eq!(c.detector.intrinsics.cx(), 639.5);
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        assert!(err(&GOOD.replace("cy = 359.5", "cy = 359.5\nzoom = 2")).contains("zoom"));
+        assert!(err(&GOOD.replace("fx = 14492.75", "fx = nan")).contains("fx"));
+        assert!(err(&GOOD.replace("width = 1280", "width = \"wide\"")).contains("width"));
+        assert!(err(&GOOD.replace("[pattern]", "[patter]")).contains("patter"));
+        let missing = GOOD.replace("[camera]\nwidth = 1280\nheight = 720\n", "[camera]\nheight = 720\n");
+        assert!(err(&missing).contains("width"));
+        assert!(err(&GOOD.replace("preset = \"red\"", "preset = \"teal\"")).contains("teal"));
+        let no_pose = GOOD.replace("[pose]", "[posture]");
+        assert!(err(&no_pose).contains("posture"));
+        assert!(err(&GOOD.replace("marker_size = 2.0", "marker_size = -2.0")).contains("pattern"));
+    }
+}
