@@ -1,1 +1,190 @@
-fn main(){}
+//! Regenerates the shipped fixtures: `cargo run --release --example render -- [OUT_DIR]`.
+//!
+//! Each scene is written as `NAME.png`, the detector's config `NAME.toml` (the true
+//! pose, no noise) and `NAME.truth.toml`.
+
+use std::error::Error;
+use std::fs;
+use std::io::BufWriter;
+use std::path::Path;
+use std::time::Instant;
+
+use colormark::synth::{self, Background, Clutter, SceneSpec};
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::ImageEncoder;
+
+/// A fixture: its name, what to draw, and whether the pattern is in it.
+struct Fixture {
+    name: &'static str,
+    spec: SceneSpec,
+    found: bool,
+}
+
+/// Reorders the markers after the RCM, so that the config does not list them in
+/// grid order (the detector must not depend on it).
+fn shuffle(spec: &mut SceneSpec) {
+    const ORDER: [usize; 8] = [6, 2, 8, 1, 5, 3, 7, 4];
+    let Some(rcm) = spec.markers.first().copied() else { return };
+    let mut out = vec![rcm];
+    out.extend(ORDER.iter().filter_map(|&i| spec.markers.get(i).copied()));
+    if out.len() == spec.markers.len() {
+        spec.markers = out;
+    }
+}
+
+/// Red distractors of marker size, some of them clear of the pattern.
+fn clutter(seed: u64, keep_out: Option<([f64; 2], f64)>) -> Clutter {
+    Clutter {
+        count: 30,
+        size_px: (11.0, 18.0),
+        seed,
+        rgb: [215, 38, 36],
+        keep_out,
+        large_objects: 2,
+    }
+}
+
+fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
+    let mut out = Vec::new();
+
+    let mut s = SceneSpec::flight(14.5, [641.3, 358.6], 0.0, 0.0, 0.0)?;
+    s.background = Background::Terrain { seed: 11 };
+    s.noise_sigma = 0.6;
+    s.seed = 1;
+    out.push(Fixture { name: "flight_14px", spec: s, found: true });
+
+    let mut s = SceneSpec::flight(10.0, [702.4, 331.2], 4.0, 0.0, 0.0)?;
+    s.background = Background::Terrain { seed: 12 };
+    s.noise_sigma = 0.6;
+    s.seed = 2;
+    out.push(Fixture { name: "small_10px", spec: s, found: true });
+
+    let mut s = SceneSpec::flight(14.5, [620.7, 371.2], 40.0, 0.0, 0.0)?;
+    s.background = Background::Terrain { seed: 13 };
+    s.noise_sigma = 0.6;
+    s.seed = 3;
+    out.push(Fixture { name: "rolled_40deg", spec: s, found: true });
+
+    let rcm = [655.2, 340.8];
+    let mut s = SceneSpec::flight(14.5, rcm, -10.0, 15.0, 60.0)?;
+    s.background = Background::Terrain { seed: 14 };
+    // 75 px clears the pattern's corner markers (~41 px out, plus half a marker).
+    s.clutter = Some(clutter(41, Some((rcm, 75.0))));
+    s.noise_sigma = 0.6;
+    s.seed = 4;
+    shuffle(&mut s);
+    out.push(Fixture { name: "clutter", spec: s, found: true });
+
+    let mut s = SceneSpec::flight(14.5, [300.0, 500.0], 0.0, 30.0, 20.0)?;
+    s.background = Background::Terrain { seed: 15 };
+    s.noise_sigma = 0.6;
+    s.seed = 5;
+    shuffle(&mut s);
+    out.push(Fixture { name: "tilted_30deg", spec: s, found: true });
+
+    let mut s = SceneSpec::flight(14.5, [639.5, 359.5], 0.0, 0.0, 0.0)?;
+    s.background = Background::Terrain { seed: 16 };
+    s.clutter = Some(clutter(42, None));
+    for m in &mut s.markers {
+        m.visible = false;
+    }
+    s.noise_sigma = 0.6;
+    s.seed = 6;
+    out.push(Fixture { name: "no_pattern", spec: s, found: false });
+
+    let mut s = SceneSpec::flight(12.0, [512.6, 402.1], 10.0, 0.0, 0.0)?;
+    s.background = Background::Terrain { seed: 17 };
+    s.lens_blur_sigma_px = 0.6;
+    s.noise_sigma = 2.0;
+    s.seed = 7;
+    out.push(Fixture { name: "blurred", spec: s, found: true });
+
+    Ok(out)
+}
+
+fn pair(p: [f64; 2]) -> String {
+    format!("[{:?}, {:?}]", p[0], p[1])
+}
+
+fn triple(p: [f64; 3]) -> String {
+    format!("[{:?}, {:?}, {:?}]", p[0], p[1], p[2])
+}
+
+/// The detector's config for a scene: camera, true pose, pattern, colour preset.
+fn config_toml(spec: &SceneSpec) -> String {
+    let k = &spec.intrinsics;
+    let r = spec.pose.rotation();
+    let rows: Vec<String> = (0..3).map(|i| triple([r[(i, 0)], r[(i, 1)], r[(i, 2)]])).collect();
+    let t = spec.pose.position();
+    let markers: Vec<String> = spec.markers.iter().map(|m| triple(m.position)).collect();
+    format!(
+        "[camera]\nwidth = {}\nheight = {}\nfx = {:?}\nfy = {:?}\ncx = {:?}\ncy = {:?}\n\n\
+         [pose]\nrotation = [{}]\nposition = {}\n\n\
+         [pattern]\nmarker_size = {:?}\nmarkers = [{}]\n\n\
+         [color]\npreset = \"red\"\n",
+        k.width(),
+        k.height(),
+        k.fx(),
+        k.fy(),
+        k.cx(),
+        k.cy(),
+        rows.join(", "),
+        triple([t.x, t.y, t.z]),
+        spec.marker_size_m,
+        markers.join(", "),
+    )
+}
+
+fn truth_toml(truth: &synth::Truth, found: bool) -> String {
+    if !found {
+        return "found = false\n".to_string();
+    }
+    let markers: Vec<String> = truth.markers_px.iter().map(|&p| pair(p)).collect();
+    format!(
+        "found = true\nrcm_px = {}\nazimuth_deg = {:?}\nelevation_deg = {:?}\nmarker_size_px = {:?}\nmarkers_px = [{}]\n",
+        pair(truth.rcm_px),
+        truth.azimuth_deg,
+        truth.elevation_deg,
+        truth.marker_size_px,
+        markers.join(", "),
+    )
+}
+
+fn write_png(path: &Path, img: &image::RgbImage) -> Result<(), Box<dyn Error>> {
+    let file = BufWriter::new(fs::File::create(path)?);
+    // Best compression keeps the shipped fixtures small.
+    PngEncoder::new_with_quality(file, CompressionType::Best, FilterType::Adaptive).write_image(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgb8,
+    )?;
+    Ok(())
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let out = std::env::args().nth(1).unwrap_or_else(|| "fixtures".to_string());
+    let dir = Path::new(&out);
+    fs::create_dir_all(dir)?;
+    for f in fixtures()? {
+        let start = Instant::now();
+        let scene = synth::render(&f.spec)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        let config = config_toml(&f.spec);
+        let truth = truth_toml(&scene.truth, f.found);
+        // Both files must parse as TOML; catch a formatting slip here, not in a test.
+        config.parse::<toml::Table>()?;
+        truth.parse::<toml::Table>()?;
+        write_png(&dir.join(format!("{}.png", f.name)), &scene.image)?;
+        fs::write(dir.join(format!("{}.toml", f.name)), config)?;
+        fs::write(dir.join(format!("{}.truth.toml", f.name)), truth)?;
+        let [x, y] = scene.truth.rcm_px;
+        println!(
+            "{:<14} rendered in {ms:6.1} ms, RCM ({x:.3}, {y:.3}), marker {:.2} px{}",
+            f.name,
+            scene.truth.marker_size_px,
+            if f.found { "" } else { " (not drawn)" }
+        );
+    }
+    Ok(())
+}

@@ -1,105 +1,317 @@
-//! Frame → runs of in-gamut pixels: the value histogram (for equalisation) and the
-//! per-pixel gamut test. These are the only passes over the pixels.
+//! Frame → runs of in-gamut pixels, in one pass over the pixels.
+//!
+//! Equalisation (Section 3.1.1) only moves the value threshold, and the hue and
+//! saturation test does not depend on it. So one pass computes, per pixel, the value
+//! `max(r, g, b)` into the histogram and the hue/saturation test; pixels that pass
+//! the latter are kept as runs with their values. Once the histogram is complete
+//! the value interval is known and those few runs are cut to it. No HSV or
+//! equalised image is ever written.
 
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::ChromaTest;
 
-/// A horizontal run of in-gamut pixels `[x0, x1)` on one row.
+/// A horizontal run of pixels `[x0, x1)` on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Run {
+pub struct Run {
+    /// First pixel.
     pub x0: u32,
+    /// One past the last pixel.
     pub x1: u32,
 }
 
-/// Runs of a whole frame, row by row: the runs of row `y` are
-/// `runs[row_end[y-1]..row_end[y]]`. Owned by the detector and reused.
-#[derive(Debug, Default)]
-pub(crate) struct Runs {
-    pub runs: Vec<Run>,
-    pub row_end: Vec<u32>,
+/// Runs of a whole frame, row by row. Owned by the detector and reused.
+#[derive(Debug, Default, Clone)]
+pub struct Runs {
+    pub(crate) runs: Vec<Run>,
+    /// `row_end[y]`: one past the index of row `y`'s last run.
+    pub(crate) row_end: Vec<u32>,
 }
 
 impl Runs {
-    pub(crate) fn row(&self, y: usize) -> &[Run] {
+    /// The runs of row `y` (empty past the last row).
+    pub fn row(&self, y: usize) -> &[Run] {
         let start = if y == 0 { 0 } else { self.row_end.get(y - 1).copied().unwrap_or(0) };
         let end = self.row_end.get(y).copied().unwrap_or(start);
         self.runs.get(start as usize..end as usize).unwrap_or(&[])
     }
-}
-
-/// 256-bin histogram of the value channel `max(r, g, b)` over every pixel.
-pub(crate) fn value_histogram(frame: &Frame, hist: &mut [u32; 256]) {
-    *hist = [0; 256];
-    match frame.format() {
-        PixelFormat::Rgb8 | PixelFormat::Bgr8 => hist_rows::<3>(frame, hist),
-        PixelFormat::Rgba8 | PixelFormat::Bgra8 => hist_rows::<4>(frame, hist),
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.row_end.len()
+    }
+    /// Total number of runs.
+    pub fn len(&self) -> usize {
+        self.runs.len()
+    }
+    /// Whether there are no runs.
+    pub fn is_empty(&self) -> bool {
+        self.runs.is_empty()
+    }
+    /// Total pixels in runs.
+    pub fn pixels(&self) -> u64 {
+        self.runs.iter().map(|r| u64::from(r.x1 - r.x0)).sum()
     }
 }
 
-fn hist_rows<const BPP: usize>(frame: &Frame, hist: &mut [u32; 256]) {
-    // Four sub-histograms so that runs of equal values do not serialise on one
-    // counter's store-to-load latency.
-    let mut sub = [[0u32; 256]; 4];
-    for y in 0..frame.height() {
-        let row = frame.row(y);
-        let mut quads = row.chunks_exact(4 * BPP);
-        for q in &mut quads {
-            for (k, h) in sub.iter_mut().enumerate() {
-                let p = &q[k * BPP..k * BPP + 3];
-                let v = p[0].max(p[1]).max(p[2]);
-                h[usize::from(v)] += 1;
-            }
+/// Pixels processed together: long enough for the vector loop, short enough that
+/// the scratch stays in L1.
+const CHUNK: usize = 64;
+
+/// The hue/saturation test in `f32` lanes. Every quantity is an integer below 2^24
+/// (hue·d ≤ 5760·255, d·65536 ≤ 255·65536), so `f32` arithmetic is exact and this
+/// agrees bit for bit with [`ChromaTest::accepts`]; `f32` because it vectorises on
+/// baseline x86-64 (SSE2) and aarch64 (NEON) alike.
+#[derive(Debug, Clone, Copy)]
+struct ChromaF {
+    h_lo: f32,
+    h_hi: f32,
+    wraps: bool,
+    s_lo: f32,
+    s_hi: f32,
+    s_lo_positive: bool,
+}
+
+impl ChromaF {
+    fn new(t: &ChromaTest) -> Self {
+        let (h_lo, h_hi, wraps, s_lo, s_hi) = t.parts();
+        Self {
+            h_lo: h_lo as f32,
+            h_hi: h_hi as f32,
+            wraps,
+            s_lo: s_lo as f32,
+            s_hi: s_hi as f32,
+            s_lo_positive: s_lo > 0,
         }
-        for p in quads.remainder().chunks_exact(BPP) {
-            let v = p[0].max(p[1]).max(p[2]);
-            sub[0][usize::from(v)] += 1;
+    }
+}
+
+/// Per-frame classification state, owned by the detector.
+#[derive(Debug, Default, Clone)]
+pub struct Classifier {
+    /// Runs passing hue/saturation, with the value of each of their pixels.
+    cand: Runs,
+    cand_v: Vec<u8>,
+}
+
+impl Classifier {
+    /// Pass over the pixels: fills `hist` with the value histogram of the whole
+    /// frame and keeps the runs that pass the hue/saturation test.
+    pub(crate) fn scan(&mut self, frame: &Frame, test: &ChromaTest, hist: &mut [u32; 256]) {
+        self.cand.runs.clear();
+        self.cand.row_end.clear();
+        self.cand_v.clear();
+        let c = ChromaF::new(test);
+        let mut sub = [[0u32; 256]; 4];
+        match frame.format() {
+            PixelFormat::Rgb8 => self.scan_rows::<3, 0, 1, 2>(frame, &c, &mut sub),
+            PixelFormat::Bgr8 => self.scan_rows::<3, 2, 1, 0>(frame, &c, &mut sub),
+            PixelFormat::Rgba8 => self.scan_rows::<4, 0, 1, 2>(frame, &c, &mut sub),
+            PixelFormat::Bgra8 => self.scan_rows::<4, 2, 1, 0>(frame, &c, &mut sub),
+        }
+        for (i, h) in hist.iter_mut().enumerate() {
+            *h = sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
         }
     }
-    for (i, h) in hist.iter_mut().enumerate() {
-        *h = sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
-    }
-}
 
-/// Appends the runs of pixels that pass `test` and whose value lies in `v_range`.
-pub(crate) fn classify(frame: &Frame, test: &ChromaTest, v_range: (u8, u8), out: &mut Runs) {
-    out.runs.clear();
-    out.row_end.clear();
-    match frame.format() {
-        PixelFormat::Rgb8 => classify_rows::<3, 0, 1, 2>(frame, test, v_range, out),
-        PixelFormat::Bgr8 => classify_rows::<3, 2, 1, 0>(frame, test, v_range, out),
-        PixelFormat::Rgba8 => classify_rows::<4, 0, 1, 2>(frame, test, v_range, out),
-        PixelFormat::Bgra8 => classify_rows::<4, 2, 1, 0>(frame, test, v_range, out),
-    }
-}
-
-fn classify_rows<const BPP: usize, const R: usize, const G: usize, const B: usize>(
-    frame: &Frame,
-    test: &ChromaTest,
-    (v_lo, v_hi): (u8, u8),
-    out: &mut Runs,
-) {
-    for y in 0..frame.height() {
-        let row = frame.row(y);
-        let mut start: Option<u32> = None;
-        let mut x = 0u32;
-        for p in row.chunks_exact(BPP) {
-            let (r, g, b) = (p[R], p[G], p[B]);
-            let v = r.max(g).max(b);
-            let pass = v >= v_lo && v <= v_hi && test.accepts(r, g, b);
-            match (pass, start) {
-                (true, None) => start = Some(x),
-                (false, Some(s)) => {
-                    out.runs.push(Run { x0: s, x1: x });
-                    start = None;
+    fn scan_rows<const BPP: usize, const R: usize, const G: usize, const B: usize>(
+        &mut self,
+        frame: &Frame,
+        c: &ChromaF,
+        sub: &mut [[u32; 256]; 4],
+    ) {
+        let mut v = [0u8; CHUNK];
+        let mut m = [0u8; CHUNK];
+        for y in 0..frame.height() {
+            let row = frame.row(y);
+            let mut x0 = 0u32;
+            let mut open: Option<u32> = None;
+            for chunk in row.chunks(CHUNK * BPP) {
+                let n = chunk.len() / BPP;
+                chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m);
+                // Histogram with four interleaved counters, so repeated values do not
+                // serialise on one counter.
+                let mut quads = v.get(..n).unwrap_or(&[]).chunks_exact(4);
+                for q in &mut quads {
+                    sub[0][usize::from(q[0])] += 1;
+                    sub[1][usize::from(q[1])] += 1;
+                    sub[2][usize::from(q[2])] += 1;
+                    sub[3][usize::from(q[3])] += 1;
                 }
-                _ => {}
+                for &val in quads.remainder() {
+                    sub[0][usize::from(val)] += 1;
+                }
+                // Runs from the mask; most chunks have no passing pixel at all.
+                let mask = m.get(..n).unwrap_or(&[]);
+                if open.is_none() && mask.iter().all(|&b| b == 0) {
+                    x0 += n as u32;
+                    continue;
+                }
+                for (i, &pass) in mask.iter().enumerate() {
+                    let x = x0 + i as u32;
+                    match (pass != 0, open) {
+                        (true, None) => open = Some(x),
+                        (false, Some(s)) => {
+                            self.cand.runs.push(Run { x0: s, x1: x });
+                            open = None;
+                        }
+                        _ => {}
+                    }
+                    if pass != 0 {
+                        self.cand_v.push(v.get(i).copied().unwrap_or(0));
+                    }
+                }
+                x0 += n as u32;
             }
-            x += 1;
+            if let Some(s) = open {
+                self.cand.runs.push(Run { x0: s, x1: x0 });
+            }
+            // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
+            self.cand.row_end.push(self.cand.runs.len() as u32);
         }
-        if let Some(s) = start {
-            out.runs.push(Run { x0: s, x1: x });
+    }
+
+    /// Cuts the candidate runs to the pixels whose value lies in `[v_lo, v_hi]`.
+    pub(crate) fn finish(&self, (v_lo, v_hi): (u8, u8), out: &mut Runs) {
+        out.runs.clear();
+        out.row_end.clear();
+        let mut k = 0usize;
+        for y in 0..self.cand.rows() {
+            for run in self.cand.row(y) {
+                let len = (run.x1 - run.x0) as usize;
+                let vals = self.cand_v.get(k..k + len).unwrap_or(&[]);
+                k += len;
+                let mut open: Option<u32> = None;
+                for (i, &val) in vals.iter().enumerate() {
+                    let x = run.x0 + i as u32;
+                    let pass = val >= v_lo && val <= v_hi;
+                    match (pass, open) {
+                        (true, None) => open = Some(x),
+                        (false, Some(s)) => {
+                            out.runs.push(Run { x0: s, x1: x });
+                            open = None;
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some(s) = open {
+                    out.runs.push(Run { x0: s, x1: run.x1 });
+                }
+            }
+            out.row_end.push(out.runs.len() as u32);
         }
-        // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
-        out.row_end.push(out.runs.len() as u32);
+    }
+}
+
+/// Value and hue/saturation mask of up to [`CHUNK`] packed pixels. Written as
+/// straight-line lane arithmetic with selects so that it vectorises.
+#[inline(always)]
+fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize>(
+    chunk: &[u8],
+    c: &ChromaF,
+    v_out: &mut [u8; CHUNK],
+    m_out: &mut [u8; CHUNK],
+) {
+    const K: f32 = 60.0 * crate::gamut::HUE_SCALE as f32;
+    const SAT: f32 = crate::gamut::SAT_SCALE as f32;
+    for ((p, vo), mo) in chunk.chunks_exact(BPP).zip(v_out.iter_mut()).zip(m_out.iter_mut()) {
+        let (r8, g8, b8) = (p[R], p[G], p[B]);
+        let max8 = r8.max(g8).max(b8);
+        let min8 = r8.min(g8).min(b8);
+        *vo = max8;
+        let (r, g, b) = (f32::from(r8), f32::from(g8), f32::from(b8));
+        let max = f32::from(max8);
+        let d = max - f32::from(min8);
+        let is_r = r8 == max8;
+        let is_g = !is_r && g8 == max8;
+        // Hexcone hue times d (OpenCV's sector order: r, then g, then b).
+        let num = if is_r { g - b } else if is_g { b - r } else { r - g };
+        let base = if is_r { 0.0 } else if is_g { 2.0 } else { 4.0 };
+        let mut hd = K * (base * d + num);
+        if hd < 0.0 {
+            hd += 6.0 * K * d;
+        }
+        let (lo, hi) = (c.h_lo * d, c.h_hi * d);
+        let hue_ok = if c.wraps { hd >= lo || hd <= hi } else { hd >= lo && hd <= hi };
+        let ds = d * SAT;
+        let sat_ok = ds >= c.s_lo * max && ds <= c.s_hi * max && !(max8 == 0 && c.s_lo_positive);
+        *mo = u8::from(hue_ok & sat_ok);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gamut::{Gamut, Preset};
+
+    /// Deterministic pseudo-random bytes (SplitMix64).
+    fn bytes(n: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+                let mut z = s;
+                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                (z ^ (z >> 31)) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn lane_test_equals_integer_reference() {
+        let (w, h) = (197u32, 31u32);
+        let buf = bytes((w * h * 3) as usize, 7);
+        let frame = Frame::rgb8(&buf, w, h, w as usize * 3).unwrap();
+        for preset in [Preset::Red, Preset::Green, Preset::Blue, Preset::Yellow, Preset::Magenta] {
+            let g = Gamut::preset(preset);
+            let t = g.chroma_test();
+            let mut cl = Classifier::default();
+            let mut hist = [0u32; 256];
+            cl.scan(&frame, &t, &mut hist);
+            let mut want_hist = [0u32; 256];
+            for p in buf.chunks_exact(3) {
+                want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
+            }
+            assert_eq!(hist, want_hist);
+            let v = (64u8, 250u8);
+            let mut runs = Runs::default();
+            cl.finish(v, &mut runs);
+            for y in 0..h {
+                let mut want = vec![false; w as usize];
+                for x in 0..w {
+                    let [r, gg, b] = frame.rgb_at(x, y).unwrap();
+                    let val = r.max(gg).max(b);
+                    want[x as usize] = t.accepts(r, gg, b) && val >= v.0 && val <= v.1;
+                }
+                let mut got = vec![false; w as usize];
+                for run in runs.row(y as usize) {
+                    for x in run.x0..run.x1 {
+                        got[x as usize] = true;
+                    }
+                }
+                assert_eq!(got, want, "{preset:?} row {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn formats_classify_alike() {
+        let (w, h) = (70u32, 9u32);
+        let rgb = bytes((w * h * 3) as usize, 3);
+        let mut bgra = Vec::new();
+        for p in rgb.chunks_exact(3) {
+            bgra.extend_from_slice(&[p[2], p[1], p[0], 0]);
+        }
+        let t = Gamut::preset(Preset::Red).chroma_test();
+        let run = |f: Frame| {
+            let mut cl = Classifier::default();
+            let mut hist = [0u32; 256];
+            cl.scan(&f, &t, &mut hist);
+            let mut r = Runs::default();
+            cl.finish((0, 255), &mut r);
+            (hist, r.runs, r.row_end)
+        };
+        let a = run(Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap());
+        let b = run(Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap());
+        assert_eq!(a, b);
     }
 }

@@ -8,7 +8,7 @@ use nalgebra::Point2;
 
 use crate::blobs::{Blob, Labeller};
 use crate::camera::{Intrinsics, Pose};
-use crate::classify::{self, Runs};
+use crate::classify::{Classifier, Runs};
 use crate::direction;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
@@ -116,6 +116,7 @@ impl Detection {
 pub struct Detector {
     config: DetectorConfig,
     hist: [u32; 256],
+    classifier: Classifier,
     runs: Runs,
     labeller: Labeller,
     blobs: Vec<Blob>,
@@ -135,6 +136,7 @@ impl Detector {
         Ok(Self {
             config,
             hist: [0; 256],
+            classifier: Classifier::default(),
             runs: Runs::default(),
             labeller: Labeller::default(),
             blobs: Vec::new(),
@@ -184,11 +186,12 @@ impl Detector {
         let side_px = 0.5 * (k.fx() + k.fy()) * self.config.pattern.marker_size_m() / rcm_depth;
 
         // 3.1.1: equalisation as a value threshold, gamut test, labelling (Eq. 1-3).
-        classify::value_histogram(frame, &mut self.hist);
+        let chroma = self.config.gamut.chroma_test();
+        self.classifier.scan(frame, &chroma, &mut self.hist);
         let Some(v_range) = self.config.gamut.value_interval(&self.hist) else {
             return Ok(self.not_found(NotFound::NoValueInRange));
         };
-        classify::classify(frame, &self.config.gamut.chroma_test(), v_range, &mut self.runs);
+        self.classifier.finish(v_range, &mut self.runs);
         let limit = self.config.matching.max_blobs;
         let count = self.labeller.label(&self.runs, frame.height(), limit, &mut self.blobs);
         if count > limit {

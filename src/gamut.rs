@@ -205,6 +205,11 @@ pub(crate) struct ChromaTest {
 }
 
 impl ChromaTest {
+    /// `(h_lo, h_hi, wraps, s_lo, s_hi)` for the lane implementation.
+    pub(crate) fn parts(&self) -> (i32, i32, bool, i64, i64) {
+        (self.h_lo, self.h_hi, self.wraps, self.s_lo, self.s_hi)
+    }
+
     /// Whether a pixel's hue and saturation are in the gamut. Written without
     /// division: hue·d is compared with the thresholds·d, where d = max − min.
     #[inline(always)]

@@ -5,7 +5,7 @@
 
 pub mod blobs;
 pub mod camera;
-mod classify;
+pub mod classify;
 #[cfg(feature = "config")]
 pub mod config;
 pub mod detector;
