@@ -164,7 +164,8 @@ impl Detector {
     /// Finds the RCM in `frame` given the camera `pose` from navigation.
     ///
     /// Returns `Ok(None)` when the pattern is not found; the reason is then in
-    /// [`Detector::not_found_reason`].
+    /// [`Detector::not_found_reason`]. Equivalent to [`Detector::classify`],
+    /// [`Detector::label`] and [`Detector::match_pattern`] in turn.
     ///
     /// # Errors
     /// A frame whose size differs from the camera's, or a pose that puts a marker
@@ -172,6 +173,33 @@ impl Detector {
     pub fn detect(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Detection>> {
         self.reason = None;
         self.blobs.clear();
+        // Check the pose before touching pixels: a bad pose is an error, not a miss.
+        self.predict(pose)?;
+        if !self.classify(frame)? || !self.label() {
+            return Ok(None);
+        }
+        self.match_pattern(pose)
+    }
+
+    /// Section 3.1.2, Eq. (4)-(5): predicted marker pixels (canonical order) and
+    /// the predicted marker side in pixels.
+    fn predict(&mut self, pose: &Pose) -> Result<f64> {
+        let k = self.config.intrinsics;
+        let rcm_depth = self.config.pattern.predict_into(&k, pose, &mut self.predicted)?;
+        Ok(0.5 * (k.fx() + k.fy()) * self.config.pattern.marker_size_m() / rcm_depth)
+    }
+
+    /// Stage 1 of [`Detector::detect`] (Section 3.1.1): value histogram, equalised
+    /// value threshold and gamut test, one pass over the pixels. Returns `false`
+    /// (with a reason) when no pixel value can be in the gamut.
+    ///
+    /// # Errors
+    /// A frame whose size differs from the camera's.
+    pub fn classify(&mut self, frame: &Frame) -> Result<bool> {
+        self.reason = None;
+        self.blobs.clear();
+        self.runs.runs.clear();
+        self.runs.row_end.clear();
         let k = self.config.intrinsics;
         if frame.width() != k.width() || frame.height() != k.height() {
             return Err(Error::FrameSizeMismatch {
@@ -181,24 +209,40 @@ impl Detector {
                 camera_height: k.height(),
             });
         }
-        // 3.1.2: predicted marker pixels (Eq. 4-5) and marker size.
-        let rcm_depth = self.config.pattern.predict_into(&k, pose, &mut self.predicted)?;
-        let side_px = 0.5 * (k.fx() + k.fy()) * self.config.pattern.marker_size_m() / rcm_depth;
-
-        // 3.1.1: equalisation as a value threshold, gamut test, labelling (Eq. 1-3).
         let chroma = self.config.gamut.chroma_test();
         self.classifier.scan(frame, &chroma, &mut self.hist);
         let Some(v_range) = self.config.gamut.value_interval(&self.hist) else {
-            return Ok(self.not_found(NotFound::NoValueInRange));
+            self.reason = Some(NotFound::NoValueInRange);
+            return Ok(false);
         };
         self.classifier.finish(v_range, &mut self.runs);
-        let limit = self.config.matching.max_blobs;
-        let count = self.labeller.label(&self.runs, frame.height(), limit, &mut self.blobs);
-        if count > limit {
-            return Ok(self.not_found(NotFound::TooManyBlobs { count, limit }));
-        }
+        Ok(true)
+    }
 
-        // 3.1.3: Eq. (6) over every candidate.
+    /// Stage 2 (Eq. 1-3): connected components of the last classified frame and
+    /// their centroids. Returns `false` (with a reason) when there are more than
+    /// `max_blobs`.
+    pub fn label(&mut self) -> bool {
+        self.blobs.clear();
+        let limit = self.config.matching.max_blobs;
+        let rows = u32::try_from(self.runs.rows()).unwrap_or(u32::MAX);
+        let count = self.labeller.label(&self.runs, rows, limit, &mut self.blobs);
+        if count > limit {
+            self.reason = Some(NotFound::TooManyBlobs { count, limit });
+            return false;
+        }
+        true
+    }
+
+    /// Stage 3 (Sections 3.1.2-3.2): prediction from `pose`, Eq. (6) over the
+    /// blobs of the last labelled frame, and the RCM's direction (Eq. 7-8).
+    ///
+    /// # Errors
+    /// A pose that puts a marker behind the camera.
+    pub fn match_pattern(&mut self, pose: &Pose) -> Result<Option<Detection>> {
+        self.reason = None;
+        let side_px = self.predict(pose)?;
+        let k = self.config.intrinsics;
         let pred = Prediction {
             pixels: &self.predicted,
             tree: self.config.pattern.tree(),

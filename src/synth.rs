@@ -1027,13 +1027,13 @@ mod terrain {
             let wood = self.wood.at(x, y) + 0.2 * t[1].at(x, y);
             let wmix = smoothstep(0.28, 0.42, wood);
             if wmix > 0.0 {
-                let canopy = 1.0 + 0.12 * t[3].at(x, y) + 0.08 * t[2].at(x, y);
+                // Crowns in two flat tones: clumpy like trees, and cheap to compress.
+                let canopy = if t[2].at(x, y) + 0.5 * t[3].at(x, y) > 0.1 { 1.08 } else { 0.9 };
                 blend(&mut col, WOOD.map(|v| v * canopy), wmix);
             }
 
-            let shade = 1.0 + 0.09 * self.tone.at(x, y) + 0.04 * t[0].at(x, y) + 0.03 * t[1].at(x, y)
-                + 0.02 * t[2].at(x, y)
-                + 0.015 * t[3].at(x, y);
+            // Fields vary only slowly: fine texture there costs PNG size, not realism.
+            let shade = 1.0 + 0.07 * self.tone.at(x, y) + 0.03 * t[0].at(x, y);
             col = col.map(|v| v * shade);
 
             for r in &self.roads {

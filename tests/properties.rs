@@ -6,7 +6,6 @@ use colormark::camera::project;
 use colormark::direction::{angles_deg, angles_from_sensor_deg, pixels_to_deg};
 use colormark::synth::{render, Background, SceneSpec};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
-use nalgebra::Vector3;
 use proptest::prelude::*;
 
 /// Acceptance tolerance for the RCM position on clean synthetic scenes.
