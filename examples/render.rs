@@ -13,6 +13,11 @@ use colormark::synth::{self, Background, Clutter, SceneSpec};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::ImageEncoder;
 
+/// Sensor noise of `flight_14px`. Noise is what PNG cannot compress (σ = 2 alone
+/// costs 1.3 MB at 1280×720), so only that fixture and `blurred` carry any; the
+/// others show quantisation only, to keep all fixtures under 3 MB.
+const NOISE_MILD: f64 = 0.2;
+
 /// A fixture: its name, what to draw, and whether the pattern is in it.
 struct Fixture {
     name: &'static str,
@@ -49,19 +54,17 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
 
     let mut s = SceneSpec::flight(14.5, [641.3, 358.6], 0.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 11 };
-    s.noise_sigma = 0.6;
+    s.noise_sigma = NOISE_MILD;
     s.seed = 1;
     out.push(Fixture { name: "flight_14px", spec: s, found: true });
 
     let mut s = SceneSpec::flight(10.0, [702.4, 331.2], 4.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 12 };
-    s.noise_sigma = 0.6;
     s.seed = 2;
     out.push(Fixture { name: "small_10px", spec: s, found: true });
 
     let mut s = SceneSpec::flight(14.5, [620.7, 371.2], 40.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 13 };
-    s.noise_sigma = 0.6;
     s.seed = 3;
     out.push(Fixture { name: "rolled_40deg", spec: s, found: true });
 
@@ -70,14 +73,12 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
     s.background = Background::Terrain { seed: 14 };
     // 75 px clears the pattern's corner markers (~41 px out, plus half a marker).
     s.clutter = Some(clutter(41, Some((rcm, 75.0))));
-    s.noise_sigma = 0.6;
     s.seed = 4;
     shuffle(&mut s);
     out.push(Fixture { name: "clutter", spec: s, found: true });
 
     let mut s = SceneSpec::flight(14.5, [300.0, 500.0], 0.0, 30.0, 20.0)?;
     s.background = Background::Terrain { seed: 15 };
-    s.noise_sigma = 0.6;
     s.seed = 5;
     shuffle(&mut s);
     out.push(Fixture { name: "tilted_30deg", spec: s, found: true });
@@ -88,7 +89,6 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
     for m in &mut s.markers {
         m.visible = false;
     }
-    s.noise_sigma = 0.6;
     s.seed = 6;
     out.push(Fixture { name: "no_pattern", spec: s, found: false });
 

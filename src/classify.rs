@@ -90,6 +90,9 @@ pub struct Classifier {
     /// Runs passing hue/saturation, with the value of each of their pixels.
     cand: Runs,
     cand_v: Vec<u8>,
+    /// Row scratch: max over each 3-byte window, and the prefilter flag.
+    win_max: Vec<u8>,
+    flag: Vec<u8>,
 }
 
 impl Classifier {
@@ -120,31 +123,68 @@ impl Classifier {
     ) {
         let mut v = [0u8; CHUNK];
         let mut m = [0u8; CHUNK];
+        // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
+        // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
+        // exact test too. Only chunks with a pixel passing it get the exact test.
+        let s_lo_256 = (c.s_lo as u32 / 256).min(256) as u16;
         for y in 0..frame.height() {
             let row = frame.row(y);
+            let n_bytes = row.len();
+            // Every position but the last two is overwritten below; those two are no
+            // pixel's first byte, so stale values there are never read.
+            self.win_max.resize(n_bytes, 0);
+            self.flag.resize(n_bytes, 0);
+            // Max and min over every window of 3 bytes: at a pixel's first byte the
+            // window is exactly its colour bytes (alpha is the 4th). Plain slices
+            // zipped so the loop vectorises at full byte width.
+            if n_bytes >= 3 {
+                let (a, b2, c2) = (&row[..n_bytes - 2], &row[1..n_bytes - 1], &row[2..]);
+                for (((mx, f), (&x0, &x1)), &x2) in self
+                    .win_max
+                    .iter_mut()
+                    .zip(self.flag.iter_mut())
+                    .zip(a.iter().zip(b2.iter()))
+                    .zip(c2.iter())
+                {
+                    let hi = x0.max(x1).max(x2);
+                    let lo = x0.min(x1).min(x2);
+                    *mx = hi;
+                    let d = u16::from(hi - lo);
+                    *f = u8::from(d * 256 >= s_lo_256 * u16::from(hi));
+                }
+            }
             let mut x0 = 0u32;
             let mut open: Option<u32> = None;
-            for chunk in row.chunks(CHUNK * BPP) {
+            for (chunk, (mxc, fc)) in row
+                .chunks(CHUNK * BPP)
+                .zip(self.win_max.chunks(CHUNK * BPP).zip(self.flag.chunks(CHUNK * BPP)))
+            {
                 let n = chunk.len() / BPP;
-                chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m);
                 // Histogram with four interleaved counters, so repeated values do not
-                // serialise on one counter.
-                let mut quads = v.get(..n).unwrap_or(&[]).chunks_exact(4);
-                for q in &mut quads {
-                    sub[0][usize::from(q[0])] += 1;
-                    sub[1][usize::from(q[1])] += 1;
-                    sub[2][usize::from(q[2])] += 1;
-                    sub[3][usize::from(q[3])] += 1;
+                // serialise on one counter; and whether any pixel may pass.
+                let mut any = 0u8;
+                let mut quads_v = mxc.chunks_exact(4 * BPP);
+                let mut quads_f = fc.chunks_exact(4 * BPP);
+                for (qv, qf) in (&mut quads_v).zip(&mut quads_f) {
+                    sub[0][usize::from(qv[0])] += 1;
+                    sub[1][usize::from(qv[BPP])] += 1;
+                    sub[2][usize::from(qv[2 * BPP])] += 1;
+                    sub[3][usize::from(qv[3 * BPP])] += 1;
+                    any |= qf[0] | qf[BPP] | qf[2 * BPP] | qf[3 * BPP];
                 }
-                for &val in quads.remainder() {
-                    sub[0][usize::from(val)] += 1;
+                for (pv, pf) in quads_v.remainder().chunks(BPP).zip(quads_f.remainder().chunks(BPP)) {
+                    sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
+                    any |= pf.first().copied().unwrap_or(0);
                 }
-                // Runs from the mask; most chunks have no passing pixel at all.
-                let mask = m.get(..n).unwrap_or(&[]);
-                if open.is_none() && mask.iter().all(|&b| b == 0) {
+                if any == 0 && c.s_lo_positive {
+                    if let Some(s) = open.take() {
+                        self.cand.runs.push(Run { x0: s, x1: x0 });
+                    }
                     x0 += n as u32;
                     continue;
                 }
+                chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m);
+                let mask = m.get(..n).unwrap_or(&[]);
                 for (i, &pass) in mask.iter().enumerate() {
                     let x = x0 + i as u32;
                     match (pass != 0, open) {
@@ -201,8 +241,10 @@ impl Classifier {
     }
 }
 
-/// Value and hue/saturation mask of up to [`CHUNK`] packed pixels. Written as
-/// straight-line lane arithmetic with selects so that it vectorises.
+/// Value and hue/saturation mask of up to [`CHUNK`] packed pixels. The pixels are
+/// first split into planes, then tested in straight-line lane arithmetic with
+/// selects, which the compiler vectorises (the split keeps the 3- or 4-byte stride
+/// out of the arithmetic loop).
 #[inline(always)]
 fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize>(
     chunk: &[u8],
@@ -212,28 +254,39 @@ fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize
 ) {
     const K: f32 = 60.0 * crate::gamut::HUE_SCALE as f32;
     const SAT: f32 = crate::gamut::SAT_SCALE as f32;
-    for ((p, vo), mo) in chunk.chunks_exact(BPP).zip(v_out.iter_mut()).zip(m_out.iter_mut()) {
-        let (r8, g8, b8) = (p[R], p[G], p[B]);
+    let mut rp = [0u8; CHUNK];
+    let mut gp = [0u8; CHUNK];
+    let mut bp = [0u8; CHUNK];
+    for (i, p) in chunk.chunks_exact(BPP).take(CHUNK).enumerate() {
+        rp[i] = p[R];
+        gp[i] = p[G];
+        bp[i] = p[B];
+    }
+    let (h_lo, h_hi, s_lo, s_hi) = (c.h_lo, c.h_hi, c.s_lo, c.s_hi);
+    let wraps = c.wraps;
+    let black_fails = c.s_lo_positive;
+    for i in 0..CHUNK {
+        let (r8, g8, b8) = (rp[i], gp[i], bp[i]);
         let max8 = r8.max(g8).max(b8);
         let min8 = r8.min(g8).min(b8);
-        *vo = max8;
+        v_out[i] = max8;
         let (r, g, b) = (f32::from(r8), f32::from(g8), f32::from(b8));
         let max = f32::from(max8);
         let d = max - f32::from(min8);
         let is_r = r8 == max8;
-        let is_g = !is_r && g8 == max8;
+        let is_g = !is_r & (g8 == max8);
         // Hexcone hue times d (OpenCV's sector order: r, then g, then b).
         let num = if is_r { g - b } else if is_g { b - r } else { r - g };
         let base = if is_r { 0.0 } else if is_g { 2.0 } else { 4.0 };
-        let mut hd = K * (base * d + num);
-        if hd < 0.0 {
-            hd += 6.0 * K * d;
-        }
-        let (lo, hi) = (c.h_lo * d, c.h_hi * d);
-        let hue_ok = if c.wraps { hd >= lo || hd <= hi } else { hd >= lo && hd <= hi };
+        let hd0 = K * (base * d + num);
+        let hd = if hd0 < 0.0 { hd0 + 6.0 * K * d } else { hd0 };
+        let (lo, hi) = (h_lo * d, h_hi * d);
+        let above = hd >= lo;
+        let below = hd <= hi;
+        let hue_ok = if wraps { above | below } else { above & below };
         let ds = d * SAT;
-        let sat_ok = ds >= c.s_lo * max && ds <= c.s_hi * max && !(max8 == 0 && c.s_lo_positive);
-        *mo = u8::from(hue_ok & sat_ok);
+        let sat_ok = (ds >= s_lo * max) & (ds <= s_hi * max) & !((max8 == 0) & black_fails);
+        m_out[i] = u8::from(hue_ok & sat_ok);
     }
 }
 

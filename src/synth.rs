@@ -970,7 +970,7 @@ mod terrain {
                 lattice(3.5, &mut rng),
             ];
             let angle = rng.range(0.0, std::f64::consts::FRAC_PI_2);
-            let cell = (rng.range(90.0, 190.0), rng.range(70.0, 150.0));
+            let cell = (rng.range(130.0, 260.0), rng.range(100.0, 200.0));
             let (w, h) = (width as f64, height as f64);
             let mut roads = Vec::new();
             let n_roads = 2 + (rng.next_u64() % 2) as usize;
@@ -991,8 +991,8 @@ mod terrain {
         }
 
         fn colour(&self, x: f64, y: f64) -> [f32; 3] {
-            let wx = x + 30.0 * f64::from(self.warp.0.at(x, y));
-            let wy = y + 30.0 * f64::from(self.warp.1.at(x, y));
+            let wx = x + 8.0 * f64::from(self.warp.0.at(x, y));
+            let wy = y + 8.0 * f64::from(self.warp.1.at(x, y));
             let (s, c) = self.grid;
             let (a, b) = (wx * c + wy * s, -wx * s + wy * c);
             let (cw, ch) = self.cell;
@@ -1018,14 +1018,14 @@ mod terrain {
 
             // Hedges along field borders.
             let edge = ((fa - i).min(1.0 - (fa - i)) * cw).min((fb - j).min(1.0 - (fb - j)) * ch);
-            if edge < 1.6 {
-                blend(&mut col, HEDGE, (0.7 * (1.6 - edge) / 1.6) as f32);
+            if edge < 1.2 {
+                blend(&mut col, HEDGE, (0.7 * (1.2 - edge) / 1.2) as f32);
             }
 
             // Woodland patches with a canopy texture.
             let t = &self.texture;
             let wood = self.wood.at(x, y) + 0.2 * t[1].at(x, y);
-            let wmix = smoothstep(0.28, 0.42, wood);
+            let wmix = smoothstep(0.28, 0.31, wood);
             if wmix > 0.0 {
                 // Crowns in two flat tones: clumpy like trees, and cheap to compress.
                 let canopy = if t[2].at(x, y) + 0.5 * t[3].at(x, y) > 0.1 { 1.08 } else { 0.9 };
@@ -1033,7 +1033,7 @@ mod terrain {
             }
 
             // Fields vary only slowly: fine texture there costs PNG size, not realism.
-            let shade = 1.0 + 0.07 * self.tone.at(x, y) + 0.03 * t[0].at(x, y);
+            let shade = 1.0 + 0.035 * self.tone.at(x, y);
             col = col.map(|v| v * shade);
 
             for r in &self.roads {
