@@ -26,17 +26,29 @@ fn flight_scene() -> (SceneSpec, image::RgbImage) {
 fn benches(c: &mut Criterion) {
     let (spec, img) = flight_scene();
     let frame = Frame::from_rgb_image(&img).expect("frame");
-    let cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).expect("pattern"));
+    let cfg = DetectorConfig::new(
+        spec.intrinsics,
+        Pattern::grid3x3(2.0, 4.0).expect("pattern"),
+    );
     let mut det = Detector::new(cfg).expect("detector");
-    assert!(det.detect(&frame, &spec.pose).expect("detect").is_some(), "bench scene must be found");
+    assert!(
+        det.detect(&frame, &spec.pose).expect("detect").is_some(),
+        "bench scene must be found"
+    );
 
     let mut g = c.benchmark_group("1280x720");
-    g.bench_function("detect", |b| b.iter(|| black_box(det.detect(black_box(&frame), &spec.pose))));
-    g.bench_function("stage/classify+equalise", |b| b.iter(|| black_box(det.classify(black_box(&frame)))));
+    g.bench_function("detect", |b| {
+        b.iter(|| black_box(det.detect(black_box(&frame), &spec.pose)))
+    });
+    g.bench_function("stage/classify+equalise", |b| {
+        b.iter(|| black_box(det.classify(black_box(&frame))))
+    });
     det.classify(&frame).expect("classify");
     g.bench_function("stage/label", |b| b.iter(|| black_box(det.label())));
     det.label();
-    g.bench_function("stage/match", |b| b.iter(|| black_box(det.match_pattern(&spec.pose))));
+    g.bench_function("stage/match", |b| {
+        b.iter(|| black_box(det.match_pattern(&spec.pose)))
+    });
     g.finish();
 }
 

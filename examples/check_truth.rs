@@ -15,28 +15,45 @@ use std::process::ExitCode;
 const TOLERANCE_PX: f64 = 0.5;
 
 fn check(line: &str) -> Result<String, String> {
-    let v: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("bad JSON line: {e}: {line}"))?;
+    let v: serde_json::Value =
+        serde_json::from_str(line).map_err(|e| format!("bad JSON line: {e}: {line}"))?;
     let image = v["image"].as_str().ok_or("line without \"image\"")?;
     let truth_path = Path::new(image).with_extension("truth.toml");
-    let text = std::fs::read_to_string(&truth_path).map_err(|e| format!("{}: {e}", truth_path.display()))?;
-    let truth: toml::Value = toml::from_str(&text).map_err(|e| format!("{}: {e}", truth_path.display()))?;
-    let want = truth.get("found").and_then(toml::Value::as_bool).ok_or("truth without `found`")?;
+    let text = std::fs::read_to_string(&truth_path)
+        .map_err(|e| format!("{}: {e}", truth_path.display()))?;
+    let truth: toml::Value =
+        toml::from_str(&text).map_err(|e| format!("{}: {e}", truth_path.display()))?;
+    let want = truth
+        .get("found")
+        .and_then(toml::Value::as_bool)
+        .ok_or("truth without `found`")?;
     let got = v["found"].as_bool().ok_or("line without \"found\"")?;
     match (want, got) {
         (false, false) => Ok(format!("{image}: not found, as expected ({})", v["reason"])),
         (false, true) => Err(format!("{image}: found a pattern where there is none")),
         (true, false) => Err(format!("{image}: not found ({})", v["reason"])),
         (true, true) => {
-            let t = truth.get("rcm_px").and_then(toml::Value::as_array).ok_or("truth without rcm_px")?;
-            let tx = t.first().and_then(toml::Value::as_float).ok_or("bad truth rcm_px")?;
-            let ty = t.get(1).and_then(toml::Value::as_float).ok_or("bad truth rcm_px")?;
+            let t = truth
+                .get("rcm_px")
+                .and_then(toml::Value::as_array)
+                .ok_or("truth without rcm_px")?;
+            let tx = t
+                .first()
+                .and_then(toml::Value::as_float)
+                .ok_or("bad truth rcm_px")?;
+            let ty = t
+                .get(1)
+                .and_then(toml::Value::as_float)
+                .ok_or("bad truth rcm_px")?;
             let x = v["rcm_px"][0].as_f64().ok_or("bad rcm_px")?;
             let y = v["rcm_px"][1].as_f64().ok_or("bad rcm_px")?;
             let err = ((x - tx).powi(2) + (y - ty).powi(2)).sqrt();
             if err <= TOLERANCE_PX {
                 Ok(format!("{image}: RCM {err:.3} px from truth"))
             } else {
-                Err(format!("{image}: RCM ({x:.2}, {y:.2}) is {err:.3} px from truth ({tx:.2}, {ty:.2})"))
+                Err(format!(
+                    "{image}: RCM ({x:.2}, {y:.2}) is {err:.3} px from truth ({tx:.2}, {ty:.2})"
+                ))
             }
         }
     }

@@ -16,7 +16,9 @@ use std::time::Instant;
 
 use colormark::{Detection, Detector, FileConfig, Frame};
 use image::{Rgb, RgbImage};
-use imageproc::drawing::{draw_cross_mut, draw_hollow_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut};
+use imageproc::drawing::{
+    draw_cross_mut, draw_hollow_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut,
+};
 use imageproc::rect::Rect;
 
 struct Args {
@@ -26,7 +28,11 @@ struct Args {
 }
 
 fn parse_args() -> Result<Args, String> {
-    let mut a = Args { config: None, overlay: None, images: Vec::new() };
+    let mut a = Args {
+        config: None,
+        overlay: None,
+        images: Vec::new(),
+    };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
         match arg.as_str() {
@@ -97,17 +103,25 @@ fn main() -> ExitCode {
     };
     if let Some(dir) = &args.overlay {
         if let Err(e) = std::fs::create_dir_all(dir) {
-            eprintln!("error: {}: cannot create overlay directory: {e}", dir.display());
+            eprintln!(
+                "error: {}: cannot create overlay directory: {e}",
+                dir.display()
+            );
             return ExitCode::from(2);
         }
     }
     let mut detectors: HashMap<PathBuf, Result<(Detector, FileConfig), String>> = HashMap::new();
     let mut failed = false;
     for image in &args.images {
-        let cfg_path = args.config.clone().unwrap_or_else(|| Path::new(image).with_extension("toml"));
+        let cfg_path = args
+            .config
+            .clone()
+            .unwrap_or_else(|| Path::new(image).with_extension("toml"));
         let entry = detectors.entry(cfg_path.clone()).or_insert_with(|| {
-            let cfg = FileConfig::load(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
-            let det = Detector::new(cfg.detector.clone()).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+            let cfg =
+                FileConfig::load(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+            let det = Detector::new(cfg.detector.clone())
+                .map_err(|e| format!("{}: {e}", cfg_path.display()))?;
             Ok((det, cfg))
         });
         let (det, cfg) = match entry {
@@ -141,8 +155,14 @@ fn main() -> ExitCode {
         match &result {
             Ok(Some(d)) => println!("{}", found_json(image, d, elapsed_ms)),
             Ok(None) => {
-                let reason = det_ref.not_found_reason().map_or("not found".to_string(), |r| r.to_string());
-                println!("{{\"image\": {}, \"found\": false, \"reason\": {}}}", js(image), js(&reason));
+                let reason = det_ref
+                    .not_found_reason()
+                    .map_or("not found".to_string(), |r| r.to_string());
+                println!(
+                    "{{\"image\": {}, \"found\": false, \"reason\": {}}}",
+                    js(image),
+                    js(&reason)
+                );
             }
             Err(e) => {
                 eprintln!("error: {image}: {e} (config {})", cfg_path.display());
@@ -153,7 +173,9 @@ fn main() -> ExitCode {
         if let Some(dir) = &args.overlay {
             let detection = result.ok().flatten();
             let out = overlay(&img, det_ref, cfg, detection.as_ref());
-            let stem = Path::new(image).file_stem().map_or("image".into(), |s| s.to_string_lossy().into_owned());
+            let stem = Path::new(image)
+                .file_stem()
+                .map_or("image".into(), |s| s.to_string_lossy().into_owned());
             let path = dir.join(format!("{stem}.png"));
             if let Err(e) = out.save(&path) {
                 eprintln!("error: {}: cannot write overlay: {e}", path.display());
@@ -188,7 +210,12 @@ fn overlay(img: &RgbImage, det: &Detector, cfg: &FileConfig, d: Option<&Detectio
     if let Ok(pred) = cfg.detector.pattern.predict(k, &cfg.pose) {
         if let Some(p0) = pred.first() {
             for p in &pred {
-                draw_line_segment_mut(&mut out, (p0.x as f32, p0.y as f32), (p.x as f32, p.y as f32), BLUE);
+                draw_line_segment_mut(
+                    &mut out,
+                    (p0.x as f32, p0.y as f32),
+                    (p.x as f32, p.y as f32),
+                    BLUE,
+                );
                 draw_cross_mut(&mut out, BLUE, p.x.round() as i32, p.y.round() as i32);
             }
         }
@@ -196,7 +223,12 @@ fn overlay(img: &RgbImage, det: &Detector, cfg: &FileConfig, d: Option<&Detectio
     let text = match d {
         Some(d) => {
             for p in d.markers_px().iter().flatten() {
-                draw_hollow_circle_mut(&mut out, (p[0].round() as i32, p[1].round() as i32), 12, GREEN);
+                draw_hollow_circle_mut(
+                    &mut out,
+                    (p[0].round() as i32, p[1].round() as i32),
+                    12,
+                    GREEN,
+                );
             }
             let (x, y) = (d.rcm_px[0].round() as i32, d.rcm_px[1].round() as i32);
             for r in [16, 17, 18] {

@@ -5,7 +5,6 @@
 
 use std::error::Error;
 use std::fs;
-use std::io::BufWriter;
 use std::path::Path;
 use std::time::Instant;
 
@@ -29,7 +28,9 @@ struct Fixture {
 /// grid order (the detector must not depend on it).
 fn shuffle(spec: &mut SceneSpec) {
     const ORDER: [usize; 8] = [6, 2, 8, 1, 5, 3, 7, 4];
-    let Some(rcm) = spec.markers.first().copied() else { return };
+    let Some(rcm) = spec.markers.first().copied() else {
+        return;
+    };
     let mut out = vec![rcm];
     out.extend(ORDER.iter().filter_map(|&i| spec.markers.get(i).copied()));
     if out.len() == spec.markers.len() {
@@ -56,17 +57,29 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
     s.background = Background::Terrain { seed: 11 };
     s.noise_sigma = NOISE_MILD;
     s.seed = 1;
-    out.push(Fixture { name: "flight_14px", spec: s, found: true });
+    out.push(Fixture {
+        name: "flight_14px",
+        spec: s,
+        found: true,
+    });
 
     let mut s = SceneSpec::flight(10.0, [702.4, 331.2], 4.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 12 };
     s.seed = 2;
-    out.push(Fixture { name: "small_10px", spec: s, found: true });
+    out.push(Fixture {
+        name: "small_10px",
+        spec: s,
+        found: true,
+    });
 
     let mut s = SceneSpec::flight(14.5, [620.7, 371.2], 40.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 13 };
     s.seed = 3;
-    out.push(Fixture { name: "rolled_40deg", spec: s, found: true });
+    out.push(Fixture {
+        name: "rolled_40deg",
+        spec: s,
+        found: true,
+    });
 
     let rcm = [655.2, 340.8];
     let mut s = SceneSpec::flight(14.5, rcm, -10.0, 15.0, 60.0)?;
@@ -75,13 +88,21 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
     s.clutter = Some(clutter(41, Some((rcm, 75.0))));
     s.seed = 4;
     shuffle(&mut s);
-    out.push(Fixture { name: "clutter", spec: s, found: true });
+    out.push(Fixture {
+        name: "clutter",
+        spec: s,
+        found: true,
+    });
 
     let mut s = SceneSpec::flight(14.5, [300.0, 500.0], 0.0, 30.0, 20.0)?;
     s.background = Background::Terrain { seed: 15 };
     s.seed = 5;
     shuffle(&mut s);
-    out.push(Fixture { name: "tilted_30deg", spec: s, found: true });
+    out.push(Fixture {
+        name: "tilted_30deg",
+        spec: s,
+        found: true,
+    });
 
     let mut s = SceneSpec::flight(14.5, [639.5, 359.5], 0.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 16 };
@@ -90,14 +111,22 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
         m.visible = false;
     }
     s.seed = 6;
-    out.push(Fixture { name: "no_pattern", spec: s, found: false });
+    out.push(Fixture {
+        name: "no_pattern",
+        spec: s,
+        found: false,
+    });
 
     let mut s = SceneSpec::flight(12.0, [512.6, 402.1], 10.0, 0.0, 0.0)?;
     s.background = Background::Terrain { seed: 17 };
     s.lens_blur_sigma_px = 0.6;
     s.noise_sigma = 2.0;
     s.seed = 7;
-    out.push(Fixture { name: "blurred", spec: s, found: true });
+    out.push(Fixture {
+        name: "blurred",
+        spec: s,
+        found: true,
+    });
 
     Ok(out)
 }
@@ -114,7 +143,9 @@ fn triple(p: [f64; 3]) -> String {
 fn config_toml(spec: &SceneSpec) -> String {
     let k = &spec.intrinsics;
     let r = spec.pose.rotation();
-    let rows: Vec<String> = (0..3).map(|i| triple([r[(i, 0)], r[(i, 1)], r[(i, 2)]])).collect();
+    let rows: Vec<String> = (0..3)
+        .map(|i| triple([r[(i, 0)], r[(i, 1)], r[(i, 2)]]))
+        .collect();
     let t = spec.pose.position();
     let markers: Vec<String> = spec.markers.iter().map(|m| triple(m.position)).collect();
     format!(
@@ -151,19 +182,34 @@ fn truth_toml(truth: &synth::Truth, found: bool) -> String {
 }
 
 fn write_png(path: &Path, img: &image::RgbImage) -> Result<(), Box<dyn Error>> {
-    let file = BufWriter::new(fs::File::create(path)?);
-    // Best compression keeps the shipped fixtures small.
-    PngEncoder::new_with_quality(file, CompressionType::Best, FilterType::Adaptive).write_image(
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::Rgb8,
-    )?;
+    // Best compression and whichever filter packs smallest keep the shipped
+    // fixtures small; the filter changes only the file, not the pixels.
+    let mut best: Option<Vec<u8>> = None;
+    for filter in [
+        FilterType::Adaptive,
+        FilterType::Paeth,
+        FilterType::Avg,
+        FilterType::Sub,
+    ] {
+        let mut bytes = Vec::new();
+        PngEncoder::new_with_quality(&mut bytes, CompressionType::Best, filter).write_image(
+            img.as_raw(),
+            img.width(),
+            img.height(),
+            image::ExtendedColorType::Rgb8,
+        )?;
+        if best.as_ref().is_none_or(|b| bytes.len() < b.len()) {
+            best = Some(bytes);
+        }
+    }
+    fs::write(path, best.unwrap_or_default())?;
     Ok(())
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let out = std::env::args().nth(1).unwrap_or_else(|| "fixtures".to_string());
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "fixtures".to_string());
     let dir = Path::new(&out);
     fs::create_dir_all(dir)?;
     for f in fixtures()? {

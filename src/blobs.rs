@@ -52,7 +52,13 @@ impl Labeller {
     /// Labels `runs` into `blobs` (cleared first). Returns the number of components
     /// found; when it exceeds `max_blobs`, `blobs` is left empty so no caller can
     /// mistake a truncated list for the whole.
-    pub(crate) fn label(&mut self, runs: &Runs, height: u32, max_blobs: usize, blobs: &mut Vec<Blob>) -> usize {
+    pub(crate) fn label(
+        &mut self,
+        runs: &Runs,
+        height: u32,
+        max_blobs: usize,
+        blobs: &mut Vec<Blob>,
+    ) -> usize {
         blobs.clear();
         let n = runs.runs.len();
         self.parent.clear();
@@ -161,7 +167,10 @@ mod tests {
                 match (c == '#', start) {
                     (true, None) => start = Some(x as u32),
                     (false, Some(s)) => {
-                        r.runs.push(Run { x0: s, x1: x as u32 });
+                        r.runs.push(Run {
+                            x0: s,
+                            x1: x as u32,
+                        });
                         start = None;
                     }
                     _ => {}
@@ -183,9 +192,16 @@ mod tests {
         // The diagonal chain ##, #, # is one blob of 4 pixels.
         let chain = blobs.iter().find(|b| b.bbox == [0, 0, 3, 2]).unwrap();
         assert_eq!(chain.area, 4);
-        assert!((chain.centroid[0] - 1.5).abs() < 1e-12 && (chain.centroid[1] - 0.75).abs() < 1e-12);
+        assert!(
+            (chain.centroid[0] - 1.5).abs() < 1e-12 && (chain.centroid[1] - 0.75).abs() < 1e-12
+        );
         let total: u32 = blobs.iter().map(|b| b.area).sum();
-        assert_eq!(total, rows.iter().map(|r| r.matches('#').count() as u32).sum::<u32>());
+        assert_eq!(
+            total,
+            rows.iter()
+                .map(|r| r.matches('#').count() as u32)
+                .sum::<u32>()
+        );
     }
 
     #[test]

@@ -61,7 +61,11 @@ impl Intrinsics {
             return Err(Error::ZeroSize { width, height });
         }
         if width > MAX_SIDE || height > MAX_SIDE {
-            return Err(Error::FrameTooLarge { width, height, max: MAX_SIDE });
+            return Err(Error::FrameTooLarge {
+                width,
+                height,
+                max: MAX_SIDE,
+            });
         }
         Ok(Self {
             width,
@@ -132,7 +136,8 @@ impl Intrinsics {
     /// Eq. (5): camera coordinates to a pixel; `None` when the point is not in front
     /// of the camera.
     pub fn project(&self, p_cam: &Vector3<f64>) -> Option<Point2<f64>> {
-        if !(p_cam.z > MIN_DEPTH_M) {
+        // NaN depth compares false and is rejected with the rest.
+        if p_cam.z.is_nan() || p_cam.z <= MIN_DEPTH_M {
             return None;
         }
         let u = self.fx * p_cam.x / p_cam.z + self.cx;
@@ -197,7 +202,8 @@ impl Pose {
         } else {
             f64::INFINITY
         };
-        if !(deviation <= ROTATION_TOLERANCE) || !((det - 1.0).abs() <= ROTATION_TOLERANCE) {
+        let proper = deviation <= ROTATION_TOLERANCE && (det - 1.0).abs() <= ROTATION_TOLERANCE;
+        if !proper {
             return Err(Error::InvalidRotation {
                 deviation,
                 determinant: det,
@@ -311,7 +317,11 @@ impl Pose {
 }
 
 /// Eq. (4)-(5) together: a world point to a pixel, `None` behind the camera.
-pub fn project(intrinsics: &Intrinsics, pose: &Pose, m_world: &Vector3<f64>) -> Option<Point2<f64>> {
+pub fn project(
+    intrinsics: &Intrinsics,
+    pose: &Pose,
+    m_world: &Vector3<f64>,
+) -> Option<Point2<f64>> {
     intrinsics.project(&pose.to_camera(m_world))
 }
 
@@ -350,7 +360,8 @@ mod tests {
     #[test]
     fn look_at_centres_target_and_rolls() {
         let k = Intrinsics::new(101, 101, 100.0, 100.0, 50.0, 50.0).unwrap();
-        let pose = Pose::look_at([0.0, 0.0, -100.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0], 0.0).unwrap();
+        let pose =
+            Pose::look_at([0.0, 0.0, -100.0], [0.0, 0.0, 0.0], [0.0, -1.0, 0.0], 0.0).unwrap();
         let c = project(&k, &pose, &Vector3::zeros()).unwrap();
         assert!((c.x - 50.0).abs() < EPS && (c.y - 50.0).abs() < EPS);
         // World +x appears to the right with "up" = world −y.
@@ -358,15 +369,24 @@ mod tests {
         assert!(r.x > 50.0 && (r.y - 50.0).abs() < EPS);
         let rolled = Pose::look_at([0.0, 0.0, -100.0], [0.0; 3], [0.0, -1.0, 0.0], 90.0).unwrap();
         let q = project(&k, &rolled, &Vector3::new(10.0, 0.0, 0.0)).unwrap();
-        assert!(q.y > 50.0 && (q.x - 50.0).abs() < 1e-6, "clockwise roll moves right to down");
+        assert!(
+            q.y > 50.0 && (q.x - 50.0).abs() < 1e-6,
+            "clockwise roll moves right to down"
+        );
     }
 
     #[test]
     fn rejects_bad_rotation() {
         let mut m = Matrix3::identity();
         m[(0, 0)] = 1.1;
-        assert!(matches!(Pose::new(m, Vector3::zeros()), Err(Error::InvalidRotation { .. })));
+        assert!(matches!(
+            Pose::new(m, Vector3::zeros()),
+            Err(Error::InvalidRotation { .. })
+        ));
         let reflect = Matrix3::new(-1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-        assert!(matches!(Pose::new(reflect, Vector3::zeros()), Err(Error::InvalidRotation { .. })));
+        assert!(matches!(
+            Pose::new(reflect, Vector3::zeros()),
+            Err(Error::InvalidRotation { .. })
+        ));
     }
 }

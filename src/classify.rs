@@ -30,7 +30,11 @@ pub struct Runs {
 impl Runs {
     /// The runs of row `y` (empty past the last row).
     pub fn row(&self, y: usize) -> &[Run] {
-        let start = if y == 0 { 0 } else { self.row_end.get(y - 1).copied().unwrap_or(0) };
+        let start = if y == 0 {
+            0
+        } else {
+            self.row_end.get(y - 1).copied().unwrap_or(0)
+        };
         let end = self.row_end.get(y).copied().unwrap_or(start);
         self.runs.get(start as usize..end as usize).unwrap_or(&[])
     }
@@ -155,10 +159,11 @@ impl Classifier {
             }
             let mut x0 = 0u32;
             let mut open: Option<u32> = None;
-            for (chunk, (mxc, fc)) in row
-                .chunks(CHUNK * BPP)
-                .zip(self.win_max.chunks(CHUNK * BPP).zip(self.flag.chunks(CHUNK * BPP)))
-            {
+            for (chunk, (mxc, fc)) in row.chunks(CHUNK * BPP).zip(
+                self.win_max
+                    .chunks(CHUNK * BPP)
+                    .zip(self.flag.chunks(CHUNK * BPP)),
+            ) {
                 let n = chunk.len() / BPP;
                 // Histogram with four interleaved counters, so repeated values do not
                 // serialise on one counter; and whether any pixel may pass.
@@ -172,7 +177,11 @@ impl Classifier {
                     sub[3][usize::from(qv[3 * BPP])] += 1;
                     any |= qf[0] | qf[BPP] | qf[2 * BPP] | qf[3 * BPP];
                 }
-                for (pv, pf) in quads_v.remainder().chunks(BPP).zip(quads_f.remainder().chunks(BPP)) {
+                for (pv, pf) in quads_v
+                    .remainder()
+                    .chunks(BPP)
+                    .zip(quads_f.remainder().chunks(BPP))
+                {
                     sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
                     any |= pf.first().copied().unwrap_or(0);
                 }
@@ -276,8 +285,20 @@ fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize
         let is_r = r8 == max8;
         let is_g = !is_r & (g8 == max8);
         // Hexcone hue times d (OpenCV's sector order: r, then g, then b).
-        let num = if is_r { g - b } else if is_g { b - r } else { r - g };
-        let base = if is_r { 0.0 } else if is_g { 2.0 } else { 4.0 };
+        let num = if is_r {
+            g - b
+        } else if is_g {
+            b - r
+        } else {
+            r - g
+        };
+        let base = if is_r {
+            0.0
+        } else if is_g {
+            2.0
+        } else {
+            4.0
+        };
         let hd0 = K * (base * d + num);
         let hd = if hd0 < 0.0 { hd0 + 6.0 * K * d } else { hd0 };
         let (lo, hi) = (h_lo * d, h_hi * d);
@@ -314,7 +335,13 @@ mod tests {
         let (w, h) = (197u32, 31u32);
         let buf = bytes((w * h * 3) as usize, 7);
         let frame = Frame::rgb8(&buf, w, h, w as usize * 3).unwrap();
-        for preset in [Preset::Red, Preset::Green, Preset::Blue, Preset::Yellow, Preset::Magenta] {
+        for preset in [
+            Preset::Red,
+            Preset::Green,
+            Preset::Blue,
+            Preset::Yellow,
+            Preset::Magenta,
+        ] {
             let g = Gamut::preset(preset);
             let t = g.chroma_test();
             let mut cl = Classifier::default();

@@ -105,11 +105,15 @@ struct RawMatching {
 }
 
 fn in_section(section: &str, e: Error) -> Error {
-    Error::Config { message: format!("[{section}]: {e}") }
+    Error::Config {
+        message: format!("[{section}]: {e}"),
+    }
 }
 
 fn conflict(message: &str) -> Error {
-    Error::Config { message: message.to_string() }
+    Error::Config {
+        message: message.to_string(),
+    }
 }
 
 fn camera(c: &RawCamera) -> Result<Intrinsics> {
@@ -117,7 +121,9 @@ fn camera(c: &RawCamera) -> Result<Intrinsics> {
     match (c.fx, c.focal_length_mm) {
         (Some(fx), None) => {
             if c.pixel_size_mm.is_some() {
-                return Err(conflict("[camera]: `pixel_size_mm` goes with `focal_length_mm`, not `fx`"));
+                return Err(conflict(
+                    "[camera]: `pixel_size_mm` goes with `focal_length_mm`, not `fx`",
+                ));
             }
             let fy = c.fy.unwrap_or(fx);
             Intrinsics::new(
@@ -132,10 +138,14 @@ fn camera(c: &RawCamera) -> Result<Intrinsics> {
         }
         (None, Some(f)) => {
             if c.fy.is_some() {
-                return Err(conflict("[camera]: `fy` goes with `fx`, not `focal_length_mm`"));
+                return Err(conflict(
+                    "[camera]: `fy` goes with `fx`, not `focal_length_mm`",
+                ));
             }
             let Some(p) = c.pixel_size_mm else {
-                return Err(conflict("[camera]: `focal_length_mm` needs `pixel_size_mm`"));
+                return Err(conflict(
+                    "[camera]: `focal_length_mm` needs `pixel_size_mm`",
+                ));
             };
             let k = Intrinsics::from_sensor(c.width, c.height, f, p).map_err(wrap)?;
             Intrinsics::new(
@@ -148,32 +158,44 @@ fn camera(c: &RawCamera) -> Result<Intrinsics> {
             )
             .map_err(wrap)
         }
-        (Some(_), Some(_)) => Err(conflict("[camera]: give either `fx` or `focal_length_mm`, not both")),
-        (None, None) => Err(conflict("[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`)")),
+        (Some(_), Some(_)) => Err(conflict(
+            "[camera]: give either `fx` or `focal_length_mm`, not both",
+        )),
+        (None, None) => Err(conflict(
+            "[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`)",
+        )),
     }
 }
 
 fn gamut(c: Option<&RawColor>) -> Result<Gamut> {
-    let Some(c) = c else { return Ok(Gamut::default()) };
+    let Some(c) = c else {
+        return Ok(Gamut::default());
+    };
     let wrap = |e| in_section("color", e);
     match (&c.preset, c.hue_deg) {
         (Some(name), None) => {
             if c.saturation.is_some() || c.value.is_some() {
-                return Err(conflict("[color]: `preset` cannot be combined with `saturation` or `value`"));
+                return Err(conflict(
+                    "[color]: `preset` cannot be combined with `saturation` or `value`",
+                ));
             }
-            Preset::from_name(name).map(Gamut::preset).ok_or_else(|| Error::Config {
-                message: format!(
-                    "[color]: unknown `preset` \"{name}\" (one of {})",
-                    Preset::NAMES.join(", ")
-                ),
-            })
+            Preset::from_name(name)
+                .map(Gamut::preset)
+                .ok_or_else(|| Error::Config {
+                    message: format!(
+                        "[color]: unknown `preset` \"{name}\" (one of {})",
+                        Preset::NAMES.join(", ")
+                    ),
+                })
         }
         (None, Some(h)) => {
             let s = c.saturation.unwrap_or([0.4, 1.0]);
             let v = c.value.unwrap_or([0.25, 1.0]);
             Gamut::new((h[0], h[1]), (s[0], s[1]), (v[0], v[1])).map_err(wrap)
         }
-        (Some(_), Some(_)) => Err(conflict("[color]: give either `preset` or `hue_deg`, not both")),
+        (Some(_), Some(_)) => Err(conflict(
+            "[color]: give either `preset` or `hue_deg`, not both",
+        )),
         (None, None) => Err(conflict("[color]: missing `preset` or `hue_deg`")),
     }
 }
@@ -204,7 +226,11 @@ impl FileConfig {
         let pose = match (raw.pose.rotation, raw.pose.euler_deg) {
             (Some(r), None) => Pose::from_rows(r, raw.pose.position),
             (None, Some(e)) => Pose::from_euler_deg(e[0], e[1], e[2], raw.pose.position),
-            (Some(_), Some(_)) => return Err(conflict("[pose]: give either `rotation` or `euler_deg`, not both")),
+            (Some(_), Some(_)) => {
+                return Err(conflict(
+                    "[pose]: give either `rotation` or `euler_deg`, not both",
+                ))
+            }
             (None, None) => return Err(conflict("[pose]: missing `rotation` (or `euler_deg`)")),
         }
         .map_err(|e| in_section("pose", e))?;
@@ -216,7 +242,12 @@ impl FileConfig {
             .validate(pattern.len())
             .map_err(|e| in_section("matching", e))?;
         Ok(Self {
-            detector: DetectorConfig { intrinsics, pattern, gamut, matching },
+            detector: DetectorConfig {
+                intrinsics,
+                pattern,
+                gamut,
+                matching,
+            },
             pose,
         })
     }
@@ -236,8 +267,12 @@ impl FileConfig {
 /// " (line L: `text`)" for a byte span, so that type errors, whose messages do
 /// not repeat the key, still name it.
 fn span_note(text: &str, span: Option<core::ops::Range<usize>>) -> String {
-    let Some(span) = span else { return String::new() };
-    let line = text.get(..span.start).map_or(0, |t| t.matches('\n').count());
+    let Some(span) = span else {
+        return String::new();
+    };
+    let line = text
+        .get(..span.start)
+        .map_or(0, |t| t.matches('\n').count());
     let content = text.lines().nth(line).unwrap_or("").trim();
     let content: String = content.chars().take(80).collect();
     format!(" (line {}: `{content}`)", line + 1)
@@ -300,7 +335,10 @@ preset = "red"
         assert!(err(&GOOD.replace("fx = 14492.75", "fx = nan")).contains("fx"));
         assert!(err(&GOOD.replace("width = 1280", "width = \"wide\"")).contains("width"));
         assert!(err(&GOOD.replace("[pattern]", "[patter]")).contains("patter"));
-        let missing = GOOD.replace("[camera]\nwidth = 1280\nheight = 720\n", "[camera]\nheight = 720\n");
+        let missing = GOOD.replace(
+            "[camera]\nwidth = 1280\nheight = 720\n",
+            "[camera]\nheight = 720\n",
+        );
         assert!(err(&missing).contains("width"));
         assert!(err(&GOOD.replace("preset = \"red\"", "preset = \"teal\"")).contains("teal"));
         let no_pose = GOOD.replace("[pose]", "[posture]");

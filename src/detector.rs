@@ -73,7 +73,10 @@ impl fmt::Display for NotFound {
         match self {
             Self::NoValueInRange => write!(f, "no pixel value is in the equalised value range"),
             Self::TooFewBlobs { candidates, needed } => {
-                write!(f, "{candidates} marker-sized blobs, the pattern needs {needed}")
+                write!(
+                    f,
+                    "{candidates} marker-sized blobs, the pattern needs {needed}"
+                )
             }
             Self::TooManyBlobs { count, limit } => {
                 write!(f, "gave up: {count} blobs exceed the limit of {limit}")
@@ -185,7 +188,10 @@ impl Detector {
     /// the predicted marker side in pixels.
     fn predict(&mut self, pose: &Pose) -> Result<f64> {
         let k = self.config.intrinsics;
-        let rcm_depth = self.config.pattern.predict_into(&k, pose, &mut self.predicted)?;
+        let rcm_depth = self
+            .config
+            .pattern
+            .predict_into(&k, pose, &mut self.predicted)?;
         Ok(0.5 * (k.fx() + k.fy()) * self.config.pattern.marker_size_m() / rcm_depth)
     }
 
@@ -226,7 +232,9 @@ impl Detector {
         self.blobs.clear();
         let limit = self.config.matching.max_blobs;
         let rows = u32::try_from(self.runs.rows()).unwrap_or(u32::MAX);
-        let count = self.labeller.label(&self.runs, rows, limit, &mut self.blobs);
+        let count = self
+            .labeller
+            .label(&self.runs, rows, limit, &mut self.blobs);
         if count > limit {
             self.reason = Some(NotFound::TooManyBlobs { count, limit });
             return false;
@@ -248,7 +256,13 @@ impl Detector {
             tree: self.config.pattern.tree(),
             marker_area_px: side_px * side_px,
         };
-        let m = self.matcher.run(&self.blobs, &pred, &self.config.matching, k.width(), k.height());
+        let m = self.matcher.run(
+            &self.blobs,
+            &pred,
+            &self.config.matching,
+            k.width(),
+            k.height(),
+        );
         let n = self.config.pattern.len();
         let candidates = self.matcher.candidates().len();
         let Some(m) = m else {

@@ -18,7 +18,9 @@ pub fn angles_deg(k: &Intrinsics, pixel: [f64; 2]) -> (f64, f64) {
 /// along that direction, and the focal length `focal_mm`:
 /// `atan(d · (S / I) / L)`, in degrees.
 pub fn angle_from_sensor_deg(d_px: f64, sensor_mm: f64, image_px: f64, focal_mm: f64) -> f64 {
-    (d_px * (sensor_mm / image_px) / focal_mm).atan().to_degrees()
+    (d_px * (sensor_mm / image_px) / focal_mm)
+        .atan()
+        .to_degrees()
 }
 
 /// Eq. (7)-(8) in sensor form for a pixel: (azimuth, elevation) in degrees, given
@@ -65,7 +67,12 @@ mod tests {
     fn two_forms_agree() {
         let (f_mm, p_mm) = (50.0, 0.00345);
         let k = Intrinsics::from_sensor(1280, 720, f_mm, p_mm).unwrap();
-        for &px in &[[0.0, 0.0], [1279.0, 719.0], [639.5, 359.5], [100.25, 600.75]] {
+        for &px in &[
+            [0.0, 0.0],
+            [1279.0, 719.0],
+            [639.5, 359.5],
+            [100.25, 600.75],
+        ] {
             let a = angles_deg(&k, px);
             let b = angles_from_sensor_deg(px, (1280, 720), p_mm, f_mm);
             assert!((a.0 - b.0).abs() < FORMS_AGREE_DEG && (a.1 - b.1).abs() < FORMS_AGREE_DEG);

@@ -19,7 +19,9 @@ pub enum Error {
         height: u32,
     },
     /// A frame whose size differs from the size the detector was configured for.
-    #[error("frame is {frame_width}x{frame_height} but the camera is {camera_width}x{camera_height}")]
+    #[error(
+        "frame is {frame_width}x{frame_height} but the camera is {camera_width}x{camera_height}"
+    )]
     FrameSizeMismatch {
         /// Frame width.
         frame_width: u32,

@@ -63,22 +63,42 @@ impl<'a> Frame<'a> {
             return Err(Error::ZeroSize { width, height });
         }
         if width > MAX_SIDE || height > MAX_SIDE {
-            return Err(Error::FrameTooLarge { width, height, max: MAX_SIDE });
+            return Err(Error::FrameTooLarge {
+                width,
+                height,
+                max: MAX_SIDE,
+            });
         }
         // Both products fit: sides are at most 2^14 and pixels at most 4 bytes.
         let min = width as usize * format.bytes_per_pixel();
         if stride < min {
-            return Err(Error::StrideTooSmall { plane: 0, stride, min });
+            return Err(Error::StrideTooSmall {
+                plane: 0,
+                stride,
+                min,
+            });
         }
-        let needed = stride.checked_mul(height as usize).ok_or(Error::BufferTooShort {
-            plane: 0,
-            len: data.len(),
-            needed: usize::MAX,
-        })?;
+        let needed = stride
+            .checked_mul(height as usize)
+            .ok_or(Error::BufferTooShort {
+                plane: 0,
+                len: data.len(),
+                needed: usize::MAX,
+            })?;
         if data.len() < needed {
-            return Err(Error::BufferTooShort { plane: 0, len: data.len(), needed });
+            return Err(Error::BufferTooShort {
+                plane: 0,
+                len: data.len(),
+                needed,
+            });
         }
-        Ok(Self { data, width, height, stride, format })
+        Ok(Self {
+            data,
+            width,
+            height,
+            stride,
+            format,
+        })
     }
 
     /// A view of a tightly or loosely packed RGB8 frame.
@@ -143,16 +163,33 @@ mod tests {
     fn validates() {
         let buf = vec![0u8; 30];
         assert!(Frame::rgb8(&buf, 5, 2, 15).is_ok());
-        assert_eq!(Frame::rgb8(&buf, 0, 2, 15).unwrap_err(), Error::ZeroSize { width: 0, height: 2 });
+        assert_eq!(
+            Frame::rgb8(&buf, 0, 2, 15).unwrap_err(),
+            Error::ZeroSize {
+                width: 0,
+                height: 2
+            }
+        );
         assert_eq!(
             Frame::rgb8(&buf, 5, 2, 14).unwrap_err(),
-            Error::StrideTooSmall { plane: 0, stride: 14, min: 15 }
+            Error::StrideTooSmall {
+                plane: 0,
+                stride: 14,
+                min: 15
+            }
         );
         assert_eq!(
             Frame::rgb8(&buf, 5, 3, 15).unwrap_err(),
-            Error::BufferTooShort { plane: 0, len: 30, needed: 45 }
+            Error::BufferTooShort {
+                plane: 0,
+                len: 30,
+                needed: 45
+            }
         );
-        assert!(matches!(Frame::rgb8(&buf, 5, 2, usize::MAX), Err(Error::BufferTooShort { .. })));
+        assert!(matches!(
+            Frame::rgb8(&buf, 5, 2, usize::MAX),
+            Err(Error::BufferTooShort { .. })
+        ));
     }
 
     #[test]

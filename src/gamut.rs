@@ -71,7 +71,14 @@ impl Default for Gamut {
 }
 
 fn unit_range(field: &'static str, (low, high): (f64, f64)) -> Result<()> {
-    let bad = |problem| Err(Error::InvalidGamut { field, low, high, problem });
+    let bad = |problem| {
+        Err(Error::InvalidGamut {
+            field,
+            low,
+            high,
+            problem,
+        })
+    };
     if !low.is_finite() || !high.is_finite() {
         return bad("not finite");
     }
@@ -96,7 +103,14 @@ impl Gamut {
     /// inverted saturation or value range.
     pub fn new(hue_deg: (f64, f64), saturation: (f64, f64), value: (f64, f64)) -> Result<Self> {
         let (h0, h1) = hue_deg;
-        let bad = |problem| Err(Error::InvalidGamut { field: "hue_deg", low: h0, high: h1, problem });
+        let bad = |problem| {
+            Err(Error::InvalidGamut {
+                field: "hue_deg",
+                low: h0,
+                high: h1,
+                problem,
+            })
+        };
         if !h0.is_finite() || !h1.is_finite() {
             return bad("not finite");
         }
@@ -108,7 +122,11 @@ impl Gamut {
         }
         unit_range("saturation", saturation)?;
         unit_range("value", value)?;
-        Ok(Self { hue_deg, saturation, value })
+        Ok(Self {
+            hue_deg,
+            saturation,
+            value,
+        })
     }
 
     /// A named gamut (see [`Preset`]).
@@ -120,7 +138,11 @@ impl Gamut {
             Preset::Blue => (200.0, 260.0),
             Preset::Magenta => (285.0, 330.0),
         };
-        Self { hue_deg, saturation: (0.4, 1.0), value: (0.25, 1.0) }
+        Self {
+            hue_deg,
+            saturation: (0.4, 1.0),
+            value: (0.25, 1.0),
+        }
     }
 
     /// Hue range in degrees.
@@ -285,7 +307,13 @@ mod tests {
 
     #[test]
     fn integer_test_matches_float_hsv() {
-        for preset in [Preset::Red, Preset::Green, Preset::Blue, Preset::Yellow, Preset::Magenta] {
+        for preset in [
+            Preset::Red,
+            Preset::Green,
+            Preset::Blue,
+            Preset::Yellow,
+            Preset::Magenta,
+        ] {
             let g = Gamut::preset(preset);
             let t = g.chroma_test();
             let (h0, h1) = g.hue_deg();
@@ -303,9 +331,17 @@ mod tests {
                         {
                             continue;
                         }
-                        let hue_in = if h0 > h1 { h >= h0 || h <= h1 } else { h >= h0 && h <= h1 };
+                        let hue_in = if h0 > h1 {
+                            h >= h0 || h <= h1
+                        } else {
+                            h >= h0 && h <= h1
+                        };
                         let want = hue_in && s >= s0 && s <= s1;
-                        assert_eq!(t.accepts(r, gg, b), want, "{preset:?} rgb {r} {gg} {b}: h {h} s {s}");
+                        assert_eq!(
+                            t.accepts(r, gg, b),
+                            want,
+                            "{preset:?} rgb {r} {gg} {b}: h {h} s {s}"
+                        );
                         compared += 1;
                     }
                 }

@@ -45,7 +45,13 @@ impl MatchParams {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the field.
     pub fn validate(&self, markers: usize) -> Result<()> {
-        let bad = |field, value: f64, expected| Err(Error::InvalidParameter { field, value, expected });
+        let bad = |field, value: f64, expected| {
+            Err(Error::InvalidParameter {
+                field,
+                value,
+                expected,
+            })
+        };
         if !(self.gate_fraction > 0.0 && self.gate_fraction <= 0.5) {
             return bad("gate_fraction", self.gate_fraction, "in (0, 0.5]");
         }
@@ -57,7 +63,11 @@ impl MatchParams {
             return bad("area_ratio high", hi, "finite and above the low bound");
         }
         if self.max_missing + 2 > markers {
-            return bad("max_missing", self.max_missing as f64, "at most the marker count minus 2");
+            return bad(
+                "max_missing",
+                self.max_missing as f64,
+                "at most the marker count minus 2",
+            );
         }
         if self.max_blobs == 0 || self.max_blobs > MAX_BLOBS_LIMIT {
             return bad("max_blobs", self.max_blobs as f64, "in 1..=4194304");
@@ -148,7 +158,13 @@ impl Grid {
     }
 
     /// Nearest candidate within `radius` of `p` that is not in `used`.
-    fn nearest(&self, blobs: &[Blob], p: Point2<f64>, radius: f64, used: &[u32]) -> Option<(u32, f64)> {
+    fn nearest(
+        &self,
+        blobs: &[Blob],
+        p: Point2<f64>,
+        radius: f64,
+        used: &[u32],
+    ) -> Option<(u32, f64)> {
         if !(p.x.is_finite() && p.y.is_finite()) {
             return None;
         }
@@ -167,7 +183,9 @@ impl Grid {
                     self.start.get(k + 1).copied().unwrap_or(0) as usize,
                 );
                 for &i in self.items.get(s..e).unwrap_or(&[]) {
-                    let Some(b) = blobs.get(i as usize) else { continue };
+                    let Some(b) = blobs.get(i as usize) else {
+                        continue;
+                    };
                     let (dx, dy) = (b.centroid[0] - p.x, b.centroid[1] - p.y);
                     let d2 = dx * dx + dy * dy;
                     // Ties go to the lower blob index, so the result does not depend
@@ -235,7 +253,9 @@ impl Matcher {
         let mut edge = [nalgebra::Vector2::zeros(); MAX_MARKERS];
         let mut shortest = f64::INFINITY;
         for &(c, p) in pred.tree {
-            if let (Some(pc), Some(pp), Some(e)) = (pred.pixels.get(c), pred.pixels.get(p), edge.get_mut(c)) {
+            if let (Some(pc), Some(pp), Some(e)) =
+                (pred.pixels.get(c), pred.pixels.get(p), edge.get_mut(c))
+            {
                 *e = pc - pp;
                 shortest = shortest.min(e.norm());
             }
@@ -250,7 +270,9 @@ impl Matcher {
         let mut used = [0u32; MAX_MARKERS];
         let mut pos = [Point2::origin(); MAX_MARKERS];
         for &c in &self.cands {
-            let Some(rcm) = blobs.get(c as usize) else { continue };
+            let Some(rcm) = blobs.get(c as usize) else {
+                continue;
+            };
             let mut m = Match {
                 rcm_blob: c as usize,
                 blob: [None; MAX_MARKERS],
@@ -271,9 +293,14 @@ impl Matcher {
                     break;
                 };
                 let p = pp + e;
-                match self.grid.nearest(blobs, p, radius, used.get(..n_used).unwrap_or(&[])) {
+                match self
+                    .grid
+                    .nearest(blobs, p, radius, used.get(..n_used).unwrap_or(&[]))
+                {
                     Some((i, d)) => {
-                        let Some(b) = blobs.get(i as usize) else { continue };
+                        let Some(b) = blobs.get(i as usize) else {
+                            continue;
+                        };
                         if let Some(s) = pos.get_mut(child) {
                             *s = Point2::new(b.centroid[0], b.centroid[1]);
                         }
@@ -312,4 +339,3 @@ impl Matcher {
         best
     }
 }
-

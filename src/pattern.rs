@@ -40,26 +40,40 @@ impl Pattern {
     /// positive.
     pub fn new(markers: &[[f64; 3]], marker_size_m: f64) -> Result<Self> {
         if markers.len() < MIN_MARKERS {
-            return Err(Error::TooFewMarkers { count: markers.len(), min: MIN_MARKERS });
+            return Err(Error::TooFewMarkers {
+                count: markers.len(),
+                min: MIN_MARKERS,
+            });
         }
         if markers.len() > MAX_MARKERS {
-            return Err(Error::TooManyMarkers { count: markers.len(), max: MAX_MARKERS });
+            return Err(Error::TooManyMarkers {
+                count: markers.len(),
+                max: MAX_MARKERS,
+            });
         }
         if !(marker_size_m.is_finite() && marker_size_m > 0.0) {
-            return Err(Error::InvalidMarkerSize { value: marker_size_m });
+            return Err(Error::InvalidMarkerSize {
+                value: marker_size_m,
+            });
         }
         let pts: Vec<Vector3<f64>> = markers.iter().map(|m| Vector3::from(*m)).collect();
         for p in &pts {
             for &c in p.iter() {
                 if !c.is_finite() {
-                    return Err(Error::NonFinite { field: "marker position", value: c });
+                    return Err(Error::NonFinite {
+                        field: "marker position",
+                        value: c,
+                    });
                 }
             }
         }
         for (i, a) in pts.iter().enumerate() {
             for (j, b) in pts.iter().enumerate().skip(i + 1) {
                 if (a - b).norm() < DUPLICATE_DISTANCE_M {
-                    return Err(Error::DuplicateMarker { first: i, second: j });
+                    return Err(Error::DuplicateMarker {
+                        first: i,
+                        second: j,
+                    });
                 }
             }
         }
@@ -75,7 +89,12 @@ impl Pattern {
         order.insert(0, 0);
         let canon: Vec<Vector3<f64>> = order.iter().map(|&i| pts[i]).collect();
         let tree = spanning_tree(&canon);
-        Ok(Self { markers: pts, marker_size_m, order, tree })
+        Ok(Self {
+            markers: pts,
+            marker_size_m,
+            order,
+            tree,
+        })
     }
 
     /// The 3×3 grid of the paper's Fig. 4 in the world z = 0 plane: RCM at the
@@ -134,13 +153,20 @@ impl Pattern {
         out.clear();
         let mut rcm_depth = 0.0;
         for (k, &i) in self.order.iter().enumerate() {
-            let Some(m) = self.markers.get(i) else { continue };
+            let Some(m) = self.markers.get(i) else {
+                continue;
+            };
             let c = pose.to_camera(m);
             let px = intrinsics.project(&c);
             match px {
                 Some(p) => out.push(p),
                 None if k == 0 => return Err(Error::RcmBehindCamera { depth_m: c.z }),
-                None => return Err(Error::MarkerBehindCamera { index: i, depth_m: c.z }),
+                None => {
+                    return Err(Error::MarkerBehindCamera {
+                        index: i,
+                        depth_m: c.z,
+                    })
+                }
             }
             if k == 0 {
                 rcm_depth = c.z;
@@ -222,10 +248,16 @@ mod tests {
 
     #[test]
     fn rejects_bad_patterns() {
-        assert!(matches!(Pattern::new(&[[0.0; 3], [1.0, 0.0, 0.0]], 1.0), Err(Error::TooFewMarkers { count: 2, .. })));
+        assert!(matches!(
+            Pattern::new(&[[0.0; 3], [1.0, 0.0, 0.0]], 1.0),
+            Err(Error::TooFewMarkers { count: 2, .. })
+        ));
         assert!(matches!(
             Pattern::new(&[[0.0; 3], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], 1.0),
-            Err(Error::DuplicateMarker { first: 1, second: 2 })
+            Err(Error::DuplicateMarker {
+                first: 1,
+                second: 2
+            })
         ));
         assert!(matches!(
             Pattern::new(&[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], 0.0),

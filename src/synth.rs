@@ -22,8 +22,8 @@ use crate::pattern::Pattern;
 pub const MARKER_RED: [u8; 3] = [225, 35, 40];
 
 /// Largest image side for which [`render`] accepts a square frame: the frame's
-/// area may be at most `MAX_RENDER_SIDE²` pixels, which bounds the working buffer
-/// (12 bytes per pixel, 805 MB at the limit).
+/// area may be at most `MAX_RENDER_SIDE²` pixels, which bounds the working buffers
+/// (12 bytes per pixel per working buffer, 805 MB at the limit).
 pub const MAX_RENDER_SIDE: u32 = 8192;
 
 /// Most markers one scene may draw; bounds the work per frame.
@@ -228,7 +228,11 @@ impl SceneSpec {
         }
         let k = Intrinsics::from_sensor(1280, 720, 50.0, 0.00345)?;
         let pattern = Pattern::grid3x3(FLIGHT_MARKER_SIZE_M, FLIGHT_PITCH_M)?;
-        let rcm = pattern.markers().first().copied().unwrap_or_else(Vector3::zeros);
+        let rcm = pattern
+            .markers()
+            .first()
+            .copied()
+            .unwrap_or_else(Vector3::zeros);
 
         let a = tilt_axis_deg.to_radians();
         let axis = Unit::new_normalize(Vector3::new(a.cos(), a.sin(), 0.0));
@@ -245,7 +249,8 @@ impl SceneSpec {
         let position = rcm + view * dist;
         let base = Pose::look_at(position.into(), rcm.into(), up.into(), roll_deg)?;
         // `base` sends the RCM to the optical axis; turn the axis onto the ray.
-        let turn = Rotation3::rotation_between(&Vector3::z(), &ray).unwrap_or_else(Rotation3::identity);
+        let turn =
+            Rotation3::rotation_between(&Vector3::z(), &ray).unwrap_or_else(Rotation3::identity);
         let pose = Pose::new(turn.matrix() * base.rotation(), position)?;
 
         let markers = pattern
@@ -284,11 +289,21 @@ fn finite(field: &'static str, value: f64) -> Result<f64> {
     }
 }
 
-fn in_range(field: &'static str, value: f64, lo: f64, hi: f64, expected: &'static str) -> Result<f64> {
+fn in_range(
+    field: &'static str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    expected: &'static str,
+) -> Result<f64> {
     if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(value)
     } else {
-        Err(Error::InvalidParameter { field, value, expected })
+        Err(Error::InvalidParameter {
+            field,
+            value,
+            expected,
+        })
     }
 }
 
@@ -357,7 +372,9 @@ fn validate(spec: &SceneSpec) -> Result<()> {
         }
     }
     if !(spec.marker_size_m.is_finite() && spec.marker_size_m > 0.0) {
-        return Err(Error::InvalidMarkerSize { value: spec.marker_size_m });
+        return Err(Error::InvalidMarkerSize {
+            value: spec.marker_size_m,
+        });
     }
     for &c in spec.plane_axes.0.iter().chain(spec.plane_axes.1.iter()) {
         finite("plane_axes", c)?;
@@ -366,21 +383,42 @@ fn validate(spec: &SceneSpec) -> Result<()> {
     if let Some(c) = &spec.clutter {
         validate_clutter(c)?;
     }
-    in_range("lens_blur_sigma_px", spec.lens_blur_sigma_px, 0.0, MAX_BLUR_SIGMA_PX, "0 ≤ σ ≤ MAX_BLUR_SIGMA_PX")?;
+    in_range(
+        "lens_blur_sigma_px",
+        spec.lens_blur_sigma_px,
+        0.0,
+        MAX_BLUR_SIGMA_PX,
+        "0 ≤ σ ≤ MAX_BLUR_SIGMA_PX",
+    )?;
     if let Some(mb) = &spec.motion_blur {
-        in_range("motion_blur.length_px", mb.length_px, 0.0, MAX_MOTION_BLUR_PX, "0 ≤ length ≤ MAX_MOTION_BLUR_PX")?;
+        in_range(
+            "motion_blur.length_px",
+            mb.length_px,
+            0.0,
+            MAX_MOTION_BLUR_PX,
+            "0 ≤ length ≤ MAX_MOTION_BLUR_PX",
+        )?;
         finite("motion_blur.angle_deg", mb.angle_deg)?;
     }
     in_range("noise_sigma", spec.noise_sigma, 0.0, 255.0, "0 ≤ σ ≤ 255")?;
     in_range("gain", spec.gain, 0.0, 255.0, "0 ≤ gain ≤ 255")?;
     if let Some(q) = spec.jpeg_quality {
-        in_range("jpeg_quality", f64::from(q), 1.0, 100.0, "1 ≤ quality ≤ 100")?;
+        in_range(
+            "jpeg_quality",
+            f64::from(q),
+            1.0,
+            100.0,
+            "1 ≤ quality ≤ 100",
+        )?;
     }
     Ok(())
 }
 
 fn validate_clutter(c: &Clutter) -> Result<()> {
-    for (field, n) in [("clutter.count", c.count), ("clutter.large_objects", c.large_objects)] {
+    for (field, n) in [
+        ("clutter.count", c.count),
+        ("clutter.large_objects", c.large_objects),
+    ] {
         if n > MAX_CLUTTER {
             return Err(Error::InvalidParameter {
                 field,
@@ -390,8 +428,20 @@ fn validate_clutter(c: &Clutter) -> Result<()> {
         }
     }
     let (lo, hi) = c.size_px;
-    in_range("clutter.size_px", lo, f64::MIN_POSITIVE, MAX_CLUTTER_SIZE_PX, "0 < min ≤ max ≤ MAX_CLUTTER_SIZE_PX")?;
-    in_range("clutter.size_px", hi, lo, MAX_CLUTTER_SIZE_PX, "0 < min ≤ max ≤ MAX_CLUTTER_SIZE_PX")?;
+    in_range(
+        "clutter.size_px",
+        lo,
+        f64::MIN_POSITIVE,
+        MAX_CLUTTER_SIZE_PX,
+        "0 < min ≤ max ≤ MAX_CLUTTER_SIZE_PX",
+    )?;
+    in_range(
+        "clutter.size_px",
+        hi,
+        lo,
+        MAX_CLUTTER_SIZE_PX,
+        "0 < min ≤ max ≤ MAX_CLUTTER_SIZE_PX",
+    )?;
     let ink = c.count as f64 * hi * hi;
     if ink > MAX_CLUTTER_AREA_PX2 {
         return Err(Error::InvalidParameter {
@@ -403,7 +453,13 @@ fn validate_clutter(c: &Clutter) -> Result<()> {
     if let Some((centre, radius)) = c.keep_out {
         finite("clutter.keep_out", centre[0])?;
         finite("clutter.keep_out", centre[1])?;
-        in_range("clutter.keep_out radius", radius, 0.0, f64::MAX, "finite and ≥ 0")?;
+        in_range(
+            "clutter.keep_out radius",
+            radius,
+            0.0,
+            f64::MAX,
+            "finite and ≥ 0",
+        )?;
     }
     Ok(())
 }
@@ -443,7 +499,10 @@ fn truth(spec: &SceneSpec) -> Result<Truth> {
         let p = k.project(&c).ok_or(if i == 0 {
             Error::RcmBehindCamera { depth_m: c.z }
         } else {
-            Error::MarkerBehindCamera { index: i, depth_m: c.z }
+            Error::MarkerBehindCamera {
+                index: i,
+                depth_m: c.z,
+            }
         })?;
         if i == 0 {
             rcm_depth = c.z;
@@ -534,7 +593,13 @@ fn coord(p: &Pt, axis: Axis) -> f64 {
 /// `coord ≤ bound` (`below`) or `coord ≥ bound`.
 fn clip(input: &[Pt], out: &mut Vec<Pt>, axis: Axis, bound: f64, below: bool) {
     out.clear();
-    let inside = |p: &Pt| if below { coord(p, axis) <= bound } else { coord(p, axis) >= bound };
+    let inside = |p: &Pt| {
+        if below {
+            coord(p, axis) <= bound
+        } else {
+            coord(p, axis) >= bound
+        }
+    };
     let Some(&last) = input.last() else { return };
     let mut prev = last;
     for &cur in input {
@@ -578,8 +643,14 @@ fn area(poly: &[Pt]) -> f64 {
 
 /// Calls `f(u, v, coverage)` for every pixel of a `width × height` frame that a
 /// convex polygon covers, with the exact covered fraction of the pixel square.
-fn for_each_coverage(poly: &[Pt], width: usize, height: usize, mut f: impl FnMut(usize, usize, f64)) {
-    if poly.len() < 3 || width == 0 || height == 0 || !poly.iter().flatten().all(|c| c.is_finite()) {
+fn for_each_coverage(
+    poly: &[Pt],
+    width: usize,
+    height: usize,
+    mut f: impl FnMut(usize, usize, f64),
+) {
+    if poly.len() < 3 || width == 0 || height == 0 || !poly.iter().flatten().all(|c| c.is_finite())
+    {
         return;
     }
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -601,7 +672,11 @@ fn for_each_coverage(poly: &[Pt], width: usize, height: usize, mut f: impl FnMut
         if strip.len() < 3 {
             continue;
         }
-        let (sl, sh) = strip.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[0]), h.max(p[0])));
+        let (sl, sh) = strip
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                (l.min(p[0]), h.max(p[0]))
+            });
         if sh < -0.5 || sl > wf + 0.5 {
             continue;
         }
@@ -662,22 +737,32 @@ impl Frame {
         if row_len == 0 {
             return;
         }
-        self.data.par_chunks_mut(row_len).enumerate().for_each(|(y, row)| {
-            // One stream per row keeps the result independent of thread count.
-            let mut rng = SplitMix64::new(hash2(seed, y as i64, 0x6e6f697365));
-            for p in row.iter_mut() {
-                *p *= g;
-                if sigma > 0.0 {
-                    *p += (sigma * rng.normal()) as f32;
+        self.data
+            .par_chunks_mut(row_len)
+            .enumerate()
+            .for_each(|(y, row)| {
+                // One stream per row keeps the result independent of thread count.
+                let mut rng = SplitMix64::new(hash2(seed, y as i64, 0x6e6f697365));
+                for p in row.iter_mut() {
+                    *p *= g;
+                    if sigma > 0.0 {
+                        *p += (sigma * rng.normal()) as f32;
+                    }
                 }
-            }
-        });
+            });
     }
 
     fn quantise(&self) -> Result<RgbImage> {
-        let bytes: Vec<u8> = self.data.iter().map(|&x| x.round().clamp(0.0, 255.0) as u8).collect();
+        let bytes: Vec<u8> = self
+            .data
+            .iter()
+            .map(|&x| x.round().clamp(0.0, 255.0) as u8)
+            .collect();
         let (w, h) = (self.width as u32, self.height as u32);
-        RgbImage::from_raw(w, h, bytes).ok_or(Error::ZeroSize { width: w, height: h })
+        RgbImage::from_raw(w, h, bytes).ok_or(Error::ZeroSize {
+            width: w,
+            height: h,
+        })
     }
 
     /// Bilinear sample of channel `c` at (x, y), clamped to the frame.
@@ -687,7 +772,12 @@ impl Frame {
         let (x0, y0) = (x.floor() as usize, y.floor() as usize);
         let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-        let at = |xx: usize, yy: usize| self.data.get((yy * self.width + xx) * 3 + c).copied().unwrap_or(0.0);
+        let at = |xx: usize, yy: usize| {
+            self.data
+                .get((yy * self.width + xx) * 3 + c)
+                .copied()
+                .unwrap_or(0.0)
+        };
         let top = at(x0, y0) + fx * (at(x1, y0) - at(x0, y0));
         let bot = at(x0, y1) + fx * (at(x1, y1) - at(x0, y1));
         top + fy * (bot - top)
@@ -699,7 +789,11 @@ impl Frame {
 /// included), clamping at the border.
 fn motion_blur(src: &Frame, length: f64, angle_deg: f64) -> Frame {
     if length.is_nan() || length <= 0.0 || src.width == 0 || src.height == 0 {
-        return Frame { width: src.width, height: src.height, data: src.data.clone() };
+        return Frame {
+            width: src.width,
+            height: src.height,
+            data: src.data.clone(),
+        };
     }
     let n = ((4.0 * length).ceil() as usize).max(1);
     let (s, c) = angle_deg.to_radians().sin_cos();
@@ -712,14 +806,20 @@ fn motion_blur(src: &Frame, length: f64, angle_deg: f64) -> Frame {
     let inv = 1.0 / n as f32;
     let mut out = Frame::new(src.width, src.height);
     let w = src.width;
-    out.data.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
-        for (x, px) in row.chunks_exact_mut(3).enumerate() {
-            for (ch, p) in px.iter_mut().enumerate() {
-                let sum: f32 = offsets.iter().map(|&(dx, dy)| src.bilinear(x as f64 + dx, y as f64 + dy, ch)).sum();
-                *p = sum * inv;
+    out.data
+        .par_chunks_mut(w * 3)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.chunks_exact_mut(3).enumerate() {
+                for (ch, p) in px.iter_mut().enumerate() {
+                    let sum: f32 = offsets
+                        .iter()
+                        .map(|&(dx, dy)| src.bilinear(x as f64 + dx, y as f64 + dy, ch))
+                        .sum();
+                    *p = sum * inv;
+                }
             }
-        }
-    });
+        });
     out
 }
 
@@ -727,7 +827,11 @@ fn motion_blur(src: &Frame, length: f64, angle_deg: f64) -> Frame {
 fn gaussian_blur(src: &Frame, sigma: f64) -> Frame {
     let (w, h) = (src.width, src.height);
     if w == 0 || h == 0 {
-        return Frame { width: w, height: h, data: src.data.clone() };
+        return Frame {
+            width: w,
+            height: h,
+            data: src.data.clone(),
+        };
     }
     let r = (3.0 * sigma).ceil().max(1.0) as usize;
     let mut kernel: Vec<f32> = (0..=2 * r)
@@ -760,16 +864,19 @@ fn gaussian_blur(src: &Frame, sigma: f64) -> Frame {
             }
         });
     let mut out = Frame::new(w, h);
-    out.data.par_chunks_mut(row_len).enumerate().for_each(|(y, dst)| {
-        for (i, &kv) in kernel.iter().enumerate() {
-            let yi = (y + i).saturating_sub(r).min(h - 1);
-            if let Some(srow) = tmp.data.get(yi * row_len..(yi + 1) * row_len) {
-                for (d, s) in dst.iter_mut().zip(srow) {
-                    *d += kv * s;
+    out.data
+        .par_chunks_mut(row_len)
+        .enumerate()
+        .for_each(|(y, dst)| {
+            for (i, &kv) in kernel.iter().enumerate() {
+                let yi = (y + i).saturating_sub(r).min(h - 1);
+                if let Some(srow) = tmp.data.get(yi * row_len..(yi + 1) * row_len) {
+                    for (d, s) in dst.iter_mut().zip(srow) {
+                        *d += kv * s;
+                    }
                 }
             }
-        }
-    });
+        });
     out
 }
 
@@ -783,7 +890,11 @@ fn jpeg_round_trip(image: &RgbImage, quality: u8) -> Result<RgbImage> {
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality)
         .encode_image(image)
         .map_err(bad)?;
-    Ok(image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg).map_err(bad)?.to_rgb8())
+    Ok(
+        image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
+            .map_err(bad)?
+            .to_rgb8(),
+    )
 }
 
 // ---------------------------------------------------------------------------
@@ -793,7 +904,8 @@ fn paint_clutter(frame: &mut Frame, c: &Clutter) {
     let mut rng = SplitMix64::new(c.seed);
     let (w, h) = (frame.width as f64, frame.height as f64);
     let base = to_f32(c.rgb);
-    let jobs = std::iter::repeat_n(false, c.count).chain(std::iter::repeat_n(true, c.large_objects));
+    let jobs =
+        std::iter::repeat_n(false, c.count).chain(std::iter::repeat_n(true, c.large_objects));
     for large in jobs {
         let (lo, hi) = if large { LARGE_OBJECT_PX } else { c.size_px };
         let size = rng.range(lo, hi);
@@ -806,7 +918,9 @@ fn paint_clutter(frame: &mut Frame, c: &Clutter) {
         let mut centre = None;
         for _ in 0..PLACEMENT_ATTEMPTS {
             let p = [rng.range(0.0, w), rng.range(0.0, h)];
-            let clear = c.keep_out.is_none_or(|(k, r)| ((p[0] - k[0]).powi(2) + (p[1] - k[1]).powi(2)).sqrt() >= r + reach);
+            let clear = c.keep_out.is_none_or(|(k, r)| {
+                ((p[0] - k[0]).powi(2) + (p[1] - k[1]).powi(2)).sqrt() >= r + reach
+            });
             if clear {
                 centre = Some(p);
                 break;
@@ -827,7 +941,10 @@ fn paint_clutter(frame: &mut Frame, c: &Clutter) {
                 .collect(),
         };
         let (s, co) = angle.sin_cos();
-        let poly: Vec<Pt> = local.iter().map(|&(x, y)| [p[0] + co * x - s * y, p[1] + s * x + co * y]).collect();
+        let poly: Vec<Pt> = local
+            .iter()
+            .map(|&(x, y)| [p[0] + co * x - s * y, p[1] + s * x + co * y])
+            .collect();
         frame.paint_polygon(&poly, base.map(|v| (v * shade).min(255.0)));
     }
 }
@@ -875,7 +992,9 @@ fn mix(mut z: u64) -> u64 {
 
 /// A hash of a seed and two integers, for lattice values and per-cell choices.
 fn hash2(seed: u64, i: i64, j: i64) -> u64 {
-    mix(seed ^ mix((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)))
+    mix(seed
+        ^ mix((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)))
 }
 
 fn unit(h: u64) -> f64 {
@@ -919,8 +1038,15 @@ mod terrain {
             // One spare node each side so that warped coordinates stay on it.
             let nx = (width as f64 / cell).ceil() as usize + 3;
             let ny = (height as f64 / cell).ceil() as usize + 3;
-            let vals = (0..nx * ny).map(|_| (2.0 * rng.next_f64() - 1.0) as f32).collect();
-            Self { nx, ny, inv_cell: 1.0 / cell, vals }
+            let vals = (0..nx * ny)
+                .map(|_| (2.0 * rng.next_f64() - 1.0) as f32)
+                .collect();
+            Self {
+                nx,
+                ny,
+                inv_cell: 1.0 / cell,
+                vals,
+            }
         }
 
         /// Noise in [−1, 1] at pixel (x, y).
@@ -950,7 +1076,7 @@ mod terrain {
         warp: (Lattice, Lattice),
         wood: Lattice,
         tone: Lattice,
-        texture: [Lattice; 4],
+        texture: [Lattice; 3],
         grid: (f64, f64),
         cell: (f64, f64),
         roads: Vec<Road>,
@@ -964,10 +1090,9 @@ mod terrain {
             let wood = lattice(230.0, &mut rng);
             let tone = lattice(150.0, &mut rng);
             let texture = [
-                lattice(48.0, &mut rng),
                 lattice(19.0, &mut rng),
-                lattice(8.0, &mut rng),
-                lattice(3.5, &mut rng),
+                lattice(11.0, &mut rng),
+                lattice(4.0, &mut rng),
             ];
             let angle = rng.range(0.0, std::f64::consts::FRAC_PI_2);
             let cell = (rng.range(130.0, 260.0), rng.range(100.0, 200.0));
@@ -985,9 +1110,23 @@ mod terrain {
                 } else {
                     (rng.range(1.0, 1.8), [140.0, 126.0, 104.0])
                 };
-                roads.push(Road { n, c: n.0 * through.0 + n.1 * through.1, half_width, rgb });
+                roads.push(Road {
+                    n,
+                    c: n.0 * through.0 + n.1 * through.1,
+                    half_width,
+                    rgb,
+                });
             }
-            Self { seed, warp, wood, tone, texture, grid: angle.sin_cos(), cell, roads }
+            Self {
+                seed,
+                warp,
+                wood,
+                tone,
+                texture,
+                grid: angle.sin_cos(),
+                cell,
+                roads,
+            }
         }
 
         fn colour(&self, x: f64, y: f64) -> [f32; 3] {
@@ -1024,16 +1163,20 @@ mod terrain {
 
             // Woodland patches with a canopy texture.
             let t = &self.texture;
-            let wood = self.wood.at(x, y) + 0.2 * t[1].at(x, y);
-            let wmix = smoothstep(0.28, 0.31, wood);
+            let wood = self.wood.at(x, y) + 0.2 * t[0].at(x, y);
+            let wmix = smoothstep(0.33, 0.36, wood);
             if wmix > 0.0 {
                 // Crowns in two flat tones: clumpy like trees, and cheap to compress.
-                let canopy = if t[2].at(x, y) + 0.5 * t[3].at(x, y) > 0.1 { 1.08 } else { 0.9 };
+                let canopy = if t[1].at(x, y) + 0.35 * t[2].at(x, y) > 0.1 {
+                    1.08
+                } else {
+                    0.9
+                };
                 blend(&mut col, WOOD.map(|v| v * canopy), wmix);
             }
 
             // Fields vary only slowly: fine texture there costs PNG size, not realism.
-            let shade = 1.0 + 0.035 * self.tone.at(x, y);
+            let shade = 1.0 + 0.03 * self.tone.at(x, y);
             col = col.map(|v| v * shade);
 
             for r in &self.roads {
@@ -1069,11 +1212,15 @@ mod terrain {
             return;
         }
         let t = Terrain::new(w, h, seed);
-        frame.data.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
-            for (x, px) in row.chunks_exact_mut(3).enumerate() {
-                px.copy_from_slice(&t.colour(x as f64, y as f64));
-            }
-        });
+        frame
+            .data
+            .par_chunks_mut(w * 3)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, px) in row.chunks_exact_mut(3).enumerate() {
+                    px.copy_from_slice(&t.colour(x as f64, y as f64));
+                }
+            });
     }
 }
 
@@ -1098,7 +1245,11 @@ mod tests {
         let cov = pixel_coverage(&sq, 10, 10);
         for v in 0..10 {
             for u in 0..10 {
-                let want = if (3..=5).contains(&u) && (4..=6).contains(&v) { 1.0 } else { 0.0 };
+                let want = if (3..=5).contains(&u) && (4..=6).contains(&v) {
+                    1.0
+                } else {
+                    0.0
+                };
                 assert_eq!(cov[v * 10 + u], want, "pixel ({u}, {v})");
             }
         }
@@ -1140,7 +1291,10 @@ mod tests {
         ] {
             let spec = SceneSpec::flight(size, px, roll, tilt, axis).unwrap();
             let truth = truth(&spec).unwrap();
-            assert!((truth.rcm_px[0] - px[0]).abs() < PX_TOL && (truth.rcm_px[1] - px[1]).abs() < PX_TOL);
+            assert!(
+                (truth.rcm_px[0] - px[0]).abs() < PX_TOL
+                    && (truth.rcm_px[1] - px[1]).abs() < PX_TOL
+            );
             assert!((truth.marker_size_px - size).abs() < 1e-9 * size);
             if tilt == 0.0 {
                 let mut s = spec.clone();
@@ -1149,7 +1303,10 @@ mod tests {
                 for k in 0..4 {
                     let (a, b) = (outline[k], outline[(k + 1) % 4]);
                     let side = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
-                    assert!((side / size - 1.0).abs() < SIDE_REL_TOL, "side {side} for {size}");
+                    assert!(
+                        (side / size - 1.0).abs() < SIDE_REL_TOL,
+                        "side {side} for {size}"
+                    );
                 }
             }
         }
@@ -1164,7 +1321,10 @@ mod tests {
         let angle = (p[1] - t.rcm_px[1]).atan2(p[0] - t.rcm_px[0]).to_degrees();
         assert!((angle - 40.0).abs() < 0.1, "angle {angle}");
         let d = ((p[0] - t.rcm_px[0]).powi(2) + (p[1] - t.rcm_px[1]).powi(2)).sqrt();
-        assert!((d - 29.0).abs() < 0.01, "pitch {d} px for 4 m at 14.5 px per 2 m");
+        assert!(
+            (d - 29.0).abs() < 0.01,
+            "pitch {d} px for 4 m at 14.5 px per 2 m"
+        );
     }
 
     fn red_centroid(img: &RgbImage, bg: f64) -> [f64; 2] {
@@ -1185,7 +1345,16 @@ mod tests {
         // projected centre differ by ~(size/depth)² ≈ 1e-6 px.
         const CENTROID_TOL_PX: f64 = 0.02;
         let bg = 40u8;
-        for (blur, motion) in [(0.0, None), (1.0, Some(MotionBlur { length_px: 6.3, angle_deg: 30.0 }))] {
+        for (blur, motion) in [
+            (0.0, None),
+            (
+                1.0,
+                Some(MotionBlur {
+                    length_px: 6.3,
+                    angle_deg: 30.0,
+                }),
+            ),
+        ] {
             let mut spec = SceneSpec::flight(14.0, [640.37, 360.81], 17.0, 20.0, 45.0).unwrap();
             spec.background = Background::Flat([bg; 3]);
             for m in spec.markers.iter_mut().skip(1) {
@@ -1216,7 +1385,10 @@ mod tests {
         spec.background = Background::Flat([0; 3]);
         let scene = render(&spec).unwrap();
         let c = red_centroid(&scene.image, 0.0);
-        assert!((c[0] - 100.6).abs() < 0.02 && (c[1] - 80.2).abs() < 0.02, "{c:?}");
+        assert!(
+            (c[0] - 100.6).abs() < 0.02 && (c[1] - 80.2).abs() < 0.02,
+            "{c:?}"
+        );
     }
 
     #[test]
@@ -1272,7 +1444,10 @@ mod tests {
             let img = render(&spec).unwrap().image;
             let red = img.pixels().filter(|p| is_red(p)).count();
             let frac = red as f64 / f64::from(img.width() * img.height());
-            assert!(frac < MAX_RED_FRACTION, "seed {seed}: {red} terrain pixels in the red gamut");
+            assert!(
+                frac < MAX_RED_FRACTION,
+                "seed {seed}: {red} terrain pixels in the red gamut"
+            );
         }
         // Clutter is red, inside the keep-out nothing is.
         spec.clutter = Some(Clutter {
@@ -1287,7 +1462,10 @@ mod tests {
         assert!(img.pixels().filter(|p| is_red(p)).count() > 30 * 100);
         for (x, y, p) in img.enumerate_pixels() {
             let d = ((f64::from(x) - 639.5).powi(2) + (f64::from(y) - 359.5).powi(2)).sqrt();
-            assert!(d >= 79.0 || !is_red(p), "red at ({x}, {y}) inside the keep-out");
+            assert!(
+                d >= 79.0 || !is_red(p),
+                "red at ({x}, {y}) inside the keep-out"
+            );
         }
     }
 
@@ -1299,7 +1477,10 @@ mod tests {
         assert!(matches!(render(&s), Err(Error::RcmBehindCamera { .. })));
         let mut s = good.clone();
         s.markers[3].position = [0.0, 0.0, 1e5];
-        assert!(matches!(render(&s), Err(Error::MarkerBehindCamera { index: 3, .. })));
+        assert!(matches!(
+            render(&s),
+            Err(Error::MarkerBehindCamera { index: 3, .. })
+        ));
         let mut s = good.clone();
         s.markers[2].position[1] = f64::NAN;
         assert!(matches!(render(&s), Err(Error::NonFinite { .. })));
@@ -1334,7 +1515,10 @@ mod tests {
             s.noise_sigma = bad;
             assert!(render(&s).is_err());
             let mut s = good.clone();
-            s.motion_blur = Some(MotionBlur { length_px: bad, angle_deg: 0.0 });
+            s.motion_blur = Some(MotionBlur {
+                length_px: bad,
+                angle_deg: 0.0,
+            });
             assert!(render(&s).is_err());
         }
         let mut s = good.clone();

@@ -27,10 +27,26 @@ fn grid() -> Pattern {
 /// A random flight scene: roll, tilt up to 45°, 8-40 px markers, anywhere the
 /// whole pattern fits, noisy terrain.
 fn scene_strategy() -> impl Strategy<Value = (f64, f64, f64, f64, f64, f64, u64)> {
-    (8.0f64..40.0, 0.0f64..1.0, 0.0f64..1.0, -180.0f64..180.0, -45.0f64..45.0, 0.0f64..180.0, any::<u64>())
+    (
+        8.0f64..40.0,
+        0.0f64..1.0,
+        0.0f64..1.0,
+        -180.0f64..180.0,
+        -45.0f64..45.0,
+        0.0f64..180.0,
+        any::<u64>(),
+    )
 }
 
-fn make_scene(size: f64, fx: f64, fy: f64, roll: f64, tilt: f64, axis: f64, seed: u64) -> (SceneSpec, colormark::synth::Scene) {
+fn make_scene(
+    size: f64,
+    fx: f64,
+    fy: f64,
+    roll: f64,
+    tilt: f64,
+    axis: f64,
+    seed: u64,
+) -> (SceneSpec, colormark::synth::Scene) {
     let margin = EXTENT_IN_MARKERS * size;
     let x = margin + fx * (1280.0 - 1.0 - 2.0 * margin);
     let y = margin + fy * (720.0 - 1.0 - 2.0 * margin);
