@@ -47,7 +47,7 @@ fn benches(c: &mut Criterion) {
     g.bench_function("stage/label", |b| b.iter(|| black_box(det.label())));
     det.label();
     g.bench_function("stage/match", |b| {
-        b.iter(|| black_box(det.match_pattern(&spec.pose)))
+        b.iter(|| black_box(det.match_pattern(&frame, &spec.pose)))
     });
     g.finish();
 }

@@ -81,7 +81,7 @@ fn jn(x: f64) -> String {
 
 fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
     format!(
-        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}}}",
+        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}, \"rcm_inferred\": {}, \"residual_px\": {}, \"ambiguity\": {}}}",
         js(image),
         jn(d.rcm_px[0]),
         jn(d.rcm_px[1]),
@@ -89,7 +89,10 @@ fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
         jn(d.elevation_deg),
         d.markers_matched,
         jn(d.match_error_px),
-        jn(elapsed_ms)
+        jn(elapsed_ms),
+        d.rcm_inferred,
+        jn(d.residual_px),
+        jn(d.ambiguity)
     )
 }
 

@@ -12,6 +12,9 @@ pub struct Blob {
     pub bbox: [u32; 4],
     /// Eq. (2)-(3): centre of gravity, pixel-centre coordinates.
     pub centroid: [f64; 2],
+    /// Index of the gamut whose pixels make up the blob (0 unless markers carry
+    /// their own colours).
+    pub gamut: u8,
 }
 
 /// Integer moments of one component, summed exactly.
@@ -57,9 +60,9 @@ impl Labeller {
         runs: &Runs,
         height: u32,
         max_blobs: usize,
+        gamut: u8,
         blobs: &mut Vec<Blob>,
     ) -> usize {
-        blobs.clear();
         let n = runs.runs.len();
         self.parent.clear();
         self.parent.extend(0..n as u32);
@@ -138,7 +141,7 @@ impl Labeller {
             base += row.len();
         }
         let count = self.moments.len();
-        if count > max_blobs {
+        if blobs.len().saturating_add(count) > max_blobs {
             return count;
         }
         blobs.extend(self.moments.iter().map(|m| {
@@ -147,6 +150,7 @@ impl Labeller {
                 area: u32::try_from(m.area).unwrap_or(u32::MAX),
                 bbox: m.bbox,
                 centroid: [m.sum_x as f64 / a, m.sum_y as f64 / a],
+                gamut,
             }
         }));
         count
@@ -187,7 +191,7 @@ mod tests {
         let runs = runs_of(&rows);
         let mut l = Labeller::default();
         let mut blobs = Vec::new();
-        let n = l.label(&runs, rows.len() as u32, 100, &mut blobs);
+        let n = l.label(&runs, rows.len() as u32, 100, 0, &mut blobs);
         assert_eq!(n, 5, "{blobs:?}");
         // The diagonal chain ##, #, # is one blob of 4 pixels.
         let chain = blobs.iter().find(|b| b.bbox == [0, 0, 3, 2]).unwrap();
@@ -209,7 +213,7 @@ mod tests {
         let rows = ["#...#", "#...#", "#####"];
         let runs = runs_of(&rows);
         let mut blobs = Vec::new();
-        assert_eq!(Labeller::default().label(&runs, 3, 10, &mut blobs), 1);
+        assert_eq!(Labeller::default().label(&runs, 3, 10, 0, &mut blobs), 1);
         assert_eq!(blobs[0].area, 9);
     }
 
@@ -218,7 +222,7 @@ mod tests {
         let rows = ["#.#.#.#", ".......", "#.#.#.#"];
         let runs = runs_of(&rows);
         let mut blobs = Vec::new();
-        assert_eq!(Labeller::default().label(&runs, 3, 5, &mut blobs), 8);
+        assert_eq!(Labeller::default().label(&runs, 3, 5, 0, &mut blobs), 8);
         assert!(blobs.is_empty());
     }
 }

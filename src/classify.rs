@@ -88,12 +88,67 @@ impl ChromaF {
     }
 }
 
+/// Most distinct gamuts one pattern may use (markers may each carry their own).
+pub const MAX_GAMUTS: usize = 4;
+
+/// Candidate runs of one gamut: pixels passing its hue/saturation test, with the
+/// value of each of their pixels.
+#[derive(Debug, Default, Clone)]
+struct GamutCand {
+    runs: Runs,
+    v: Vec<u8>,
+    /// Saturation of each candidate pixel in 1/255, for re-cutting at a stricter
+    /// threshold without another pass over the frame.
+    s: Vec<u8>,
+    open: Option<u32>,
+}
+
+impl GamutCand {
+    fn clear(&mut self) {
+        self.runs.runs.clear();
+        self.runs.row_end.clear();
+        self.v.clear();
+        self.s.clear();
+        self.open = None;
+    }
+
+    /// Appends the passing pixels of one chunk starting at `x0`.
+    fn push_chunk(&mut self, x0: u32, mask: &[u8], v: &[u8], sat: &[u8]) {
+        for (i, ((&pass, &val), &s)) in mask.iter().zip(v.iter()).zip(sat.iter()).enumerate() {
+            let x = x0 + i as u32;
+            match (pass != 0, self.open) {
+                (true, None) => self.open = Some(x),
+                (false, Some(s)) => {
+                    self.runs.runs.push(Run { x0: s, x1: x });
+                    self.open = None;
+                }
+                _ => {}
+            }
+            if pass != 0 {
+                self.v.push(val);
+                self.s.push(s);
+            }
+        }
+    }
+
+    /// Closes an open run at `x` (a chunk with no passing pixel, or the row end).
+    fn close(&mut self, x: u32) {
+        if let Some(s) = self.open.take() {
+            self.runs.runs.push(Run { x0: s, x1: x });
+        }
+    }
+
+    fn end_row(&mut self, width: u32) {
+        self.close(width);
+        // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
+        self.runs.row_end.push(self.runs.runs.len() as u32);
+    }
+}
+
 /// Per-frame classification state, owned by the detector.
 #[derive(Debug, Default, Clone)]
 pub struct Classifier {
-    /// Runs passing hue/saturation, with the value of each of their pixels.
-    cand: Runs,
-    cand_v: Vec<u8>,
+    cands: Vec<GamutCand>,
     /// Row scratch: max over each 3-byte window, and the prefilter flag.
     win_max: Vec<u8>,
     flag: Vec<u8>,
@@ -101,18 +156,23 @@ pub struct Classifier {
 
 impl Classifier {
     /// Pass over the pixels: fills `hist` with the value histogram of the whole
-    /// frame and keeps the runs that pass the hue/saturation test.
-    pub(crate) fn scan(&mut self, frame: &Frame, test: &ChromaTest, hist: &mut [u32; 256]) {
-        self.cand.runs.clear();
-        self.cand.row_end.clear();
-        self.cand_v.clear();
-        let c = ChromaF::new(test);
+    /// frame and keeps, per gamut, the runs that pass its hue/saturation test.
+    /// At most [`MAX_GAMUTS`] tests are used.
+    pub(crate) fn scan(&mut self, frame: &Frame, tests: &[ChromaTest], hist: &mut [u32; 256]) {
+        let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
+        self.cands.resize_with(tests.len(), GamutCand::default);
+        self.cands.iter_mut().for_each(GamutCand::clear);
+        let mut cs = [ChromaF::new(&ChromaTest::NONE); MAX_GAMUTS];
+        for (c, t) in cs.iter_mut().zip(tests) {
+            *c = ChromaF::new(t);
+        }
+        let cs = cs.get(..tests.len()).unwrap_or(&[]);
         let mut sub = [[0u32; 256]; 4];
         match frame.format() {
-            PixelFormat::Rgb8 => self.scan_rows::<3, 0, 1, 2>(frame, &c, &mut sub),
-            PixelFormat::Bgr8 => self.scan_rows::<3, 2, 1, 0>(frame, &c, &mut sub),
-            PixelFormat::Rgba8 => self.scan_rows::<4, 0, 1, 2>(frame, &c, &mut sub),
-            PixelFormat::Bgra8 => self.scan_rows::<4, 2, 1, 0>(frame, &c, &mut sub),
+            PixelFormat::Rgb8 => self.scan_rows::<3, 0, 1, 2>(frame, cs, &mut sub),
+            PixelFormat::Bgr8 => self.scan_rows::<3, 2, 1, 0>(frame, cs, &mut sub),
+            PixelFormat::Rgba8 => self.scan_rows::<4, 0, 1, 2>(frame, cs, &mut sub),
+            PixelFormat::Bgra8 => self.scan_rows::<4, 2, 1, 0>(frame, cs, &mut sub),
         }
         for (i, h) in hist.iter_mut().enumerate() {
             *h = sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
@@ -122,15 +182,19 @@ impl Classifier {
     fn scan_rows<const BPP: usize, const R: usize, const G: usize, const B: usize>(
         &mut self,
         frame: &Frame,
-        c: &ChromaF,
+        cs: &[ChromaF],
         sub: &mut [[u32; 256]; 4],
     ) {
         let mut v = [0u8; CHUNK];
         let mut m = [0u8; CHUNK];
+        let mut sat = [0u8; CHUNK];
         // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
         // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
         // exact test too. Only chunks with a pixel passing it get the exact test.
-        let s_lo_256 = (c.s_lo as u32 / 256).min(256) as u16;
+        // With several gamuts the loosest bound serves.
+        let s_lo_min = cs.iter().map(|c| c.s_lo as u32).min().unwrap_or(0);
+        let s_lo_256 = (s_lo_min / 256).min(256) as u16;
+        let width = frame.width();
         for y in 0..frame.height() {
             let row = frame.row(y);
             let n_bytes = row.len();
@@ -158,7 +222,6 @@ impl Classifier {
                 }
             }
             let mut x0 = 0u32;
-            let mut open: Option<u32> = None;
             for (chunk, (mxc, fc)) in row.chunks(CHUNK * BPP).zip(
                 self.win_max
                     .chunks(CHUNK * BPP)
@@ -185,53 +248,39 @@ impl Classifier {
                     sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
                     any |= pf.first().copied().unwrap_or(0);
                 }
-                if any == 0 && c.s_lo_positive {
-                    if let Some(s) = open.take() {
-                        self.cand.runs.push(Run { x0: s, x1: x0 });
-                    }
-                    x0 += n as u32;
-                    continue;
-                }
-                chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m);
-                let mask = m.get(..n).unwrap_or(&[]);
-                for (i, &pass) in mask.iter().enumerate() {
-                    let x = x0 + i as u32;
-                    match (pass != 0, open) {
-                        (true, None) => open = Some(x),
-                        (false, Some(s)) => {
-                            self.cand.runs.push(Run { x0: s, x1: x });
-                            open = None;
-                        }
-                        _ => {}
-                    }
-                    if pass != 0 {
-                        self.cand_v.push(v.get(i).copied().unwrap_or(0));
+                if any == 0 {
+                    self.cands.iter_mut().for_each(|g| g.close(x0));
+                } else {
+                    for (g, c) in self.cands.iter_mut().zip(cs) {
+                        chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m, &mut sat);
+                        g.push_chunk(x0, m.get(..n).unwrap_or(&[]), &v, &sat);
                     }
                 }
                 x0 += n as u32;
             }
-            if let Some(s) = open {
-                self.cand.runs.push(Run { x0: s, x1: x0 });
-            }
-            // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
-            self.cand.row_end.push(self.cand.runs.len() as u32);
+            self.cands.iter_mut().for_each(|g| g.end_row(width));
         }
     }
 
-    /// Cuts the candidate runs to the pixels whose value lies in `[v_lo, v_hi]`.
-    pub(crate) fn finish(&self, (v_lo, v_hi): (u8, u8), out: &mut Runs) {
+    /// Cuts gamut `g`'s candidate runs to the pixels whose value lies in
+    /// `[v_lo, v_hi]` and whose saturation (1/255) is at least `s_min`.
+    pub(crate) fn finish(&self, g: usize, (v_lo, v_hi): (u8, u8), s_min: u8, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
+        let Some(cand) = self.cands.get(g) else {
+            return;
+        };
         let mut k = 0usize;
-        for y in 0..self.cand.rows() {
-            for run in self.cand.row(y) {
+        for y in 0..cand.runs.rows() {
+            for run in cand.runs.row(y) {
                 let len = (run.x1 - run.x0) as usize;
-                let vals = self.cand_v.get(k..k + len).unwrap_or(&[]);
+                let vals = cand.v.get(k..k + len).unwrap_or(&[]);
+                let sats = cand.s.get(k..k + len).unwrap_or(&[]);
                 k += len;
                 let mut open: Option<u32> = None;
-                for (i, &val) in vals.iter().enumerate() {
+                for (i, (&val, &s)) in vals.iter().zip(sats.iter()).enumerate() {
                     let x = run.x0 + i as u32;
-                    let pass = val >= v_lo && val <= v_hi;
+                    let pass = val >= v_lo && val <= v_hi && s >= s_min;
                     match (pass, open) {
                         (true, None) => open = Some(x),
                         (false, Some(s)) => {
@@ -260,6 +309,7 @@ fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize
     c: &ChromaF,
     v_out: &mut [u8; CHUNK],
     m_out: &mut [u8; CHUNK],
+    s_out: &mut [u8; CHUNK],
 ) {
     const K: f32 = 60.0 * crate::gamut::HUE_SCALE as f32;
     const SAT: f32 = crate::gamut::SAT_SCALE as f32;
@@ -308,6 +358,12 @@ fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize
         let ds = d * SAT;
         let sat_ok = (ds >= s_lo * max) & (ds <= s_hi * max) & !((max8 == 0) & black_fails);
         m_out[i] = u8::from(hue_ok & sat_ok);
+        // Saturation in 1/255, rounded down, for stricter re-cuts.
+        s_out[i] = if max8 == 0 {
+            0
+        } else {
+            (d * 255.0 / max) as u8
+        };
     }
 }
 
@@ -346,7 +402,7 @@ mod tests {
             let t = g.chroma_test();
             let mut cl = Classifier::default();
             let mut hist = [0u32; 256];
-            cl.scan(&frame, &t, &mut hist);
+            cl.scan(&frame, &[t], &mut hist);
             let mut want_hist = [0u32; 256];
             for p in buf.chunks_exact(3) {
                 want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
@@ -354,7 +410,7 @@ mod tests {
             assert_eq!(hist, want_hist);
             let v = (64u8, 250u8);
             let mut runs = Runs::default();
-            cl.finish(v, &mut runs);
+            cl.finish(0, v, 0, &mut runs);
             for y in 0..h {
                 let mut want = vec![false; w as usize];
                 for x in 0..w {
@@ -385,9 +441,9 @@ mod tests {
         let run = |f: Frame| {
             let mut cl = Classifier::default();
             let mut hist = [0u32; 256];
-            cl.scan(&f, &t, &mut hist);
+            cl.scan(&f, &[t], &mut hist);
             let mut r = Runs::default();
-            cl.finish((0, 255), &mut r);
+            cl.finish(0, (0, 255), 0, &mut r);
             (hist, r.runs, r.row_end)
         };
         let a = run(Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap());

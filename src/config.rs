@@ -18,6 +18,7 @@
 //! [pattern]
 //! marker_size = 2.0
 //! markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]  # the first is the RCM
+//! colors = ["green", "red", { hue_deg = [340.0, 20.0] }]          # optional, one per marker
 //!
 //! [color]
 //! preset = "red"   # or hue_deg = [340.0, 20.0], saturation = [0.4, 1.0], value = [0.25, 1.0]
@@ -25,8 +26,11 @@
 //! [matching]       # optional; defaults shown
 //! gate_fraction = 0.35
 //! area_ratio = [0.2, 4.0]
-//! max_missing = 0
+//! max_missing = 1      # lowered to markers − 3 for smaller patterns
 //! max_blobs = 100000
+//! infer_rcm = true
+//! max_residual_fraction = 0.15
+//! max_ambiguity = 0.7
 //! ```
 
 use serde::Deserialize;
@@ -84,6 +88,16 @@ struct RawPose {
 struct RawPattern {
     marker_size: f64,
     markers: Vec<[f64; 3]>,
+    /// Optional per-marker gamuts, beside `markers`: preset names or gamut tables.
+    colors: Option<Vec<RawColorEntry>>,
+}
+
+/// One entry of `[pattern] colors`: a preset name or a `{ hue_deg = .., .. }` table.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawColorEntry {
+    Name(String),
+    Table(RawColor),
 }
 
 #[derive(Deserialize)]
@@ -102,6 +116,9 @@ struct RawMatching {
     area_ratio: Option<[f64; 2]>,
     max_missing: Option<usize>,
     max_blobs: Option<usize>,
+    infer_rcm: Option<bool>,
+    max_residual_fraction: Option<f64>,
+    max_ambiguity: Option<f64>,
 }
 
 fn in_section(section: &str, e: Error) -> Error {
@@ -167,7 +184,7 @@ fn camera(c: &RawCamera) -> Result<Intrinsics> {
     }
 }
 
-fn gamut(c: Option<&RawColor>) -> Result<Gamut> {
+fn parse_gamut(c: Option<&RawColor>) -> Result<Gamut> {
     let Some(c) = c else {
         return Ok(Gamut::default());
     };
@@ -200,14 +217,17 @@ fn gamut(c: Option<&RawColor>) -> Result<Gamut> {
     }
 }
 
-fn matching(m: Option<&RawMatching>) -> MatchParams {
-    let d = MatchParams::default();
+fn matching(m: Option<&RawMatching>, markers: usize) -> MatchParams {
+    let d = MatchParams::for_markers(markers);
     let Some(m) = m else { return d };
     MatchParams {
         gate_fraction: m.gate_fraction.unwrap_or(d.gate_fraction),
         area_ratio: m.area_ratio.map_or(d.area_ratio, |a| (a[0], a[1])),
         max_missing: m.max_missing.unwrap_or(d.max_missing),
         max_blobs: m.max_blobs.unwrap_or(d.max_blobs),
+        infer_rcm: m.infer_rcm.unwrap_or(d.infer_rcm),
+        max_residual_fraction: m.max_residual_fraction.unwrap_or(d.max_residual_fraction),
+        max_ambiguity: m.max_ambiguity.unwrap_or(d.max_ambiguity),
     }
 }
 
@@ -236,8 +256,40 @@ impl FileConfig {
         .map_err(|e| in_section("pose", e))?;
         let pattern = Pattern::new(&raw.pattern.markers, raw.pattern.marker_size)
             .map_err(|e| in_section("pattern", e))?;
-        let gamut = gamut(raw.color.as_ref())?;
-        let matching = matching(raw.matching.as_ref());
+        let gamut = parse_gamut(raw.color.as_ref())?;
+        let marker_gamuts = match &raw.pattern.colors {
+            None => None,
+            Some(list) => {
+                if list.len() != pattern.len() {
+                    return Err(Error::Config {
+                        message: format!(
+                            "[pattern]: `colors` has {} entries but `markers` has {}",
+                            list.len(),
+                            pattern.len()
+                        ),
+                    });
+                }
+                let mut out = Vec::with_capacity(list.len());
+                for (i, entry) in list.iter().enumerate() {
+                    let g = match entry {
+                        RawColorEntry::Name(name) => Preset::from_name(name).map(Gamut::preset).ok_or_else(|| {
+                            Error::Config {
+                                message: format!(
+                                    "[pattern]: `colors[{i}]` unknown preset \"{name}\" (one of {})",
+                                    Preset::NAMES.join(", ")
+                                ),
+                            }
+                        })?,
+                        RawColorEntry::Table(t) => parse_gamut(Some(t)).map_err(|e| Error::Config {
+                            message: format!("[pattern]: `colors[{i}]`: {e}"),
+                        })?,
+                    };
+                    out.push(g);
+                }
+                Some(out)
+            }
+        };
+        let matching = matching(raw.matching.as_ref(), pattern.len());
         matching
             .validate(pattern.len())
             .map_err(|e| in_section("matching", e))?;
@@ -246,6 +298,7 @@ impl FileConfig {
                 intrinsics,
                 pattern,
                 gamut,
+                marker_gamuts,
                 matching,
             },
             pose,
@@ -327,6 +380,29 @@ preset = "red"
         let c = FileConfig::parse(&t).unwrap();
         assert!((c.detector.intrinsics.fx() - 50.0 / 0.00345).abs() < 1e-9);
         assert_eq!(c.detector.intrinsics.cx(), 639.5);
+    }
+
+    #[test]
+    fn per_marker_colors() {
+        let t = GOOD.replace(
+            "[-4.0, 0.0, 0.0]]",
+            "[-4.0, 0.0, 0.0]]\ncolors = [\"green\", \"red\", { hue_deg = [350.0, 10.0], saturation = [0.5, 1.0] }]",
+        );
+        let c = FileConfig::parse(&t).unwrap();
+        let g = c.detector.marker_gamuts.unwrap();
+        assert_eq!(g[0], Gamut::preset(Preset::Green));
+        assert_eq!(g[2].hue_deg(), (350.0, 10.0));
+        assert_eq!(g[2].saturation(), (0.5, 1.0));
+        let short = GOOD.replace(
+            "[-4.0, 0.0, 0.0]]",
+            "[-4.0, 0.0, 0.0]]\ncolors = [\"green\"]",
+        );
+        assert!(err(&short).contains("colors"));
+        let bad = GOOD.replace(
+            "[-4.0, 0.0, 0.0]]",
+            "[-4.0, 0.0, 0.0]]\ncolors = [\"green\", \"red\", \"teal\"]",
+        );
+        assert!(err(&bad).contains("colors[2]"));
     }
 
     #[test]

@@ -4,17 +4,24 @@
 
 use core::fmt;
 
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector2};
 
 use crate::blobs::{Blob, Labeller};
 use crate::camera::{Intrinsics, Pose};
-use crate::classify::{Classifier, Runs};
+use crate::classify::{Classifier, Runs, MAX_GAMUTS};
 use crate::direction;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::gamut::Gamut;
-use crate::matching::{MatchParams, Matcher, Prediction};
+use crate::matching::{Match, MatchParams, Matcher, Prediction};
 use crate::pattern::{Pattern, MAX_MARKERS};
+use crate::refine::Refiner;
+
+/// Saturation floors (1/255) tried, in order, when the gamut's own threshold finds
+/// no pattern: blur and haze bridge neighbouring markers with pixels that are less
+/// saturated than the markers, and a stricter floor separates them again. Re-cutting
+/// reuses the first pass's candidates, so a retry costs no pass over the frame.
+const RETRY_SATURATIONS: [u8; 3] = [140, 165, 190];
 
 /// Everything a [`Detector`] needs; checked by [`Detector::new`].
 #[derive(Debug, Clone, PartialEq)]
@@ -23,20 +30,26 @@ pub struct DetectorConfig {
     pub intrinsics: Intrinsics,
     /// The marker pattern (marker 0 is the RCM).
     pub pattern: Pattern,
-    /// The markers' colour gamut.
+    /// The markers' colour gamut (the default for every marker).
     pub gamut: Gamut,
+    /// A gamut per marker, in the pattern's order, for patterns that mix colours;
+    /// `None`: every marker uses `gamut`. At most [`MAX_GAMUTS`] distinct gamuts.
+    pub marker_gamuts: Option<Vec<Gamut>>,
     /// Matching parameters.
     pub matching: MatchParams,
 }
 
 impl DetectorConfig {
-    /// A configuration with the red preset and default matching.
+    /// A configuration with the red preset and default matching
+    /// ([`MatchParams::for_markers`]).
     pub fn new(intrinsics: Intrinsics, pattern: Pattern) -> Self {
+        let matching = MatchParams::for_markers(pattern.len());
         Self {
             intrinsics,
             pattern,
             gamut: Gamut::default(),
-            matching: MatchParams::default(),
+            marker_gamuts: None,
+            matching,
         }
     }
 }
@@ -66,6 +79,18 @@ pub enum NotFound {
         /// Candidates tried.
         candidates: usize,
     },
+    /// The best match does not fit the predicted pattern's shape well enough.
+    PoorFit {
+        /// RMS residual of the similarity fit, pixels.
+        residual_px: f64,
+        /// The limit, pixels.
+        limit_px: f64,
+    },
+    /// Another, separate group of blobs matches almost as well.
+    Ambiguous {
+        /// Best cost over the rival's (1 = a tie).
+        ambiguity: f64,
+    },
 }
 
 impl fmt::Display for NotFound {
@@ -84,6 +109,21 @@ impl fmt::Display for NotFound {
             Self::NoMatch { candidates } => {
                 write!(f, "no pattern match among {candidates} candidate blobs")
             }
+            Self::PoorFit {
+                residual_px,
+                limit_px,
+            } => {
+                write!(
+                    f,
+                    "best match fits poorly: residual {residual_px:.2} px > {limit_px:.2} px"
+                )
+            }
+            Self::Ambiguous { ambiguity } => {
+                write!(
+                    f,
+                    "ambiguous: a separate match scores {ambiguity:.2} of the best"
+                )
+            }
         }
     }
 }
@@ -91,16 +131,25 @@ impl fmt::Display for NotFound {
 /// A found pattern.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
-    /// The RCM's pixel (centroid of its blob).
+    /// The RCM's pixel: its blob's weighted centroid, or, when
+    /// [`Detection::rcm_inferred`], the fit of the other markers.
     pub rcm_px: [f64; 2],
     /// Eq. (8): azimuth of the RCM, degrees, positive right of the optical axis.
     pub azimuth_deg: f64,
     /// Eq. (7): elevation of the RCM, degrees, positive above the optical axis.
     pub elevation_deg: f64,
-    /// Markers matched to blobs, the RCM included.
+    /// Markers matched to blobs and kept by the fit, the RCM included when seen.
     pub markers_matched: usize,
     /// Eq. (6): summed distance between predicted and matched markers, pixels.
     pub match_error_px: f64,
+    /// Whether the RCM was hidden (or its blob rejected) and its pixel comes from a
+    /// similarity fit of the other markers to the predicted pattern.
+    pub rcm_inferred: bool,
+    /// RMS residual of that fit over the matched markers, pixels: how well the
+    /// markers found have the predicted shape.
+    pub residual_px: f64,
+    /// Best match's cost over the best separate rival's: 0 = no rival, 1 = a tie.
+    pub ambiguity: f64,
     markers: [Option<[f64; 2]>; MAX_MARKERS],
     n_markers: usize,
 }
@@ -118,13 +167,18 @@ impl Detection {
 #[derive(Debug)]
 pub struct Detector {
     config: DetectorConfig,
+    /// Distinct gamuts, and the gamut index of each canonical marker.
+    gamuts: Vec<Gamut>,
+    canon_gamut: Vec<u8>,
     hist: [u32; 256],
+    v_ranges: [Option<(u8, u8)>; MAX_GAMUTS],
     classifier: Classifier,
-    runs: Runs,
+    runs: Vec<Runs>,
     labeller: Labeller,
     blobs: Vec<Blob>,
     predicted: Vec<Point2<f64>>,
     matcher: Matcher,
+    refiner: Refiner,
     reason: Option<NotFound>,
 }
 
@@ -132,19 +186,60 @@ impl Detector {
     /// A detector for `config`.
     ///
     /// # Errors
-    /// An invalid matching parameter, or a pattern larger than the matching
-    /// parameters allow (`max_missing`).
+    /// An invalid matching parameter, a `marker_gamuts` list whose length is not
+    /// the marker count, or more than [`MAX_GAMUTS`] distinct gamuts.
     pub fn new(config: DetectorConfig) -> Result<Self> {
         config.matching.validate(config.pattern.len())?;
+        let n = config.pattern.len();
+        let per_marker: Vec<Gamut> = match &config.marker_gamuts {
+            Some(list) if list.len() != n => {
+                return Err(Error::InvalidParameter {
+                    field: "marker_gamuts",
+                    value: list.len() as f64,
+                    expected: "one gamut per marker",
+                })
+            }
+            Some(list) => list.clone(),
+            None => vec![config.gamut; n],
+        };
+        let mut gamuts: Vec<Gamut> = Vec::new();
+        let mut given_gamut = Vec::with_capacity(n);
+        for g in &per_marker {
+            let idx = match gamuts.iter().position(|x| x == g) {
+                Some(i) => i,
+                None => {
+                    gamuts.push(*g);
+                    gamuts.len() - 1
+                }
+            };
+            given_gamut.push(idx as u8);
+        }
+        if gamuts.len() > MAX_GAMUTS {
+            return Err(Error::InvalidParameter {
+                field: "marker_gamuts",
+                value: gamuts.len() as f64,
+                expected: "at most 4 distinct gamuts",
+            });
+        }
+        let canon_gamut = config
+            .pattern
+            .order()
+            .iter()
+            .map(|&i| given_gamut.get(i).copied().unwrap_or(0))
+            .collect();
         Ok(Self {
+            runs: vec![Runs::default(); gamuts.len()],
+            gamuts,
+            canon_gamut,
             config,
             hist: [0; 256],
+            v_ranges: [None; MAX_GAMUTS],
             classifier: Classifier::default(),
-            runs: Runs::default(),
             labeller: Labeller::default(),
             blobs: Vec::new(),
             predicted: Vec::new(),
             matcher: Matcher::default(),
+            refiner: Refiner::default(),
             reason: None,
         })
     }
@@ -167,8 +262,10 @@ impl Detector {
     /// Finds the RCM in `frame` given the camera `pose` from navigation.
     ///
     /// Returns `Ok(None)` when the pattern is not found; the reason is then in
-    /// [`Detector::not_found_reason`]. Equivalent to [`Detector::classify`],
-    /// [`Detector::label`] and [`Detector::match_pattern`] in turn.
+    /// [`Detector::not_found_reason`]. Runs [`Detector::classify`],
+    /// [`Detector::label`] and [`Detector::match_pattern`]; when no pattern matches,
+    /// it re-cuts the classified pixels at stricter saturation floors (which
+    /// separates markers that blur has bridged) and tries again.
     ///
     /// # Errors
     /// A frame whose size differs from the camera's, or a pose that puts a marker
@@ -181,7 +278,33 @@ impl Detector {
         if !self.classify(frame)? || !self.label() {
             return Ok(None);
         }
-        self.match_pattern(pose)
+        let first = self.match_pattern(frame, pose)?;
+        if first.is_some() {
+            return Ok(first);
+        }
+        let first_reason = self.reason;
+        let base = self.base_saturation();
+        for &s_min in RETRY_SATURATIONS.iter().filter(|&&s| s > base) {
+            self.recut(s_min);
+            if !self.label() {
+                break;
+            }
+            if let Some(d) = self.match_pattern(frame, pose)? {
+                return Ok(Some(d));
+            }
+        }
+        self.reason = first_reason;
+        Ok(None)
+    }
+
+    /// Lowest saturation floor of the gamuts, in 1/255.
+    fn base_saturation(&self) -> u8 {
+        let s = self
+            .gamuts
+            .iter()
+            .map(|g| g.saturation().0)
+            .fold(1.0, f64::min);
+        (s * 255.0).floor().clamp(0.0, 255.0) as u8
     }
 
     /// Section 3.1.2, Eq. (4)-(5): predicted marker pixels (canonical order) and
@@ -197,15 +320,17 @@ impl Detector {
 
     /// Stage 1 of [`Detector::detect`] (Section 3.1.1): value histogram, equalised
     /// value threshold and gamut test, one pass over the pixels. Returns `false`
-    /// (with a reason) when no pixel value can be in the gamut.
+    /// (with a reason) when no pixel value can be in any gamut.
     ///
     /// # Errors
     /// A frame whose size differs from the camera's.
     pub fn classify(&mut self, frame: &Frame) -> Result<bool> {
         self.reason = None;
         self.blobs.clear();
-        self.runs.runs.clear();
-        self.runs.row_end.clear();
+        self.runs.iter_mut().for_each(|r| {
+            r.runs.clear();
+            r.row_end.clear();
+        });
         let k = self.config.intrinsics;
         if frame.width() != k.width() || frame.height() != k.height() {
             return Err(Error::FrameSizeMismatch {
@@ -215,14 +340,37 @@ impl Detector {
                 camera_height: k.height(),
             });
         }
-        let chroma = self.config.gamut.chroma_test();
-        self.classifier.scan(frame, &chroma, &mut self.hist);
-        let Some(v_range) = self.config.gamut.value_interval(&self.hist) else {
+        let mut tests = [Gamut::default().chroma_test(); MAX_GAMUTS];
+        for (t, g) in tests.iter_mut().zip(&self.gamuts) {
+            *t = g.chroma_test();
+        }
+        let tests = tests.get(..self.gamuts.len()).unwrap_or(&[]);
+        self.classifier.scan(frame, tests, &mut self.hist);
+        let mut any = false;
+        for (slot, g) in self.v_ranges.iter_mut().zip(&self.gamuts) {
+            *slot = g.value_interval(&self.hist);
+            any |= slot.is_some();
+        }
+        if !any {
             self.reason = Some(NotFound::NoValueInRange);
             return Ok(false);
-        };
-        self.classifier.finish(v_range, &mut self.runs);
+        }
+        self.recut(0);
         Ok(true)
+    }
+
+    /// Cuts every gamut's classified pixels to its value interval and saturation
+    /// floor `s_min` (1/255).
+    fn recut(&mut self, s_min: u8) {
+        for (g, runs) in self.runs.iter_mut().enumerate() {
+            match self.v_ranges.get(g).copied().flatten() {
+                Some(v) => self.classifier.finish(g, v, s_min, runs),
+                None => {
+                    runs.runs.clear();
+                    runs.row_end.clear();
+                }
+            }
+        }
     }
 
     /// Stage 2 (Eq. 1-3): connected components of the last classified frame and
@@ -231,42 +379,50 @@ impl Detector {
     pub fn label(&mut self) -> bool {
         self.blobs.clear();
         let limit = self.config.matching.max_blobs;
-        let rows = u32::try_from(self.runs.rows()).unwrap_or(u32::MAX);
-        let count = self
-            .labeller
-            .label(&self.runs, rows, limit, &mut self.blobs);
-        if count > limit {
-            self.reason = Some(NotFound::TooManyBlobs { count, limit });
+        let mut total = 0usize;
+        for (g, runs) in self.runs.iter().enumerate() {
+            let rows = u32::try_from(runs.rows()).unwrap_or(u32::MAX);
+            let count = self
+                .labeller
+                .label(runs, rows, limit, g as u8, &mut self.blobs);
+            total = total.saturating_add(count);
+        }
+        if total > limit {
+            self.blobs.clear();
+            self.reason = Some(NotFound::TooManyBlobs {
+                count: total,
+                limit,
+            });
             return false;
         }
         true
     }
 
     /// Stage 3 (Sections 3.1.2-3.2): prediction from `pose`, Eq. (6) over the
-    /// blobs of the last labelled frame, and the RCM's direction (Eq. 7-8).
+    /// blobs of the last labelled frame, sub-pixel refinement of the matched markers
+    /// in `frame`, a similarity fit to the prediction, and the RCM's direction
+    /// (Eq. 7-8).
     ///
     /// # Errors
     /// A pose that puts a marker behind the camera.
-    pub fn match_pattern(&mut self, pose: &Pose) -> Result<Option<Detection>> {
+    pub fn match_pattern(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Detection>> {
         self.reason = None;
         let side_px = self.predict(pose)?;
         let k = self.config.intrinsics;
+        let params = self.config.matching;
         let pred = Prediction {
             pixels: &self.predicted,
-            tree: self.config.pattern.tree(),
+            pattern: &self.config.pattern,
+            gamut: &self.canon_gamut,
             marker_area_px: side_px * side_px,
         };
-        let m = self.matcher.run(
-            &self.blobs,
-            &pred,
-            &self.config.matching,
-            k.width(),
-            k.height(),
-        );
+        let m = self
+            .matcher
+            .run(&self.blobs, &pred, &params, k.width(), k.height());
         let n = self.config.pattern.len();
         let candidates = self.matcher.candidates().len();
         let Some(m) = m else {
-            let needed = n - self.config.matching.max_missing;
+            let needed = n.saturating_sub(params.max_missing);
             let reason = if candidates < needed {
                 NotFound::TooFewBlobs { candidates, needed }
             } else {
@@ -274,39 +430,166 @@ impl Detector {
             };
             return Ok(self.not_found(reason));
         };
-
-        // 3.2: direction of the RCM (Eq. 7-8).
-        let Some(rcm) = self.blobs.get(m.rcm_blob) else {
+        if m.ambiguity() > params.max_ambiguity {
+            return Ok(self.not_found(NotFound::Ambiguous {
+                ambiguity: m.ambiguity(),
+            }));
+        }
+        let Some(fit) = self.fit(frame, &m, side_px) else {
             return Ok(self.not_found(NotFound::NoMatch { candidates }));
         };
-        let rcm_px = rcm.centroid;
+        let limit_px = (params.max_residual_fraction * side_px).max(0.5);
+        if fit.rms_px > limit_px {
+            return Ok(self.not_found(NotFound::PoorFit {
+                residual_px: fit.rms_px,
+                limit_px,
+            }));
+        }
+        let (rcm_px, rcm_inferred) = match fit.refined.first().copied().flatten() {
+            Some(q) => (q, false),
+            None => (
+                fit.apply(self.predicted.first().copied().unwrap_or(Point2::origin())),
+                true,
+            ),
+        };
+        if !(rcm_px[0].is_finite() && rcm_px[1].is_finite()) {
+            return Ok(self.not_found(NotFound::NoMatch { candidates }));
+        }
         let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
         let mut markers = [None; MAX_MARKERS];
         for (canon, &given) in self.config.pattern.order().iter().enumerate() {
-            let px = m
-                .blob
-                .get(canon)
-                .copied()
-                .flatten()
-                .and_then(|b| self.blobs.get(b as usize))
-                .map(|b| b.centroid);
-            if let Some(slot) = markers.get_mut(given) {
-                *slot = px;
+            if let (Some(slot), Some(px)) = (markers.get_mut(given), fit.refined.get(canon)) {
+                *slot = *px;
             }
         }
         Ok(Some(Detection {
             rcm_px,
             azimuth_deg,
             elevation_deg,
-            markers_matched: m.matched,
+            markers_matched: fit.refined.iter().flatten().count(),
             match_error_px: m.error_px,
+            rcm_inferred,
+            residual_px: fit.rms_px,
+            ambiguity: m.ambiguity(),
             markers,
             n_markers: n,
         }))
     }
 
+    /// Refines the matched markers' centres and fits the predicted pattern to them
+    /// with a similarity (scale, rotation, shift), dropping markers that disagree
+    /// with the fit (a decoy merged into a marker, say) while the match keeps
+    /// enough markers. `None` if fewer than 2 markers remain.
+    fn fit(&mut self, frame: &Frame, m: &Match, side_px: f64) -> Option<Fit> {
+        let n = self.predicted.len().min(MAX_MARKERS);
+        let max_shift_px = (0.1 * side_px).max(1.0);
+        let mut refined = [None; MAX_MARKERS];
+        for (k, slot) in refined.iter_mut().enumerate().take(n) {
+            let Some(b) = m
+                .blob
+                .get(k)
+                .copied()
+                .flatten()
+                .and_then(|i| self.blobs.get(i as usize))
+            else {
+                continue;
+            };
+            // The binary centroid is within about half a pixel of the truth; a
+            // refined one further from it than that means the window is spoilt.
+            let Some(runs) = self.runs.get(usize::from(b.gamut)) else {
+                continue;
+            };
+            let q = self.refiner.refine(frame, runs, b, max_shift_px);
+            *slot = Some(q);
+        }
+        // An outlier is a marker whose centre is off the fitted pattern by more
+        // than a fifth of a marker (at least 0.75 px).
+        let outlier_px = (0.2 * side_px).max(0.75);
+        let min_kept = n.saturating_sub(self.config.matching.max_missing).max(3);
+        loop {
+            let fit = Fit::solve(self.predicted.get(..n).unwrap_or(&[]), &refined)?;
+            let kept = refined.iter().flatten().count();
+            let worst = fit.worst;
+            match worst {
+                Some((k, r)) if r > outlier_px && kept > min_kept => {
+                    if let Some(s) = refined.get_mut(k) {
+                        *s = None;
+                    }
+                }
+                _ => return Some(Fit { refined, ..fit }),
+            }
+        }
+    }
+
     fn not_found(&mut self, reason: NotFound) -> Option<Detection> {
         self.reason = Some(reason);
         None
+    }
+}
+
+/// A similarity `q = [a −b; b a]·(p − p̄) + q̄` fitted by least squares.
+#[derive(Debug, Clone, Copy)]
+struct Fit {
+    a: f64,
+    b: f64,
+    p_mean: Vector2<f64>,
+    q_mean: Vector2<f64>,
+    rms_px: f64,
+    /// Marker with the largest residual, and that residual.
+    worst: Option<(usize, f64)>,
+    refined: [Option<[f64; 2]>; MAX_MARKERS],
+}
+
+impl Fit {
+    fn solve(pred: &[Point2<f64>], obs: &[Option<[f64; 2]>; MAX_MARKERS]) -> Option<Self> {
+        let pairs = || {
+            pred.iter()
+                .zip(obs.iter())
+                .enumerate()
+                .filter_map(|(k, (p, q))| q.map(|q| (k, p.coords, Vector2::new(q[0], q[1]))))
+        };
+        let count = pairs().count();
+        if count < 2 {
+            return None;
+        }
+        let c = count as f64;
+        let p_mean = pairs().fold(Vector2::zeros(), |s, (_, p, _)| s + p) / c;
+        let q_mean = pairs().fold(Vector2::zeros(), |s, (_, _, q)| s + q) / c;
+        let (mut sxx, mut dot, mut cross) = (0.0, 0.0, 0.0);
+        for (_, p, q) in pairs() {
+            let (p, q) = (p - p_mean, q - q_mean);
+            sxx += p.norm_squared();
+            dot += p.dot(&q);
+            cross += p.x * q.y - p.y * q.x;
+        }
+        if sxx.is_nan() || sxx <= 0.0 {
+            return None;
+        }
+        let mut f = Self {
+            a: dot / sxx,
+            b: cross / sxx,
+            p_mean,
+            q_mean,
+            rms_px: 0.0,
+            worst: None,
+            refined: *obs,
+        };
+        let mut ss = 0.0;
+        for (k, p, q) in pairs() {
+            let r = (Vector2::from(f.apply(Point2::from(p))) - q).norm();
+            ss += r * r;
+            if f.worst.is_none_or(|(_, w)| r > w) {
+                f.worst = Some((k, r));
+            }
+        }
+        f.rms_px = (ss / c).sqrt();
+        Some(f)
+    }
+
+    fn apply(&self, p: Point2<f64>) -> [f64; 2] {
+        let d = p.coords - self.p_mean;
+        let q =
+            Vector2::new(self.a * d.x - self.b * d.y, self.b * d.x + self.a * d.y) + self.q_mean;
+        [q.x, q.y]
     }
 }

@@ -227,6 +227,15 @@ pub(crate) struct ChromaTest {
 }
 
 impl ChromaTest {
+    /// A test nothing passes (saturation above 1).
+    pub(crate) const NONE: Self = Self {
+        h_lo: 0,
+        h_hi: 0,
+        wraps: false,
+        s_lo: SAT_SCALE + 1,
+        s_hi: SAT_SCALE,
+    };
+
     /// `(h_lo, h_hi, wraps, s_lo, s_hi)` for the lane implementation.
     pub(crate) fn parts(&self) -> (i32, i32, bool, i64, i64) {
         (self.h_lo, self.h_hi, self.wraps, self.s_lo, self.s_hi)

@@ -18,6 +18,7 @@ pub mod frame;
 pub mod gamut;
 pub mod matching;
 pub mod pattern;
+mod refine;
 pub mod synth;
 
 pub use blobs::Blob;

@@ -2,27 +2,42 @@
 //! the pattern tree is walked from it, each next marker predicted by the projected
 //! edge vector from its parent's matched blob and matched to the nearest blob. The
 //! candidate with the smallest summed error is the RCM.
+//!
+//! Beyond the paper: up to `max_missing` markers may be absent (each costs the gate
+//! radius); when no candidate works as the RCM, every other marker is tried as the
+//! anchor, so a hidden RCM can still be inferred from the rest; and the best
+//! candidate is compared with the best one elsewhere in the frame (ambiguity).
 
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector2};
 
 use crate::blobs::Blob;
 use crate::error::{Error, Result};
-use crate::pattern::MAX_MARKERS;
+use crate::pattern::{Pattern, MAX_MARKERS};
 
 /// Matching parameters. `Default` suits the paper's 3×3 pattern.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MatchParams {
     /// Search radius around each predicted marker, as a fraction of the shortest
     /// predicted edge of the pattern graph: the paper's tolerance beyond which a
-    /// candidate fails. Below 0.5 no blob can serve two neighbouring predictions.
+    /// candidate fails. At most 0.5, so no blob can serve two neighbouring
+    /// predictions.
     pub gate_fraction: f64,
     /// Blob areas accepted as markers, relative to the area predicted from the pose
     /// and marker size: `(low, high)`.
     pub area_ratio: (f64, f64),
-    /// Non-RCM markers that may be missing from a match (each costs the gate radius).
+    /// Markers that may be missing from a match (each costs the gate radius). With
+    /// `infer_rcm` the RCM may be one of them.
     pub max_missing: usize,
     /// Components in one frame beyond which the detector gives up on the frame.
     pub max_blobs: usize,
+    /// Whether a hidden RCM may be inferred from the other markers.
+    pub infer_rcm: bool,
+    /// Largest accepted RMS residual of the similarity fit of the matched markers to
+    /// the prediction, as a fraction of the predicted marker side.
+    pub max_residual_fraction: f64,
+    /// Largest accepted ratio of the best match's cost to the best competing
+    /// match's cost elsewhere (1 = a tie); above it the frame is ambiguous.
+    pub max_ambiguity: f64,
 }
 
 impl Default for MatchParams {
@@ -30,8 +45,23 @@ impl Default for MatchParams {
         Self {
             gate_fraction: 0.35,
             area_ratio: (0.2, 4.0),
-            max_missing: 0,
+            max_missing: 1,
             max_blobs: 100_000,
+            infer_rcm: true,
+            max_residual_fraction: 0.15,
+            max_ambiguity: 0.7,
+        }
+    }
+}
+
+impl MatchParams {
+    /// The defaults for a pattern of `markers` markers: `max_missing` is lowered so
+    /// that at least three markers remain for the shape check of the fit.
+    pub fn for_markers(markers: usize) -> Self {
+        let d = Self::default();
+        Self {
+            max_missing: d.max_missing.min(markers.saturating_sub(3)),
+            ..d
         }
     }
 }
@@ -52,7 +82,7 @@ impl MatchParams {
                 expected,
             })
         };
-        if !(self.gate_fraction > 0.0 && self.gate_fraction <= 0.5) {
+        if self.gate_fraction.is_nan() || self.gate_fraction <= 0.0 || self.gate_fraction > 0.5 {
             return bad("gate_fraction", self.gate_fraction, "in (0, 0.5]");
         }
         let (lo, hi) = self.area_ratio;
@@ -62,15 +92,25 @@ impl MatchParams {
         if !(hi.is_finite() && hi > lo) {
             return bad("area_ratio high", hi, "finite and above the low bound");
         }
-        if self.max_missing + 2 > markers {
+        if self.max_missing + 3 > markers {
             return bad(
                 "max_missing",
                 self.max_missing as f64,
-                "at most the marker count minus 2",
+                "at most the marker count minus 3",
             );
         }
         if self.max_blobs == 0 || self.max_blobs > MAX_BLOBS_LIMIT {
             return bad("max_blobs", self.max_blobs as f64, "in 1..=4194304");
+        }
+        if !(self.max_residual_fraction.is_finite() && self.max_residual_fraction > 0.0) {
+            return bad(
+                "max_residual_fraction",
+                self.max_residual_fraction,
+                "finite and positive",
+            );
+        }
+        if !(self.max_ambiguity > 0.0 && self.max_ambiguity <= 1.0) {
+            return bad("max_ambiguity", self.max_ambiguity, "in (0, 1]");
         }
         Ok(())
     }
@@ -79,16 +119,28 @@ impl MatchParams {
 /// The best match of one frame, in canonical marker order.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Match {
-    /// Blob index of the RCM.
-    pub rcm_blob: usize,
     /// Matched blob per canonical marker, `None` when missing.
     pub blob: [Option<u32>; MAX_MARKERS],
     /// Eq. (6) sum of distances between predictions and matched blobs, pixels
     /// (missing markers excluded).
     pub error_px: f64,
-    pub matched: usize,
     /// Ranking cost: the error plus the gate radius per missing marker.
     pub cost: f64,
+    /// Best cost of a competing match elsewhere, `INFINITY` if none.
+    pub rival_cost: f64,
+}
+
+impl Match {
+    /// Cost ratio to the best competitor: 0 for none, 1 for a tie.
+    pub(crate) fn ambiguity(&self) -> f64 {
+        if self.rival_cost.is_finite() && self.rival_cost > 0.0 {
+            (self.cost / self.rival_cost).clamp(0.0, 1.0)
+        } else if self.rival_cost == 0.0 {
+            1.0
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Uniform grid over candidate blob centroids for nearest-neighbour queries, so
@@ -163,6 +215,7 @@ impl Grid {
         blobs: &[Blob],
         p: Point2<f64>,
         radius: f64,
+        gamut: u8,
         used: &[u32],
     ) -> Option<(u32, f64)> {
         if !(p.x.is_finite() && p.y.is_finite()) {
@@ -194,7 +247,7 @@ impl Grid {
                         None => true,
                         Some((bi, bd)) => d2 < bd || (d2 == bd && i < bi),
                     };
-                    if d2 <= r2 && better && !used.contains(&i) {
+                    if d2 <= r2 && better && b.gamut == gamut && !used.contains(&i) {
                         best = Some((i, d2));
                     }
                 }
@@ -215,14 +268,23 @@ pub(crate) struct Matcher {
 pub(crate) struct Prediction<'a> {
     /// Predicted pixels in canonical order (Eq. 5).
     pub pixels: &'a [Point2<f64>],
-    /// Spanning tree `(child, parent)` in walk order.
-    pub tree: &'a [(usize, usize)],
+    /// The pattern, for its spanning trees.
+    pub pattern: &'a Pattern,
+    /// Gamut index of each canonical marker.
+    pub gamut: &'a [u8],
     /// Predicted marker area in pixels².
     pub marker_area_px: f64,
 }
 
+/// One walk's outcome.
+struct Walk {
+    blob: [Option<u32>; MAX_MARKERS],
+    error_px: f64,
+    cost: f64,
+}
+
 impl Matcher {
-    /// Candidate blobs (area-gated), for the overlay and the reasons.
+    /// Candidate blobs (area-gated), for the reasons.
     pub(crate) fn candidates(&self) -> &[u32] {
         &self.cands
     }
@@ -249,15 +311,12 @@ impl Matcher {
         if self.cands.len() + params.max_missing < n_markers {
             return None;
         }
-        // Gate: a fraction of the shortest predicted edge.
-        let mut edge = [nalgebra::Vector2::zeros(); MAX_MARKERS];
+        // Gate: a fraction of the shortest predicted edge of the RCM's tree (every
+        // tree of a pattern is a minimum spanning tree, so all share that length).
         let mut shortest = f64::INFINITY;
-        for &(c, p) in pred.tree {
-            if let (Some(pc), Some(pp), Some(e)) =
-                (pred.pixels.get(c), pred.pixels.get(p), edge.get_mut(c))
-            {
-                *e = pc - pp;
-                shortest = shortest.min(e.norm());
+        for &(c, p) in pred.pattern.tree(0) {
+            if let (Some(pc), Some(pp)) = (pred.pixels.get(c), pred.pixels.get(p)) {
+                shortest = shortest.min((pc - pp).norm());
             }
         }
         let radius = params.gate_fraction * shortest;
@@ -266,76 +325,170 @@ impl Matcher {
         }
         self.grid.build(blobs, &self.cands, width, height, radius);
 
-        let mut best: Option<Match> = None;
-        let mut used = [0u32; MAX_MARKERS];
-        let mut pos = [Point2::origin(); MAX_MARKERS];
-        for &c in &self.cands {
-            let Some(rcm) = blobs.get(c as usize) else {
-                continue;
-            };
-            let mut m = Match {
-                rcm_blob: c as usize,
-                blob: [None; MAX_MARKERS],
-                error_px: 0.0,
-                matched: 1,
-                cost: 0.0,
-            };
-            m.blob[0] = Some(c);
-            pos[0] = Point2::new(rcm.centroid[0], rcm.centroid[1]);
-            used[0] = c;
-            let mut n_used = 1usize;
-            let mut missing = 0usize;
-            let mut cost = 0.0;
-            let mut ok = true;
-            for &(child, parent) in pred.tree {
-                let (Some(&pp), Some(&e)) = (pos.get(parent), edge.get(child)) else {
-                    ok = false;
-                    break;
+        let mut best = self.search(blobs, pred, params, radius, 0);
+        if best.is_none() && params.infer_rcm && params.max_missing > 0 {
+            // The same markers found from another anchor are the same match, not
+            // a rival; only a match on other blobs competes.
+            for anchor in 1..n_markers {
+                let Some(m) = self.search(blobs, pred, params, radius, anchor) else {
+                    continue;
                 };
-                let p = pp + e;
-                match self
-                    .grid
-                    .nearest(blobs, p, radius, used.get(..n_used).unwrap_or(&[]))
-                {
-                    Some((i, d)) => {
-                        let Some(b) = blobs.get(i as usize) else {
-                            continue;
-                        };
-                        if let Some(s) = pos.get_mut(child) {
-                            *s = Point2::new(b.centroid[0], b.centroid[1]);
-                        }
-                        if let Some(s) = m.blob.get_mut(child) {
-                            *s = Some(i);
-                        }
-                        if let Some(s) = used.get_mut(n_used) {
-                            *s = i;
-                            n_used += 1;
-                        }
-                        m.error_px += d;
-                        m.matched += 1;
-                        cost += d;
-                    }
-                    None => {
-                        missing += 1;
-                        cost += radius;
-                        if let Some(s) = pos.get_mut(child) {
-                            *s = p;
+                best = Some(match best {
+                    None => m,
+                    Some(b) => {
+                        let separate = !shares_blobs(&b.blob, &m.blob);
+                        if m.cost < b.cost {
+                            let rival = if separate {
+                                m.rival_cost.min(b.cost)
+                            } else {
+                                m.rival_cost.min(b.rival_cost)
+                            };
+                            Match {
+                                rival_cost: rival,
+                                ..m
+                            }
+                        } else {
+                            let rival = if separate {
+                                b.rival_cost.min(m.cost)
+                            } else {
+                                b.rival_cost.min(m.rival_cost)
+                            };
+                            Match {
+                                rival_cost: rival,
+                                ..b
+                            }
                         }
                     }
-                }
-                // Prune: this candidate can no longer beat the best one.
-                let beaten = best.as_ref().is_some_and(|b| cost > b.cost);
-                if missing > params.max_missing || beaten {
-                    ok = false;
-                    break;
-                }
-            }
-            let better = best.as_ref().is_none_or(|b| cost < b.cost);
-            if ok && better {
-                m.cost = cost;
-                best = Some(m);
+                });
             }
         }
         best
     }
+
+    /// Every candidate as canonical marker `anchor`: the best walk and the best
+    /// walk from a blob that is not part of it (the rival).
+    fn search(
+        &self,
+        blobs: &[Blob],
+        pred: &Prediction,
+        params: &MatchParams,
+        radius: f64,
+        anchor: usize,
+    ) -> Option<Match> {
+        let tree = pred.pattern.tree(anchor);
+        let anchor_gamut = pred.gamut.get(anchor).copied().unwrap_or(0);
+        let mut edge = [Vector2::zeros(); MAX_MARKERS];
+        for &(c, p) in tree {
+            if let (Some(pc), Some(pp), Some(e)) =
+                (pred.pixels.get(c), pred.pixels.get(p), edge.get_mut(c))
+            {
+                *e = pc - pp;
+            }
+        }
+        let mut best: Option<(u32, Walk)> = None;
+        let mut rival_cost = f64::INFINITY;
+        for &c in &self.cands {
+            let Some(cb) = blobs.get(c as usize) else {
+                continue;
+            };
+            if cb.gamut != anchor_gamut {
+                continue;
+            }
+            // Prune against the rival bound too, so the rival's cost stays exact
+            // whenever it could matter for the ambiguity test.
+            let bound = rival_cost;
+            let Some(w) = self.walk(blobs, pred, params, radius, anchor, c, tree, &edge, bound)
+            else {
+                continue;
+            };
+            match &best {
+                Some((_, b)) if w.cost >= b.cost => {
+                    // Competes only if it does not share the best walk's blobs.
+                    if !shares_blobs(&b.blob, &w.blob) {
+                        rival_cost = rival_cost.min(w.cost);
+                    }
+                }
+                _ => {
+                    if let Some((_, b)) = &best {
+                        if !shares_blobs(&b.blob, &w.blob) {
+                            rival_cost = rival_cost.min(b.cost);
+                        }
+                    }
+                    best = Some((c, w));
+                }
+            }
+        }
+        best.map(|(_, w)| Match {
+            blob: w.blob,
+            error_px: w.error_px,
+            cost: w.cost,
+            rival_cost,
+        })
+    }
+
+    /// Eq. (6) from candidate `c` as marker `anchor`; `None` when more than
+    /// `max_missing` markers are missing or the cost exceeds `bound`.
+    #[allow(clippy::too_many_arguments)]
+    fn walk(
+        &self,
+        blobs: &[Blob],
+        pred: &Prediction,
+        params: &MatchParams,
+        radius: f64,
+        anchor: usize,
+        c: u32,
+        tree: &[(usize, usize)],
+        edge: &[Vector2<f64>; MAX_MARKERS],
+        bound: f64,
+    ) -> Option<Walk> {
+        let cb = blobs.get(c as usize)?;
+        let mut w = Walk {
+            blob: [None; MAX_MARKERS],
+            error_px: 0.0,
+            cost: 0.0,
+        };
+        let mut pos = [Point2::origin(); MAX_MARKERS];
+        let mut used = [0u32; MAX_MARKERS];
+        *w.blob.get_mut(anchor)? = Some(c);
+        *pos.get_mut(anchor)? = Point2::new(cb.centroid[0], cb.centroid[1]);
+        used[0] = c;
+        let mut n_used = 1usize;
+        let mut missing = 0usize;
+        for &(child, parent) in tree {
+            let p = *pos.get(parent)? + *edge.get(child)?;
+            let gamut = pred.gamut.get(child).copied().unwrap_or(0);
+            match self
+                .grid
+                .nearest(blobs, p, radius, gamut, used.get(..n_used).unwrap_or(&[]))
+            {
+                Some((i, d)) => {
+                    let b = blobs.get(i as usize)?;
+                    *pos.get_mut(child)? = Point2::new(b.centroid[0], b.centroid[1]);
+                    *w.blob.get_mut(child)? = Some(i);
+                    if let Some(s) = used.get_mut(n_used) {
+                        *s = i;
+                        n_used += 1;
+                    }
+                    w.error_px += d;
+                    w.cost += d;
+                }
+                None => {
+                    missing += 1;
+                    w.cost += radius;
+                    *pos.get_mut(child)? = p;
+                }
+            }
+            if missing > params.max_missing || w.cost > bound {
+                return None;
+            }
+        }
+        Some(w)
+    }
+}
+
+/// Whether two walks use a common blob.
+fn shares_blobs(a: &[Option<u32>; MAX_MARKERS], b: &[Option<u32>; MAX_MARKERS]) -> bool {
+    a.iter()
+        .flatten()
+        .any(|x| b.iter().flatten().any(|y| x == y))
 }

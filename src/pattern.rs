@@ -26,8 +26,10 @@ pub struct Pattern {
     /// Internal (canonical) order: `order[k]` is the index given of canonical marker k.
     /// `order[0] == 0`.
     order: Vec<usize>,
-    /// Spanning tree over canonical indices, in walk order: `(child, parent)`.
-    tree: Vec<(usize, usize)>,
+    /// Spanning trees over canonical indices, one rooted at each marker, in walk
+    /// order: `(child, parent)`. Tree 0 (rooted at the RCM) is the paper's walk;
+    /// the others let the RCM be inferred when it is hidden.
+    trees: Vec<Vec<(usize, usize)>>,
 }
 
 impl Pattern {
@@ -88,12 +90,14 @@ impl Pattern {
         });
         order.insert(0, 0);
         let canon: Vec<Vector3<f64>> = order.iter().map(|&i| pts[i]).collect();
-        let tree = spanning_tree(&canon);
+        let trees = (0..canon.len())
+            .map(|root| spanning_tree(&canon, root))
+            .collect();
         Ok(Self {
             markers: pts,
             marker_size_m,
             order,
-            tree,
+            trees,
         })
     }
 
@@ -134,9 +138,10 @@ impl Pattern {
     pub(crate) fn order(&self) -> &[usize] {
         &self.order
     }
-    /// Spanning tree `(child, parent)` over canonical indices, parents first.
-    pub(crate) fn tree(&self) -> &[(usize, usize)] {
-        &self.tree
+    /// Spanning tree `(child, parent)` over canonical indices rooted at canonical
+    /// marker `root`, parents first (empty for an out-of-range root).
+    pub(crate) fn tree(&self, root: usize) -> &[(usize, usize)] {
+        self.trees.get(root).map_or(&[], Vec::as_slice)
     }
 
     /// Eq. (4)-(5) for every marker: predicted pixels in canonical order and the
@@ -193,19 +198,19 @@ impl Pattern {
     }
 }
 
-/// Prim's minimum spanning tree from the RCM over world distances, ties broken by
+/// Prim's minimum spanning tree from `root` over world distances, ties broken by
 /// canonical index. For the 3×3 grid it uses only the 12 grid edges of Fig. 4.
-fn spanning_tree(pts: &[Vector3<f64>]) -> Vec<(usize, usize)> {
+fn spanning_tree(pts: &[Vector3<f64>], root: usize) -> Vec<(usize, usize)> {
     let n = pts.len();
     let mut in_tree = vec![false; n];
-    let mut best: Vec<(f64, usize)> = vec![(f64::INFINITY, 0); n];
+    let mut best: Vec<(f64, usize)> = vec![(f64::INFINITY, root); n];
     let mut tree = Vec::with_capacity(n.saturating_sub(1));
-    if n == 0 {
+    if root >= n {
         return tree;
     }
-    in_tree[0] = true;
-    for (j, b) in best.iter_mut().enumerate().skip(1) {
-        *b = ((pts[j] - pts[0]).norm(), 0);
+    in_tree[root] = true;
+    for (j, b) in best.iter_mut().enumerate() {
+        *b = ((pts[j] - pts[root]).norm(), root);
     }
     for _ in 1..n {
         let mut pick = None;
@@ -238,11 +243,18 @@ mod tests {
     #[test]
     fn grid_tree_uses_grid_edges() {
         let p = Pattern::grid3x3(2.0, 4.0).unwrap();
-        assert_eq!(p.tree().len(), 8);
         let canon: Vec<_> = p.order().iter().map(|&i| p.markers()[i]).collect();
-        for &(c, par) in p.tree() {
-            let d = (canon[c] - canon[par]).norm();
-            assert!((d - 4.0).abs() < 1e-12, "edge of length {d}");
+        for root in 0..9 {
+            let t = p.tree(root);
+            assert_eq!(t.len(), 8);
+            let mut seen = [false; 9];
+            seen[root] = true;
+            for &(c, par) in t {
+                assert!(seen[par] && !seen[c], "parents come first");
+                seen[c] = true;
+                let d = (canon[c] - canon[par]).norm();
+                assert!((d - 4.0).abs() < 1e-12, "edge of length {d}");
+            }
         }
     }
 

@@ -1,0 +1,238 @@
+//! Sub-pixel marker centres: a weighted centroid around each matched blob (Eq. 2-3
+//! with a grey-level I(x, y) in place of the binary mask).
+//!
+//! The weight is a linear function of RGB, so a pixel a marker covers by a fraction
+//! c over background B gets `c·w(marker) + (1 − c)·w(B)`: once the background level
+//! is subtracted, the weight is proportional to coverage, and it stays so through
+//! lens and motion blur (both linear). The binarised centroid, by contrast, moves in
+//! whole-pixel steps as edges cross the threshold.
+//!
+//! Only pixels within [`INNER`] pixels of the blob's own mask are weighed, and the
+//! background is sampled on the band just outside them, so the terrain beyond a
+//! marker's edge barely enters. The linear function is Fisher's discriminant
+//! between the blob and that band, `u = (Σ_band + λI)⁻¹ (mean_blob − mean_band)`: it
+//! weighs the colour directions in which the local background varies least, so a
+//! marker on the boundary of two fields still sees a flat background level.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::blobs::Blob;
+use crate::classify::Runs;
+use crate::frame::Frame;
+
+/// Pixels within this Chebyshev distance of the blob's mask are weighed: the
+/// anti-aliased and lens-blurred edge lies within it.
+const INNER: u32 = 2;
+/// The background band reaches this far from the mask.
+const OUTER: u32 = 4;
+/// Band pixels within this Chebyshev radius of a pixel give its local background.
+const LOCAL: usize = 3;
+
+/// Windows larger than this (pixels a side) are not refined: bounds the work per
+/// marker whatever a blob's size.
+const MAX_WINDOW: u32 = 192;
+
+/// Variance added to the band's covariance (grey levels²): sensor noise of about
+/// σ = 2 keeps the inverse well conditioned on a flat background.
+const NOISE_VARIANCE: f64 = 4.0;
+
+/// Coverage weights are clamped to this: noise can push a fully covered pixel a
+/// little above 1, but nothing should count as much more than a marker pixel.
+const MAX_WEIGHT: f64 = 1.25;
+
+/// Reusable scratch for [`Refiner::refine`].
+#[derive(Debug, Default)]
+pub(crate) struct Refiner {
+    /// Chebyshev distance to the mask, capped at `OUTER + 1`, per window pixel.
+    dist: Vec<u8>,
+    band: Vec<f64>,
+    /// Projection of each window pixel.
+    proj: Vec<f64>,
+    /// Summed-area table of (band projection, band count).
+    sum: Vec<(f64, f64)>,
+}
+
+fn rgb_vec(p: [u8; 3]) -> Vector3<f64> {
+    Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+}
+
+impl Refiner {
+    /// The weighted centroid of `blob`, whose pixels are among `runs` (its gamut's).
+    /// Falls back to the blob's own centroid when the window is degenerate, the
+    /// discriminant is undefined, or the result strays further from the binary
+    /// centroid than `max_shift_px` (which only a spoilt window produces).
+    pub(crate) fn refine(
+        &mut self,
+        frame: &Frame,
+        runs: &Runs,
+        blob: &Blob,
+        max_shift_px: f64,
+    ) -> [f64; 2] {
+        let [bx0, by0, bx1, by1] = blob.bbox;
+        let x0 = bx0.saturating_sub(OUTER);
+        let y0 = by0.saturating_sub(OUTER);
+        let x1 = bx1
+            .saturating_add(OUTER)
+            .min(frame.width().saturating_sub(1));
+        let y1 = by1
+            .saturating_add(OUTER)
+            .min(frame.height().saturating_sub(1));
+        if x1 < x0 + 2 || y1 < y0 + 2 || x1 - x0 > MAX_WINDOW || y1 - y0 > MAX_WINDOW {
+            return blob.centroid;
+        }
+        let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
+        let far = (OUTER + 1) as u8;
+        self.dist.clear();
+        self.dist.resize(w * h, far);
+        // The mask: the gamut's runs inside the blob's box (another blob inside a
+        // marker's box is too small to matter here).
+        for y in by0..=by1 {
+            for r in runs.row(y as usize) {
+                let (a, b) = (r.x0.max(bx0), r.x1.min(bx1 + 1));
+                for x in a..b {
+                    if let Some(d) = self.dist.get_mut((y - y0) as usize * w + (x - x0) as usize) {
+                        *d = 0;
+                    }
+                }
+            }
+        }
+        // Chebyshev distance transform by repeated 3×3 dilation (OUTER passes of a
+        // window of at most 200² pixels).
+        for step in 1..=OUTER as u8 {
+            for yy in 0..h {
+                for xx in 0..w {
+                    if self.dist.get(yy * w + xx).copied() != Some(far) {
+                        continue;
+                    }
+                    let mut near = false;
+                    for ny in yy.saturating_sub(1)..=(yy + 1).min(h - 1) {
+                        for nx in xx.saturating_sub(1)..=(xx + 1).min(w - 1) {
+                            near |= self.dist.get(ny * w + nx).is_some_and(|&d| d < step);
+                        }
+                    }
+                    if near {
+                        if let Some(d) = self.dist.get_mut(yy * w + xx) {
+                            *d = step;
+                        }
+                    }
+                }
+            }
+        }
+        let at = |xx: usize, yy: usize| frame.rgb_at(x0 + xx as u32, y0 + yy as u32);
+        // Band statistics (INNER < d ≤ OUTER) and the blob's mean colour (d = 0).
+        let (mut n, mut sum, mut sq) = (0.0f64, Vector3::zeros(), Matrix3::zeros());
+        let (mut nm, mut msum) = (0.0f64, Vector3::zeros());
+        for yy in 0..h {
+            for xx in 0..w {
+                let Some(&d) = self.dist.get(yy * w + xx) else {
+                    continue;
+                };
+                let Some(p) = at(xx, yy) else { continue };
+                let v = rgb_vec(p);
+                if d == 0 {
+                    nm += 1.0;
+                    msum += v;
+                } else if u32::from(d) > INNER && u32::from(d) <= OUTER {
+                    n += 1.0;
+                    sum += v;
+                    sq += v * v.transpose();
+                }
+            }
+        }
+        if n < 8.0 || nm < 1.0 {
+            return blob.centroid;
+        }
+        let bg = sum / n;
+        let cov = sq / n - bg * bg.transpose() + Matrix3::identity() * NOISE_VARIANCE;
+        let contrast = msum / nm - bg;
+        let Some(inv) = cov.try_inverse() else {
+            return blob.centroid;
+        };
+        let u = inv * contrast;
+        let scale = u.dot(&contrast);
+        if !(scale.is_finite() && scale > 0.0) {
+            return blob.centroid;
+        }
+        let u = u / scale;
+        // Background level per pixel: the mean projection of the band pixels within
+        // LOCAL of it (a marker on a field boundary sees each field on its own
+        // side), else the band's median. Box sums over the window make it O(1).
+        self.band.clear();
+        self.proj.clear();
+        self.proj.resize(w * h, 0.0);
+        self.sum.clear();
+        self.sum.resize((w + 1) * (h + 1), (0.0, 0.0));
+        for yy in 0..h {
+            let mut row_acc = (0.0f64, 0.0f64);
+            for xx in 0..w {
+                let d = self.dist.get(yy * w + xx).copied().map_or(0, u32::from);
+                let q = at(xx, yy).map_or(0.0, |p| u.dot(&(rgb_vec(p) - bg)));
+                if let Some(slot) = self.proj.get_mut(yy * w + xx) {
+                    *slot = q;
+                }
+                if d > INNER && d <= OUTER {
+                    self.band.push(q);
+                    row_acc.0 += q;
+                    row_acc.1 += 1.0;
+                }
+                let above = self
+                    .sum
+                    .get(yy * (w + 1) + xx + 1)
+                    .copied()
+                    .unwrap_or((0.0, 0.0));
+                if let Some(slot) = self.sum.get_mut((yy + 1) * (w + 1) + xx + 1) {
+                    *slot = (above.0 + row_acc.0, above.1 + row_acc.1);
+                }
+            }
+        }
+        let mid = self.band.len() / 2;
+        let (_, &mut median, _) = self.band.select_nth_unstable_by(mid, f64::total_cmp);
+        let boxed = |xa: usize, ya: usize, xb: usize, yb: usize| {
+            let g =
+                |x: usize, y: usize| self.sum.get(y * (w + 1) + x).copied().unwrap_or((0.0, 0.0));
+            let (a, b, c, d) = (g(xb, yb), g(xa, yb), g(xb, ya), g(xa, ya));
+            (a.0 - b.0 - c.0 + d.0, a.1 - b.1 - c.1 + d.1)
+        };
+        let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+        for yy in 0..h {
+            for xx in 0..w {
+                let d = self
+                    .dist
+                    .get(yy * w + xx)
+                    .copied()
+                    .map_or(u32::MAX, u32::from);
+                if d > INNER {
+                    continue;
+                }
+                let q = self.proj.get(yy * w + xx).copied().unwrap_or(0.0);
+                let (bs, bn) = boxed(
+                    xx.saturating_sub(LOCAL),
+                    yy.saturating_sub(LOCAL),
+                    (xx + LOCAL + 1).min(w),
+                    (yy + LOCAL + 1).min(h),
+                );
+                let level = if bn >= 3.0 { bs / bn } else { median };
+                // Coverage c from q = c·1 + (1 − c)·level (the marker projects to 1).
+                let span = 1.0 - level;
+                let wgt = if span > 0.1 {
+                    ((q - level) / span).clamp(0.0, MAX_WEIGHT)
+                } else {
+                    0.0
+                };
+                sw += wgt;
+                sx += wgt * f64::from(x0 + xx as u32);
+                sy += wgt * f64::from(y0 + yy as u32);
+            }
+        }
+        if sw.is_nan() || sw <= 0.0 {
+            return blob.centroid;
+        }
+        let c = [sx / sw, sy / sw];
+        let shift = ((c[0] - blob.centroid[0]).powi(2) + (c[1] - blob.centroid[1]).powi(2)).sqrt();
+        if c[0].is_finite() && c[1].is_finite() && shift <= max_shift_px {
+            c
+        } else {
+            blob.centroid
+        }
+    }
+}
