@@ -21,7 +21,7 @@ use crate::refine::Refiner;
 /// no pattern: blur and haze bridge neighbouring markers with pixels that are less
 /// saturated than the markers, and a stricter floor separates them again. Re-cutting
 /// reuses the first pass's candidates, so a retry costs no pass over the frame.
-const RETRY_SATURATIONS: [u8; 3] = [140, 165, 190];
+const RETRY_SATURATIONS: [u8; 8] = [115, 125, 135, 145, 155, 165, 180, 200];
 
 /// Everything a [`Detector`] needs; checked by [`Detector::new`].
 #[derive(Debug, Clone, PartialEq)]
