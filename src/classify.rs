@@ -56,9 +56,9 @@ impl Runs {
     }
 }
 
-/// Pixels processed together: long enough for the vector loop, short enough that
-/// the scratch stays in L1.
-const CHUNK: usize = 64;
+/// Pixels tested exactly together when the prefilter lets any of them through:
+/// short, so that one candidate pixel drags few others through the exact test.
+const CHUNK: usize = 16;
 
 /// The hue/saturation test in `f32` lanes. Every quantity is an integer below 2^24
 /// (hue·d ≤ 5760·255, d·65536 ≤ 255·65536), so `f32` arithmetic is exact and this
@@ -72,12 +72,38 @@ struct ChromaF {
     s_lo: f32,
     s_hi: f32,
     s_lo_positive: bool,
+    /// Whether the hue range reaches the sectors where r, g, b is the largest
+    /// channel (hue within 60° of 0°, 120°, 240°).
+    sectors: [bool; 3],
 }
 
 impl ChromaF {
     fn new(t: &ChromaTest) -> Self {
         let (h_lo, h_hi, wraps, s_lo, s_hi) = t.parts();
+        // Sample the hue range in 1/16° steps (its own resolution); a grey pixel
+        // (d = 0) has hue 0, in the r sector, which the sampling covers.
+        let mut sectors = [false; 3];
+        let full = 360 * crate::gamut::HUE_SCALE;
+        for q in 0..full {
+            let inside = if wraps {
+                q >= h_lo || q <= h_hi
+            } else {
+                q >= h_lo && q <= h_hi
+            };
+            if inside {
+                let deg = q / crate::gamut::HUE_SCALE;
+                // Boundary hues (60°, 180°, 300°) belong to both neighbours.
+                let near = |c: i32| {
+                    let diff = (deg - c).rem_euclid(360);
+                    diff <= 61 || diff >= 299
+                };
+                for (s, flag) in sectors.iter_mut().enumerate() {
+                    *flag |= near(120 * s as i32);
+                }
+            }
+        }
         Self {
+            sectors,
             h_lo: h_lo as f32,
             h_hi: h_hi as f32,
             wraps,
@@ -91,212 +117,326 @@ impl ChromaF {
 /// Most distinct gamuts one pattern may use (markers may each carry their own).
 pub const MAX_GAMUTS: usize = 4;
 
-/// Candidate runs of one gamut: pixels passing its hue/saturation test, with the
-/// value of each of their pixels.
+/// Candidate runs of one gamut: pixels passing its full test, with the saturation
+/// of each, so that a stricter saturation floor can re-cut them without another
+/// pass over the frame.
 #[derive(Debug, Default, Clone)]
 struct GamutCand {
     runs: Runs,
-    v: Vec<u8>,
-    /// Saturation of each candidate pixel in 1/255, for re-cutting at a stricter
-    /// threshold without another pass over the frame.
+    /// Saturation of each candidate pixel in 1/255, rounded down.
     s: Vec<u8>,
     open: Option<u32>,
+    /// Rows completed so far.
+    rows: u32,
 }
 
 impl GamutCand {
     fn clear(&mut self) {
         self.runs.runs.clear();
         self.runs.row_end.clear();
-        self.v.clear();
         self.s.clear();
         self.open = None;
+        self.rows = 0;
     }
 
     /// Appends the passing pixels of one chunk starting at `x0`.
-    fn push_chunk(&mut self, x0: u32, mask: &[u8], v: &[u8], sat: &[u8]) {
-        for (i, ((&pass, &val), &s)) in mask.iter().zip(v.iter()).zip(sat.iter()).enumerate() {
+    fn push_chunk(&mut self, x0: u32, mask: &[u8], sat: &[u8]) {
+        for (i, (&pass, &s)) in mask.iter().zip(sat.iter()).enumerate() {
             let x = x0 + i as u32;
             match (pass != 0, self.open) {
                 (true, None) => self.open = Some(x),
-                (false, Some(s)) => {
-                    self.runs.runs.push(Run { x0: s, x1: x });
+                (false, Some(start)) => {
+                    self.runs.runs.push(Run { x0: start, x1: x });
                     self.open = None;
                 }
                 _ => {}
             }
             if pass != 0 {
-                self.v.push(val);
                 self.s.push(s);
             }
         }
     }
 
-    /// Closes an open run at `x` (a chunk with no passing pixel, or the row end).
+    /// Closes an open run at `x` (a gap between chunks, or the row end).
     fn close(&mut self, x: u32) {
-        if let Some(s) = self.open.take() {
-            self.runs.runs.push(Run { x0: s, x1: x });
+        if let Some(start) = self.open.take() {
+            self.runs.runs.push(Run { x0: start, x1: x });
         }
     }
 
-    fn end_row(&mut self, width: u32) {
-        self.close(width);
-        // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
-        self.runs.row_end.push(self.runs.runs.len() as u32);
+    /// Completes every row before `y`.
+    fn end_rows_until(&mut self, y: u32, width: u32) {
+        while self.rows < y {
+            self.close(width);
+            // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
+            self.runs.row_end.push(self.runs.runs.len() as u32);
+            self.rows += 1;
+        }
     }
+}
+
+/// A chunk that the prefilter let through: its row, first pixel, and the largest
+/// value among its flagged pixels (at least 1), so that chunks whose candidates are
+/// all too dark for the equalised value range are skipped without a test.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    y: u32,
+    x0: u32,
+    vmax: u8,
 }
 
 /// Per-frame classification state, owned by the detector.
 #[derive(Debug, Default, Clone)]
 pub struct Classifier {
     cands: Vec<GamutCand>,
-    /// Row scratch: max over each 3-byte window, and the prefilter flag.
+    chroma: Vec<ChromaF>,
+    pending: Vec<Pending>,
+    /// Row scratch: max over each 3-byte window, and the prefilter's result there
+    /// (the window max where it passes, kept ≥ 1; 0 where it fails).
     win_max: Vec<u8>,
     flag: Vec<u8>,
+    /// 1 at each pixel's first byte of a row, 0 elsewhere (rebuilt when the row
+    /// length changes).
+    first_byte: Vec<u8>,
 }
 
 impl Classifier {
-    /// Pass over the pixels: fills `hist` with the value histogram of the whole
-    /// frame and keeps, per gamut, the runs that pass its hue/saturation test.
-    /// At most [`MAX_GAMUTS`] tests are used.
+    /// The pass over the pixels: fills `hist` with the value histogram of the whole
+    /// frame and notes the chunks whose pixels may pass one of `tests` (at most
+    /// [`MAX_GAMUTS`]). [`Classifier::resolve`] then tests those exactly.
     pub(crate) fn scan(&mut self, frame: &Frame, tests: &[ChromaTest], hist: &mut [u32; 256]) {
         let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
-        self.cands.resize_with(tests.len(), GamutCand::default);
-        self.cands.iter_mut().for_each(GamutCand::clear);
-        let mut cs = [ChromaF::new(&ChromaTest::NONE); MAX_GAMUTS];
-        for (c, t) in cs.iter_mut().zip(tests) {
-            *c = ChromaF::new(t);
-        }
-        let cs = cs.get(..tests.len()).unwrap_or(&[]);
+        self.chroma.clear();
+        self.chroma.extend(tests.iter().map(ChromaF::new));
+        self.pending.clear();
         let mut sub = [[0u32; 256]; 4];
         match frame.format() {
-            PixelFormat::Rgb8 => self.scan_rows::<3, 0, 1, 2>(frame, cs, &mut sub),
-            PixelFormat::Bgr8 => self.scan_rows::<3, 2, 1, 0>(frame, cs, &mut sub),
-            PixelFormat::Rgba8 => self.scan_rows::<4, 0, 1, 2>(frame, cs, &mut sub),
-            PixelFormat::Bgra8 => self.scan_rows::<4, 2, 1, 0>(frame, cs, &mut sub),
+            PixelFormat::Rgb8 => self.scan_rows::<3, 0>(frame, &mut sub),
+            PixelFormat::Bgr8 => self.scan_rows::<3, 2>(frame, &mut sub),
+            PixelFormat::Rgba8 => self.scan_rows::<4, 0>(frame, &mut sub),
+            PixelFormat::Bgra8 => self.scan_rows::<4, 2>(frame, &mut sub),
         }
         for (i, h) in hist.iter_mut().enumerate() {
             *h = sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
         }
     }
 
-    fn scan_rows<const BPP: usize, const R: usize, const G: usize, const B: usize>(
+    fn scan_rows<const BPP: usize, const R: usize>(
         &mut self,
         frame: &Frame,
-        cs: &[ChromaF],
         sub: &mut [[u32; 256]; 4],
     ) {
-        let mut v = [0u8; CHUNK];
-        let mut m = [0u8; CHUNK];
-        let mut sat = [0u8; CHUNK];
+        // Which channel may be the largest: a hue range that stays within one
+        // sector (r, g or b largest) rules out the other channels' pixels with
+        // three byte compares. 0xFF where allowed.
+        let allow = |s: usize| {
+            if self.chroma.iter().any(|c| c.sectors[s]) {
+                0xFFu8
+            } else {
+                0
+            }
+        };
+        let (allow_r, allow_g, allow_b) = (allow(0), allow(1), allow(2));
         // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
         // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
-        // exact test too. Only chunks with a pixel passing it get the exact test.
-        // With several gamuts the loosest bound serves.
-        let s_lo_min = cs.iter().map(|c| c.s_lo as u32).min().unwrap_or(0);
+        // exact test too. With several gamuts the loosest bound serves.
+        let s_lo_min = self.chroma.iter().map(|c| c.s_lo as u32).min().unwrap_or(0);
         let s_lo_256 = (s_lo_min / 256).min(256) as u16;
-        let width = frame.width();
         for y in 0..frame.height() {
             let row = frame.row(y);
             let n_bytes = row.len();
-            // Every position but the last two is overwritten below; those two are no
-            // pixel's first byte, so stale values there are never read.
             self.win_max.resize(n_bytes, 0);
             self.flag.resize(n_bytes, 0);
+            // The last two positions are no pixel's first byte; the chunk maxima
+            // read them, so keep them 0.
+            for f in self.flag.iter_mut().rev().take(2) {
+                *f = 0;
+            }
+            if self.first_byte.len() != n_bytes {
+                self.first_byte.clear();
+                self.first_byte
+                    .extend((0..n_bytes).map(|i| if i % BPP == 0 { 0xFF } else { 0 }));
+            }
             // Max and min over every window of 3 bytes: at a pixel's first byte the
             // window is exactly its colour bytes (alpha is the 4th). Plain slices
             // zipped so the loop vectorises at full byte width.
             if n_bytes >= 3 {
                 let (a, b2, c2) = (&row[..n_bytes - 2], &row[1..n_bytes - 1], &row[2..]);
-                for (((mx, f), (&x0, &x1)), &x2) in self
+                for ((((mx, f), (&x0, &x1)), &x2), &first) in self
                     .win_max
                     .iter_mut()
                     .zip(self.flag.iter_mut())
                     .zip(a.iter().zip(b2.iter()))
                     .zip(c2.iter())
+                    .zip(self.first_byte.iter())
                 {
                     let hi = x0.max(x1).max(x2);
                     let lo = x0.min(x1).min(x2);
                     *mx = hi;
                     let d = u16::from(hi - lo);
-                    *f = u8::from(d * 256 >= s_lo_256 * u16::from(hi));
+                    let pass = if d * 256 >= s_lo_256 * u16::from(hi) {
+                        0xFF
+                    } else {
+                        0
+                    };
+                    let (r, b) = if R == 0 { (x0, x2) } else { (x2, x0) };
+                    let sector = (if r == hi { allow_r } else { 0 })
+                        | (if x1 == hi { allow_g } else { 0 })
+                        | (if b == hi { allow_b } else { 0 });
+                    *f = hi.max(1) & pass & sector & first;
                 }
             }
             let mut x0 = 0u32;
-            for (chunk, (mxc, fc)) in row.chunks(CHUNK * BPP).zip(
-                self.win_max
-                    .chunks(CHUNK * BPP)
-                    .zip(self.flag.chunks(CHUNK * BPP)),
-            ) {
-                let n = chunk.len() / BPP;
+            for (mxc, fc) in self
+                .win_max
+                .chunks(CHUNK * BPP)
+                .zip(self.flag.chunks(CHUNK * BPP))
+            {
+                let n = (mxc.len() / BPP) as u32;
                 // Histogram with four interleaved counters, so repeated values do not
-                // serialise on one counter; and whether any pixel may pass.
-                let mut any = 0u8;
+                // serialise on one counter.
                 let mut quads_v = mxc.chunks_exact(4 * BPP);
-                let mut quads_f = fc.chunks_exact(4 * BPP);
-                for (qv, qf) in (&mut quads_v).zip(&mut quads_f) {
+                for qv in &mut quads_v {
                     sub[0][usize::from(qv[0])] += 1;
                     sub[1][usize::from(qv[BPP])] += 1;
                     sub[2][usize::from(qv[2 * BPP])] += 1;
                     sub[3][usize::from(qv[3 * BPP])] += 1;
-                    any |= qf[0] | qf[BPP] | qf[2 * BPP] | qf[3 * BPP];
                 }
-                for (pv, pf) in quads_v
-                    .remainder()
-                    .chunks(BPP)
-                    .zip(quads_f.remainder().chunks(BPP))
-                {
+                for pv in quads_v.remainder().chunks(BPP) {
                     sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
-                    any |= pf.first().copied().unwrap_or(0);
                 }
-                if any == 0 {
-                    self.cands.iter_mut().for_each(|g| g.close(x0));
-                } else {
-                    for (g, c) in self.cands.iter_mut().zip(cs) {
-                        chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m, &mut sat);
-                        g.push_chunk(x0, m.get(..n).unwrap_or(&[]), &v, &sat);
-                    }
+                let vmax = max_byte(fc);
+                if vmax > 0 {
+                    self.pending.push(Pending { y, x0, vmax });
                 }
-                x0 += n as u32;
+                x0 += n;
             }
-            self.cands.iter_mut().for_each(|g| g.end_row(width));
         }
     }
 
-    /// Cuts gamut `g`'s candidate runs to the pixels whose value lies in
-    /// `[v_lo, v_hi]` and whose saturation (1/255) is at least `s_min`.
-    pub(crate) fn finish(&self, g: usize, (v_lo, v_hi): (u8, u8), s_min: u8, out: &mut Runs) {
+    /// The exact test on the noted chunks, now that the value interval of each
+    /// gamut (`None`: the gamut selects nothing this frame) is known.
+    pub(crate) fn resolve(&mut self, frame: &Frame, v_ranges: &[Option<(u8, u8)>]) {
+        self.cands
+            .resize_with(self.chroma.len(), GamutCand::default);
+        self.cands.iter_mut().for_each(GamutCand::clear);
+        match frame.format() {
+            PixelFormat::Rgb8 => self.resolve_chunks::<3, 0, 1, 2>(frame, v_ranges),
+            PixelFormat::Bgr8 => self.resolve_chunks::<3, 2, 1, 0>(frame, v_ranges),
+            PixelFormat::Rgba8 => self.resolve_chunks::<4, 0, 1, 2>(frame, v_ranges),
+            PixelFormat::Bgra8 => self.resolve_chunks::<4, 2, 1, 0>(frame, v_ranges),
+        }
+    }
+
+    fn resolve_chunks<const BPP: usize, const R: usize, const G: usize, const B: usize>(
+        &mut self,
+        frame: &Frame,
+        v_ranges: &[Option<(u8, u8)>],
+    ) {
+        let width = frame.width();
+        let mut v = [0u8; CHUNK];
+        let mut m = [0u8; CHUNK];
+        let mut sat = [0u8; CHUNK];
+        for (g, (cand, c)) in self.cands.iter_mut().zip(&self.chroma).enumerate() {
+            let Some((v_lo, v_hi)) = v_ranges.get(g).copied().flatten() else {
+                cand.end_rows_until(frame.height(), width);
+                continue;
+            };
+            let mut next_x = 0u32;
+            let mut cur_row = u32::MAX;
+            for p in &self.pending {
+                if p.vmax < v_lo {
+                    continue;
+                }
+                if p.y != cur_row {
+                    // A run open at the last chunk's end stops there.
+                    cand.close(next_x);
+                    cand.end_rows_until(p.y, width);
+                    cur_row = p.y;
+                    next_x = 0;
+                }
+                if p.x0 != next_x {
+                    cand.close(next_x);
+                }
+                let row = frame.row(p.y);
+                let start = p.x0 as usize * BPP;
+                let chunk = row
+                    .get(start..(start + CHUNK * BPP).min(row.len()))
+                    .unwrap_or(&[]);
+                let n = chunk.len() / BPP;
+                chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m, &mut sat);
+                let mut any = 0u8;
+                for (mi, &vi) in m.iter_mut().zip(v.iter()).take(n) {
+                    *mi &= u8::from(vi >= v_lo && vi <= v_hi);
+                    any |= *mi;
+                }
+                if any == 0 {
+                    cand.close(p.x0);
+                } else {
+                    cand.push_chunk(p.x0, m.get(..n).unwrap_or(&[]), &sat);
+                }
+                next_x = p.x0 + n as u32;
+            }
+            cand.close(next_x);
+            cand.end_rows_until(frame.height(), width);
+        }
+    }
+
+    /// Cuts gamut `g`'s candidate runs to the pixels whose saturation (1/255) is at
+    /// least `s_min`.
+    pub(crate) fn finish(&self, g: usize, s_min: u8, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
         let Some(cand) = self.cands.get(g) else {
             return;
         };
+        if s_min == 0 {
+            out.runs.extend_from_slice(&cand.runs.runs);
+            out.row_end.extend_from_slice(&cand.runs.row_end);
+            return;
+        }
         let mut k = 0usize;
         for y in 0..cand.runs.rows() {
             for run in cand.runs.row(y) {
                 let len = (run.x1 - run.x0) as usize;
-                let vals = cand.v.get(k..k + len).unwrap_or(&[]);
                 let sats = cand.s.get(k..k + len).unwrap_or(&[]);
                 k += len;
                 let mut open: Option<u32> = None;
-                for (i, (&val, &s)) in vals.iter().zip(sats.iter()).enumerate() {
+                for (i, &s) in sats.iter().enumerate() {
                     let x = run.x0 + i as u32;
-                    let pass = val >= v_lo && val <= v_hi && s >= s_min;
-                    match (pass, open) {
+                    match (s >= s_min, open) {
                         (true, None) => open = Some(x),
-                        (false, Some(s)) => {
-                            out.runs.push(Run { x0: s, x1: x });
+                        (false, Some(start)) => {
+                            out.runs.push(Run { x0: start, x1: x });
                             open = None;
                         }
                         _ => {}
                     }
                 }
-                if let Some(s) = open {
-                    out.runs.push(Run { x0: s, x1: run.x1 });
+                if let Some(start) = open {
+                    out.runs.push(Run {
+                        x0: start,
+                        x1: run.x1,
+                    });
                 }
             }
             out.row_end.push(out.runs.len() as u32);
         }
     }
+}
+
+/// The largest byte, sixteen lanes at a time.
+#[inline(always)]
+fn max_byte(bytes: &[u8]) -> u8 {
+    let mut lanes = [0u8; 16];
+    let mut blocks = bytes.chunks_exact(16);
+    for b in &mut blocks {
+        for (l, &x) in lanes.iter_mut().zip(b) {
+            *l = (*l).max(x);
+        }
+    }
+    let tail = blocks.remainder().iter().copied().max().unwrap_or(0);
+    lanes.iter().copied().max().unwrap_or(0).max(tail)
 }
 
 /// Value and hue/saturation mask of up to [`CHUNK`] packed pixels. The pixels are
@@ -386,18 +526,56 @@ mod tests {
             .collect()
     }
 
+    /// Grey with red rectangles: runs that cross chunk boundaries, end at chunk
+    /// ends, touch the row ends, and rows whose chunks are skipped.
+    fn sparse(w: u32, h: u32) -> Vec<u8> {
+        let mut buf = vec![100u8; (w * h * 3) as usize];
+        let rnd = bytes(400, 11);
+        for k in 0..100 {
+            let x0 = u32::from(rnd[4 * k]) * w / 256;
+            let y0 = u32::from(rnd[4 * k + 1]) * h / 256;
+            let (rw, rh) = (
+                1 + u32::from(rnd[4 * k + 2]) / 6,
+                1 + u32::from(rnd[4 * k + 3]) / 40,
+            );
+            for y in y0..(y0 + rh).min(h) {
+                for x in x0..(x0 + rw).min(w) {
+                    let i = ((y * w + x) * 3) as usize;
+                    buf[i..i + 3].copy_from_slice(&[225, 35, 40]);
+                }
+            }
+        }
+        buf
+    }
+
+    #[test]
+    fn lane_test_equals_integer_reference_on_sparse_scene() {
+        let (w, h) = (203u32, 40u32);
+        let buf = sparse(w, h);
+        check_against_reference(&buf, w, h, &[Preset::Red]);
+    }
+
     #[test]
     fn lane_test_equals_integer_reference() {
         let (w, h) = (197u32, 31u32);
         let buf = bytes((w * h * 3) as usize, 7);
-        let frame = Frame::rgb8(&buf, w, h, w as usize * 3).unwrap();
-        for preset in [
-            Preset::Red,
-            Preset::Green,
-            Preset::Blue,
-            Preset::Yellow,
-            Preset::Magenta,
-        ] {
+        check_against_reference(
+            &buf,
+            w,
+            h,
+            &[
+                Preset::Red,
+                Preset::Green,
+                Preset::Blue,
+                Preset::Yellow,
+                Preset::Magenta,
+            ],
+        );
+    }
+
+    fn check_against_reference(buf: &[u8], w: u32, h: u32, presets: &[Preset]) {
+        let frame = Frame::rgb8(buf, w, h, w as usize * 3).unwrap();
+        for &preset in presets {
             let g = Gamut::preset(preset);
             let t = g.chroma_test();
             let mut cl = Classifier::default();
@@ -410,7 +588,8 @@ mod tests {
             assert_eq!(hist, want_hist);
             let v = (64u8, 250u8);
             let mut runs = Runs::default();
-            cl.finish(0, v, 0, &mut runs);
+            cl.resolve(&frame, &[Some(v)]);
+            cl.finish(0, 0, &mut runs);
             for y in 0..h {
                 let mut want = vec![false; w as usize];
                 for x in 0..w {
@@ -443,7 +622,8 @@ mod tests {
             let mut hist = [0u32; 256];
             cl.scan(&f, &[t], &mut hist);
             let mut r = Runs::default();
-            cl.finish(0, (0, 255), 0, &mut r);
+            cl.resolve(&f, &[Some((0, 255))]);
+            cl.finish(0, 0, &mut r);
             (hist, r.runs, r.row_end)
         };
         let a = run(Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap());

@@ -355,6 +355,9 @@ impl Detector {
             self.reason = Some(NotFound::NoValueInRange);
             return Ok(false);
         }
+        let n = self.gamuts.len().min(MAX_GAMUTS);
+        self.classifier
+            .resolve(frame, self.v_ranges.get(..n).unwrap_or(&[]));
         self.recut(0);
         Ok(true)
     }
@@ -364,7 +367,7 @@ impl Detector {
     fn recut(&mut self, s_min: u8) {
         for (g, runs) in self.runs.iter_mut().enumerate() {
             match self.v_ranges.get(g).copied().flatten() {
-                Some(v) => self.classifier.finish(g, v, s_min, runs),
+                Some(_) => self.classifier.finish(g, s_min, runs),
                 None => {
                     runs.runs.clear();
                     runs.row_end.clear();

@@ -145,6 +145,16 @@ impl Gamut {
         }
     }
 
+    /// Whether a hue (degrees, in [0, 360)) is in the hue range.
+    pub fn contains_hue(&self, h: f64) -> bool {
+        let (lo, hi) = self.hue_deg;
+        if lo > hi {
+            h >= lo || h <= hi
+        } else {
+            h >= lo && h <= hi
+        }
+    }
+
     /// Hue range in degrees.
     pub fn hue_deg(&self) -> (f64, f64) {
         self.hue_deg
@@ -227,15 +237,6 @@ pub(crate) struct ChromaTest {
 }
 
 impl ChromaTest {
-    /// A test nothing passes (saturation above 1).
-    pub(crate) const NONE: Self = Self {
-        h_lo: 0,
-        h_hi: 0,
-        wraps: false,
-        s_lo: SAT_SCALE + 1,
-        s_hi: SAT_SCALE,
-    };
-
     /// `(h_lo, h_hi, wraps, s_lo, s_hi)` for the lane implementation.
     pub(crate) fn parts(&self) -> (i32, i32, bool, i64, i64) {
         (self.h_lo, self.h_hi, self.wraps, self.s_lo, self.s_hi)
