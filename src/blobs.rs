@@ -35,6 +35,9 @@ pub(crate) struct Labeller {
     moments: Vec<Moments>,
 }
 
+/// `blob_of` mark of a component found past the blob limit.
+const OVERFLOW: u32 = u32::MAX - 1;
+
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
     // Path halving; indices are always in range because parents only point at
     // earlier runs of the same buffer.
@@ -52,6 +55,14 @@ fn find(parent: &mut [u32], mut i: u32) -> u32 {
 }
 
 impl Labeller {
+    /// Reserves room for `runs` runs and `blobs` components, so that labelling
+    /// never allocates afterwards.
+    pub(crate) fn reserve(&mut self, runs: usize, blobs: usize) {
+        self.parent.reserve(runs);
+        self.blob_of.reserve(runs);
+        self.moments.reserve(blobs.saturating_add(1));
+    }
+
     /// Labels `runs` into `blobs` (cleared first). Returns the number of components
     /// found; when it exceeds `max_blobs`, `blobs` is left empty so no caller can
     /// mistake a truncated list for the whole.
@@ -100,6 +111,8 @@ impl Labeller {
         self.blob_of.clear();
         self.blob_of.resize(n, u32::MAX);
         self.moments.clear();
+        let cap = max_blobs.saturating_sub(blobs.len()).saturating_add(1);
+        let mut count = 0usize;
         let mut base = 0usize;
         for y in 0..height as usize {
             let row = runs.row(y);
@@ -107,8 +120,18 @@ impl Labeller {
                 let idx = base + k;
                 let root = find(&mut self.parent, idx as u32) as usize;
                 let blob = match self.blob_of.get(root).copied() {
+                    Some(OVERFLOW) => continue,
                     Some(b) if b != u32::MAX => b as usize,
                     _ => {
+                        count += 1;
+                        // Past the limit only count components, so memory stays
+                        // bounded by `max_blobs` whatever the frame holds.
+                        if self.moments.len() >= cap {
+                            if let Some(s) = self.blob_of.get_mut(root) {
+                                *s = OVERFLOW;
+                            }
+                            continue;
+                        }
                         let b = self.moments.len();
                         self.moments.push(Moments {
                             area: 0,
@@ -140,7 +163,6 @@ impl Labeller {
             }
             base += row.len();
         }
-        let count = self.moments.len();
         if blobs.len().saturating_add(count) > max_blobs {
             return count;
         }

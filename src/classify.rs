@@ -28,6 +28,13 @@ pub struct Runs {
 }
 
 impl Runs {
+    /// Reserves room for the worst case of a `width × height` frame.
+    pub(crate) fn reserve_for(&mut self, width: u32, height: u32) {
+        self.runs
+            .reserve((width as usize / 2 + 1) * height as usize);
+        self.row_end.reserve(height as usize);
+    }
+
     /// The runs of row `y` (empty past the last row).
     pub fn row(&self, y: usize) -> &[Run] {
         let start = if y == 0 {
@@ -185,64 +192,59 @@ struct Pending {
     vmax: u8,
 }
 
-/// Per-frame classification state, owned by the detector.
-#[derive(Debug, Default, Clone)]
-pub struct Classifier {
-    cands: Vec<GamutCand>,
-    chroma: Vec<ChromaF>,
+/// Most bands (threads) the pass is split into.
+pub const MAX_THREADS: usize = 64;
+
+/// The prefilter's thresholds, shared by all bands.
+#[derive(Debug, Clone, Copy)]
+struct Prefilter {
+    s_lo_256: u16,
+    /// 0xFF where r, g, b may be the largest channel.
+    allow: [u8; 3],
+}
+
+/// One band of rows of the pass: its histogram, its noted chunks and its row
+/// scratch.
+#[derive(Debug, Clone)]
+struct Band {
+    sub: [[u32; 256]; 4],
     pending: Vec<Pending>,
     /// Row scratch: max over each 3-byte window, and the prefilter's result there
     /// (the window max where it passes, kept ≥ 1; 0 where it fails).
     win_max: Vec<u8>,
     flag: Vec<u8>,
-    /// 1 at each pixel's first byte of a row, 0 elsewhere (rebuilt when the row
+    /// 0xFF at each pixel's first byte of a row, 0 elsewhere (rebuilt when the row
     /// length changes).
     first_byte: Vec<u8>,
 }
 
-impl Classifier {
-    /// The pass over the pixels: fills `hist` with the value histogram of the whole
-    /// frame and notes the chunks whose pixels may pass one of `tests` (at most
-    /// [`MAX_GAMUTS`]). [`Classifier::resolve`] then tests those exactly.
-    pub(crate) fn scan(&mut self, frame: &Frame, tests: &[ChromaTest], hist: &mut [u32; 256]) {
-        let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
-        self.chroma.clear();
-        self.chroma.extend(tests.iter().map(ChromaF::new));
-        self.pending.clear();
-        let mut sub = [[0u32; 256]; 4];
-        match frame.format() {
-            PixelFormat::Rgb8 => self.scan_rows::<3, 0>(frame, &mut sub),
-            PixelFormat::Bgr8 => self.scan_rows::<3, 2>(frame, &mut sub),
-            PixelFormat::Rgba8 => self.scan_rows::<4, 0>(frame, &mut sub),
-            PixelFormat::Bgra8 => self.scan_rows::<4, 2>(frame, &mut sub),
-        }
-        for (i, h) in hist.iter_mut().enumerate() {
-            *h = sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
+impl Default for Band {
+    fn default() -> Self {
+        Self {
+            sub: [[0; 256]; 4],
+            pending: Vec::new(),
+            win_max: Vec::new(),
+            flag: Vec::new(),
+            first_byte: Vec::new(),
         }
     }
+}
 
-    fn scan_rows<const BPP: usize, const R: usize>(
+impl Band {
+    fn reset(&mut self) {
+        self.sub = [[0; 256]; 4];
+        self.pending.clear();
+    }
+
+    fn scan<const BPP: usize, const R: usize>(
         &mut self,
         frame: &Frame,
-        sub: &mut [[u32; 256]; 4],
+        rows: core::ops::Range<u32>,
+        pre: &Prefilter,
     ) {
-        // Which channel may be the largest: a hue range that stays within one
-        // sector (r, g or b largest) rules out the other channels' pixels with
-        // three byte compares. 0xFF where allowed.
-        let allow = |s: usize| {
-            if self.chroma.iter().any(|c| c.sectors[s]) {
-                0xFFu8
-            } else {
-                0
-            }
-        };
-        let (allow_r, allow_g, allow_b) = (allow(0), allow(1), allow(2));
-        // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
-        // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
-        // exact test too. With several gamuts the loosest bound serves.
-        let s_lo_min = self.chroma.iter().map(|c| c.s_lo as u32).min().unwrap_or(0);
-        let s_lo_256 = (s_lo_min / 256).min(256) as u16;
-        for y in 0..frame.height() {
+        let s_lo_256 = pre.s_lo_256;
+        let [allow_r, allow_g, allow_b] = pre.allow;
+        for y in rows {
             let row = frame.row(y);
             let n_bytes = row.len();
             self.win_max.resize(n_bytes, 0);
@@ -297,19 +299,125 @@ impl Classifier {
                 // serialise on one counter.
                 let mut quads_v = mxc.chunks_exact(4 * BPP);
                 for qv in &mut quads_v {
-                    sub[0][usize::from(qv[0])] += 1;
-                    sub[1][usize::from(qv[BPP])] += 1;
-                    sub[2][usize::from(qv[2 * BPP])] += 1;
-                    sub[3][usize::from(qv[3 * BPP])] += 1;
+                    self.sub[0][usize::from(qv[0])] += 1;
+                    self.sub[1][usize::from(qv[BPP])] += 1;
+                    self.sub[2][usize::from(qv[2 * BPP])] += 1;
+                    self.sub[3][usize::from(qv[3 * BPP])] += 1;
                 }
                 for pv in quads_v.remainder().chunks(BPP) {
-                    sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
+                    self.sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
                 }
                 let vmax = max_byte(fc);
                 if vmax > 0 {
                     self.pending.push(Pending { y, x0, vmax });
                 }
                 x0 += n;
+            }
+        }
+    }
+}
+
+/// Per-frame classification state, owned by the detector.
+#[derive(Debug, Default, Clone)]
+pub struct Classifier {
+    cands: Vec<GamutCand>,
+    chroma: Vec<ChromaF>,
+    pending: Vec<Pending>,
+    bands: Vec<Band>,
+}
+
+impl Classifier {
+    /// Reserves room for the worst case of a `width × height` frame with `gamuts`
+    /// gamuts and `threads` bands, so that the pass never allocates afterwards:
+    /// every chunk noted, and every other pixel a run of its own.
+    pub(crate) fn reserve(&mut self, width: u32, height: u32, gamuts: usize, threads: usize) {
+        let (w, h) = (width as usize, height as usize);
+        let chunks = w.div_ceil(CHUNK) * h;
+        let runs = (w / 2 + 1) * h;
+        self.chroma.reserve(MAX_GAMUTS);
+        self.pending.reserve(chunks);
+        let n_bands = threads.clamp(1, MAX_THREADS).min(h.max(1));
+        self.bands.resize_with(n_bands, Band::default);
+        for band in &mut self.bands {
+            band.pending
+                .reserve(chunks.div_ceil(n_bands) + w.div_ceil(CHUNK));
+            band.win_max.reserve(w * 4);
+            band.flag.reserve(w * 4);
+            band.first_byte.reserve(w * 4);
+        }
+        self.cands
+            .resize_with(gamuts.min(MAX_GAMUTS), GamutCand::default);
+        for c in &mut self.cands {
+            c.runs.runs.reserve(runs);
+            c.runs.row_end.reserve(h);
+            c.s.reserve(w * h);
+        }
+    }
+
+    /// The pass over the pixels: fills `hist` with the value histogram of the whole
+    /// frame and notes the chunks whose pixels may pass one of `tests` (at most
+    /// [`MAX_GAMUTS`]). [`Classifier::resolve`] then tests those exactly.
+    pub(crate) fn scan(
+        &mut self,
+        frame: &Frame,
+        tests: &[ChromaTest],
+        threads: usize,
+        hist: &mut [u32; 256],
+    ) {
+        let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
+        self.chroma.clear();
+        self.chroma.extend(tests.iter().map(ChromaF::new));
+        self.pending.clear();
+        // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
+        // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
+        // exact test too. With several gamuts the loosest bound serves.
+        let s_lo_min = self.chroma.iter().map(|c| c.s_lo as u32).min().unwrap_or(0);
+        let s_lo_256 = (s_lo_min / 256).min(256) as u16;
+        // Which channel may be the largest: a hue range that stays within one
+        // sector (r, g or b largest) rules out the other channels' pixels with
+        // three byte compares. 0xFF where allowed.
+        let allow = |s: usize| {
+            if self.chroma.iter().any(|c| c.sectors[s]) {
+                0xFFu8
+            } else {
+                0
+            }
+        };
+        let pre = Prefilter {
+            s_lo_256,
+            allow: [allow(0), allow(1), allow(2)],
+        };
+        // Row bands, one a thread; each band is scanned exactly as the single pass
+        // would scan its rows, and bands are merged in row order, so the result is
+        // the same bit for bit whatever the thread count.
+        let h = frame.height();
+        let n_bands = threads.clamp(1, MAX_THREADS).min(h as usize).max(1);
+        self.bands.resize_with(n_bands, Band::default);
+        let per = h.div_ceil(n_bands as u32);
+        let run_band = |(k, band): (usize, &mut Band)| {
+            let y0 = (k as u32 * per).min(h);
+            let y1 = (y0 + per).min(h);
+            band.reset();
+            match frame.format() {
+                PixelFormat::Rgb8 => band.scan::<3, 0>(frame, y0..y1, &pre),
+                PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, &pre),
+                PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, &pre),
+                PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, &pre),
+            }
+        };
+        if n_bands == 1 {
+            self.bands.iter_mut().enumerate().for_each(run_band);
+        } else {
+            use rayon::prelude::*;
+            self.bands.par_iter_mut().enumerate().for_each(run_band);
+        }
+        *hist = [0; 256];
+        for band in &self.bands {
+            self.pending.extend_from_slice(&band.pending);
+            for sub in &band.sub {
+                for (h, &c) in hist.iter_mut().zip(sub.iter()) {
+                    *h += c;
+                }
             }
         }
     }
@@ -580,7 +688,7 @@ mod tests {
             let t = g.chroma_test();
             let mut cl = Classifier::default();
             let mut hist = [0u32; 256];
-            cl.scan(&frame, &[t], &mut hist);
+            cl.scan(&frame, &[t], 1, &mut hist);
             let mut want_hist = [0u32; 256];
             for p in buf.chunks_exact(3) {
                 want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
@@ -620,7 +728,7 @@ mod tests {
         let run = |f: Frame| {
             let mut cl = Classifier::default();
             let mut hist = [0u32; 256];
-            cl.scan(&f, &[t], &mut hist);
+            cl.scan(&f, &[t], 1, &mut hist);
             let mut r = Runs::default();
             cl.resolve(&f, &[Some((0, 255))]);
             cl.finish(0, 0, &mut r);

@@ -31,6 +31,9 @@
 //! infer_rcm = true
 //! max_residual_fraction = 0.15
 //! max_ambiguity = 0.7
+//!
+//! [detector]       # optional
+//! threads = 1      # threads for the pixel pass; results are identical for any value
 //! ```
 
 use serde::Deserialize;
@@ -59,6 +62,13 @@ struct RawFile {
     pattern: RawPattern,
     color: Option<RawColor>,
     matching: Option<RawMatching>,
+    detector: Option<RawDetector>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDetector {
+    threads: Option<usize>,
 }
 
 #[derive(Deserialize)]
@@ -300,6 +310,7 @@ impl FileConfig {
                 gamut,
                 marker_gamuts,
                 matching,
+                threads: raw.detector.as_ref().and_then(|d| d.threads).unwrap_or(1),
             },
             pose,
         })

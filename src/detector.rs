@@ -37,6 +37,10 @@ pub struct DetectorConfig {
     pub marker_gamuts: Option<Vec<Gamut>>,
     /// Matching parameters.
     pub matching: MatchParams,
+    /// Threads for the pass over the pixels (1: the calling thread only, as flight
+    /// software that pins a core wants; more use rayon's global pool). Results are
+    /// the same bit for bit for every value.
+    pub threads: usize,
 }
 
 impl DetectorConfig {
@@ -50,6 +54,7 @@ impl DetectorConfig {
             gamut: Gamut::default(),
             marker_gamuts: None,
             matching,
+            threads: 1,
         }
     }
 }
@@ -190,6 +195,13 @@ impl Detector {
     /// the marker count, or more than [`MAX_GAMUTS`] distinct gamuts.
     pub fn new(config: DetectorConfig) -> Result<Self> {
         config.matching.validate(config.pattern.len())?;
+        if config.threads == 0 || config.threads > crate::classify::MAX_THREADS {
+            return Err(Error::InvalidParameter {
+                field: "threads",
+                value: config.threads as f64,
+                expected: "in 1..=64",
+            });
+        }
         let n = config.pattern.len();
         let per_marker: Vec<Gamut> = match &config.marker_gamuts {
             Some(list) if list.len() != n => {
@@ -227,7 +239,7 @@ impl Detector {
             .iter()
             .map(|&i| given_gamut.get(i).copied().unwrap_or(0))
             .collect();
-        Ok(Self {
+        let mut det = Self {
             runs: vec![Runs::default(); gamuts.len()],
             gamuts,
             canon_gamut,
@@ -241,7 +253,28 @@ impl Detector {
             matcher: Matcher::default(),
             refiner: Refiner::default(),
             reason: None,
-        })
+        };
+        det.reserve();
+        Ok(det)
+    }
+
+    /// Reserves every buffer for the worst case of the camera's frame size, so
+    /// that `detect` never allocates. See the README for the bound this gives.
+    fn reserve(&mut self) {
+        let k = self.config.intrinsics;
+        let (w, h) = (k.width(), k.height());
+        let max_blobs = self.config.matching.max_blobs;
+        let runs = (w as usize / 2 + 1) * h as usize;
+        self.classifier
+            .reserve(w, h, self.gamuts.len(), self.config.threads);
+        for r in &mut self.runs {
+            r.reserve_for(w, h);
+        }
+        self.labeller.reserve(runs, max_blobs.min(runs));
+        self.blobs.reserve(max_blobs.min(runs));
+        self.predicted.reserve(MAX_MARKERS);
+        self.matcher.reserve(max_blobs.min(runs), w, h);
+        self.refiner.reserve();
     }
 
     /// The configuration.
@@ -345,7 +378,8 @@ impl Detector {
             *t = g.chroma_test();
         }
         let tests = tests.get(..self.gamuts.len()).unwrap_or(&[]);
-        self.classifier.scan(frame, tests, &mut self.hist);
+        self.classifier
+            .scan(frame, tests, self.config.threads, &mut self.hist);
         let mut any = false;
         for (slot, g) in self.v_ranges.iter_mut().zip(&self.gamuts) {
             *slot = g.value_interval(&self.hist);

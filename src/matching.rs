@@ -153,6 +153,8 @@ struct Grid {
     /// Prefix offsets of each cell's entries in `items` (`cols·rows + 1` long).
     start: Vec<u32>,
     items: Vec<u32>,
+    /// Fill cursor per cell (scratch).
+    cursor: Vec<u32>,
 }
 
 /// The grid never has more cells than this, whatever the gate: bounds its memory.
@@ -188,12 +190,13 @@ impl Grid {
         self.items.clear();
         self.items.resize(cands.len(), 0);
         // Fill with a moving cursor per cell (the prefix array shifted by one).
-        let mut cursor: Vec<u32> = Vec::new();
-        cursor.extend_from_slice(self.start.get(..ncell).unwrap_or(&[]));
+        self.cursor.clear();
+        self.cursor
+            .extend_from_slice(self.start.get(..ncell).unwrap_or(&[]));
         for &c in cands {
             if let Some(b) = blobs.get(c as usize) {
                 let k = self.cell_of(b.centroid);
-                if let Some(cur) = cursor.get_mut(k) {
+                if let Some(cur) = self.cursor.get_mut(k) {
                     if let Some(slot) = self.items.get_mut(*cur as usize) {
                         *slot = c;
                     }
@@ -284,6 +287,18 @@ struct Walk {
 }
 
 impl Matcher {
+    /// Reserves room for `blobs` candidates on a `width × height` frame, so that
+    /// matching never allocates afterwards.
+    pub(crate) fn reserve(&mut self, blobs: usize, width: u32, height: u32) {
+        let cells = (f64::from(width) * f64::from(height)).min(MAX_GRID_CELLS) as usize + 1;
+        self.cands.reserve(blobs);
+        self.grid.items.reserve(blobs);
+        // The grid may use up to MAX_GRID_CELLS plus a row and column of slack.
+        let slack = (width as usize).max(height as usize) + 2;
+        self.grid.start.reserve(cells + slack);
+        self.grid.cursor.reserve(cells + slack);
+    }
+
     /// Candidate blobs (area-gated), for the reasons.
     pub(crate) fn candidates(&self) -> &[u32] {
         &self.cands

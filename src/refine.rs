@@ -57,6 +57,16 @@ fn rgb_vec(p: [u8; 3]) -> Vector3<f64> {
 }
 
 impl Refiner {
+    /// Reserves room for the largest window, so that refining never allocates.
+    pub(crate) fn reserve(&mut self) {
+        let side = (MAX_WINDOW + 1) as usize;
+        let n = side * side;
+        self.dist.reserve(n);
+        self.band.reserve(n);
+        self.proj.reserve(n);
+        self.sum.reserve((side + 1) * (side + 1));
+    }
+
     /// The weighted centroid of `blob`, whose pixels are among `runs` (its gamut's).
     /// Falls back to the blob's own centroid when the window is degenerate, the
     /// discriminant is undefined, or the result strays further from the binary

@@ -1,0 +1,42 @@
+//! The pixel pass split over threads gives the same result, bit for bit.
+
+use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
+use colormark::{Detector, DetectorConfig, Frame, Pattern};
+
+#[test]
+fn threaded_detection_is_identical() {
+    for k in 0..6u64 {
+        let mut spec = SceneSpec::flight(
+            8.0 + 3.0 * k as f64,
+            [300.0 + 90.0 * k as f64, 200.0 + 50.0 * k as f64],
+            20.0 * k as f64,
+            15.0,
+            10.0,
+        )
+        .unwrap();
+        spec.background = Background::Terrain { seed: k };
+        spec.noise_sigma = 2.5;
+        spec.markers[(k % 9) as usize].visible = k % 3 != 0;
+        spec.clutter = Some(Clutter {
+            count: 200,
+            size_px: (3.0, 20.0),
+            seed: k,
+            rgb: MARKER_RED,
+            keep_out: None,
+            large_objects: 2,
+        });
+        let img = render(&spec).unwrap().image;
+        let frame = Frame::from_rgb_image(&img).unwrap();
+        let mut results = Vec::new();
+        for threads in [1, 2, 3, 7] {
+            let mut cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());
+            cfg.threads = threads;
+            let mut det = Detector::new(cfg).unwrap();
+            let d = det.detect(&frame, &spec.pose).unwrap();
+            results.push((d, det.blobs().to_vec(), det.not_found_reason()));
+        }
+        for r in &results[1..] {
+            assert_eq!(r, &results[0], "scene {k}");
+        }
+    }
+}
