@@ -1,54 +1,130 @@
 //! Criterion benches of the whole `detect` and of each stage, on frames rendered by
 //! the crate's own renderer: the flight camera, 14.5 px markers, terrain with red
-//! clutter, mild noise.
+//! clutter, sensor noise. The 1280×720 frames are also written to
+//! `target/bench-frames/` so that `../shared/tools/opencv_pipeline_speed.py` (or any
+//! OpenCV pipeline) can be timed on the very same pixels.
 
 use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
-use colormark::{Detector, DetectorConfig, Frame, Pattern};
+use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
-fn flight_scene() -> (SceneSpec, image::RgbImage) {
+fn scene(
+    seed: u64,
+    clutter: usize,
+    size: (f64, f64),
+    visible: bool,
+) -> (SceneSpec, image::RgbImage) {
     let mut spec = SceneSpec::flight(14.5, [700.0, 330.0], 20.0, 15.0, 30.0).expect("scene");
-    spec.background = Background::Terrain { seed: 11 };
+    spec.background = Background::Terrain { seed };
     spec.clutter = Some(Clutter {
-        count: 30,
-        size_px: (8.0, 20.0),
-        seed: 12,
+        count: clutter,
+        size_px: size,
+        seed: seed + 1,
         rgb: MARKER_RED,
         keep_out: Some(([700.0, 330.0], 70.0)),
         large_objects: 2,
     });
+    spec.markers.iter_mut().for_each(|m| m.visible = visible);
     spec.noise_sigma = 2.0;
-    let scene = render(&spec).expect("render");
-    (spec, scene.image)
+    spec.seed = seed;
+    let img = render(&spec).expect("render").image;
+    (spec, img)
+}
+
+fn detector(k: Intrinsics, threads: usize) -> Detector {
+    let mut cfg = DetectorConfig::new(k, Pattern::grid3x3(2.0, 4.0).expect("pattern"));
+    cfg.threads = threads;
+    cfg.matching.max_blobs = 200_000;
+    Detector::new(cfg).expect("detector")
+}
+
+fn bench_detect(
+    g: &mut criterion::BenchmarkGroup<criterion::measurement::WallTime>,
+    name: &str,
+    det: &mut Detector,
+    img: &image::RgbImage,
+    pose: &Pose,
+) {
+    let frame = Frame::from_rgb_image(img).expect("frame");
+    g.bench_function(name, |b| {
+        b.iter(|| black_box(det.detect(black_box(&frame), pose)))
+    });
 }
 
 fn benches(c: &mut Criterion) {
-    let (spec, img) = flight_scene();
+    let (spec, img) = scene(11, 30, (8.0, 20.0), true);
+    let (_, empty) = scene(21, 30, (8.0, 20.0), false);
+    let (_, busy) = scene(31, 10_000, (1.5, 5.0), true);
+    let dir = std::path::Path::new("target/bench-frames");
+    if std::fs::create_dir_all(dir).is_ok() {
+        for (name, im) in [
+            ("flight", &img),
+            ("no_pattern", &empty),
+            ("clutter10k", &busy),
+        ] {
+            let _ = im.save(dir.join(format!("{name}.png")));
+        }
+    }
+    let k = spec.intrinsics;
+    let mut one = detector(k, 1);
+    let mut two = detector(k, 2);
     let frame = Frame::from_rgb_image(&img).expect("frame");
-    let cfg = DetectorConfig::new(
-        spec.intrinsics,
-        Pattern::grid3x3(2.0, 4.0).expect("pattern"),
-    );
-    let mut det = Detector::new(cfg).expect("detector");
     assert!(
-        det.detect(&frame, &spec.pose).expect("detect").is_some(),
+        one.detect(&frame, &spec.pose).expect("detect").is_some(),
         "bench scene must be found"
     );
+    let busy_frame = Frame::from_rgb_image(&busy).expect("frame");
+    assert!(
+        one.detect(&busy_frame, &spec.pose)
+            .expect("detect")
+            .is_some(),
+        "busy scene must be found"
+    );
+    eprintln!("clutter10k frame: {} blobs", one.blobs().len());
 
     let mut g = c.benchmark_group("1280x720");
-    g.bench_function("detect", |b| {
-        b.iter(|| black_box(det.detect(black_box(&frame), &spec.pose)))
-    });
+    bench_detect(&mut g, "detect/1-thread", &mut one, &img, &spec.pose);
+    bench_detect(&mut g, "detect/2-threads", &mut two, &img, &spec.pose);
+    bench_detect(
+        &mut g,
+        "detect-no-pattern/1-thread",
+        &mut one,
+        &empty,
+        &spec.pose,
+    );
+    bench_detect(
+        &mut g,
+        "detect-10k-blobs/1-thread",
+        &mut one,
+        &busy,
+        &spec.pose,
+    );
     g.bench_function("stage/classify+equalise", |b| {
-        b.iter(|| black_box(det.classify(black_box(&frame))))
+        b.iter(|| black_box(one.classify(black_box(&frame))))
     });
-    det.classify(&frame).expect("classify");
-    g.bench_function("stage/label", |b| b.iter(|| black_box(det.label())));
-    det.label();
-    g.bench_function("stage/match", |b| {
-        b.iter(|| black_box(det.match_pattern(&frame, &spec.pose)))
+    one.classify(&frame).expect("classify");
+    g.bench_function("stage/label", |b| b.iter(|| black_box(one.label())));
+    one.label();
+    g.bench_function("stage/match+refine", |b| {
+        b.iter(|| black_box(one.match_pattern(&frame, &spec.pose)))
     });
+    g.finish();
+
+    // 3840×2160: the same camera model with 3× the pixels a side; the pattern keeps
+    // its pixel size, so only the per-pixel work grows.
+    let k4 = Intrinsics::new(3840, 2160, k.fx(), k.fy(), 1919.5, 1079.5).expect("4k camera");
+    let mut spec4 = spec.clone();
+    spec4.intrinsics = k4;
+    let img4 = render(&spec4).expect("render 4k").image;
+    let mut det4 = detector(k4, 1);
+    let f4 = Frame::from_rgb_image(&img4).expect("frame");
+    assert!(
+        det4.detect(&f4, &spec4.pose).expect("detect").is_some(),
+        "4K scene must be found"
+    );
+    let mut g = c.benchmark_group("3840x2160");
+    bench_detect(&mut g, "detect/1-thread", &mut det4, &img4, &spec4.pose);
     g.finish();
 }
 

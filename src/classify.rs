@@ -67,18 +67,11 @@ impl Runs {
 /// short, so that one candidate pixel drags few others through the exact test.
 const CHUNK: usize = 16;
 
-/// The hue/saturation test in `f32` lanes. Every quantity is an integer below 2^24
-/// (hue·d ≤ 5760·255, d·65536 ≤ 255·65536), so `f32` arithmetic is exact and this
-/// agrees bit for bit with [`ChromaTest::accepts`]; `f32` because it vectorises on
-/// baseline x86-64 (SSE2) and aarch64 (NEON) alike.
+/// What the pass's prefilter needs of one gamut's exact test.
 #[derive(Debug, Clone, Copy)]
 struct ChromaF {
-    h_lo: f32,
-    h_hi: f32,
-    wraps: bool,
-    s_lo: f32,
-    s_hi: f32,
-    s_lo_positive: bool,
+    /// Saturation floor in 1/65536.
+    s_lo: i64,
     /// Whether the hue range reaches the sectors where r, g, b is the largest
     /// channel (hue within 60° of 0°, 120°, 240°).
     sectors: [bool; 3],
@@ -86,7 +79,7 @@ struct ChromaF {
 
 impl ChromaF {
     fn new(t: &ChromaTest) -> Self {
-        let (h_lo, h_hi, wraps, s_lo, s_hi) = t.parts();
+        let (h_lo, h_hi, wraps, s_lo, _) = t.parts();
         // Sample the hue range in 1/16° steps (its own resolution); a grey pixel
         // (d = 0) has hue 0, in the r sector, which the sampling covers.
         let mut sectors = [false; 3];
@@ -109,17 +102,22 @@ impl ChromaF {
                 }
             }
         }
-        Self {
-            sectors,
-            h_lo: h_lo as f32,
-            h_hi: h_hi as f32,
-            wraps,
-            s_lo: s_lo as f32,
-            s_hi: s_hi as f32,
-            s_lo_positive: s_lo > 0,
-        }
+        Self { sectors, s_lo }
     }
 }
+
+/// `⌈2^32 / v⌉` for v in 1..=255 (0 for 0): `(n · RECIPROCAL[v]) >> 32` is
+/// `⌊n / v⌋` exactly for every n < 2^16, since the rounding error n·(v − 2^32 mod v)
+/// / (v·2^32) stays below 1/v.
+const RECIPROCAL: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut v = 1;
+    while v < 256 {
+        t[v] = (1u64 << 32).div_ceil(v as u64);
+        v += 1;
+    }
+    t
+};
 
 /// Most distinct gamuts one pattern may use (markers may each carry their own).
 pub const MAX_GAMUTS: usize = 4;
@@ -146,20 +144,28 @@ impl GamutCand {
         self.rows = 0;
     }
 
-    /// Appends the passing pixels of one chunk starting at `x0`.
-    fn push_chunk(&mut self, x0: u32, mask: &[u8], sat: &[u8]) {
-        for (i, (&pass, &s)) in mask.iter().zip(sat.iter()).enumerate() {
-            let x = x0 + i as u32;
-            match (pass != 0, self.open) {
-                (true, None) => self.open = Some(x),
-                (false, Some(start)) => {
-                    self.runs.runs.push(Run { x0: start, x1: x });
-                    self.open = None;
+    /// Appends the runs of one chunk of `n` pixels at `x0` whose passing pixels
+    /// are the set bits of `pass` (their saturations already pushed).
+    fn push_bits(&mut self, x0: u32, n: u32, pass: u16) {
+        let mut i = 0u32;
+        while i < n {
+            let rest = u32::from(pass) >> i;
+            if rest & 1 == 1 {
+                // A run of ones from i.
+                let len = (!rest).trailing_zeros().min(n - i);
+                if self.open.is_none() {
+                    self.open = Some(x0 + i);
                 }
-                _ => {}
-            }
-            if pass != 0 {
-                self.s.push(s);
+                i += len;
+                if i < n {
+                    self.close(x0 + i);
+                }
+            } else {
+                self.close(x0 + i);
+                if rest == 0 {
+                    break;
+                }
+                i += rest.trailing_zeros();
             }
         }
     }
@@ -190,6 +196,8 @@ struct Pending {
     y: u32,
     x0: u32,
     vmax: u8,
+    /// Bit i set: pixel `x0 + i` passed the prefilter.
+    mask: u16,
 }
 
 /// Most bands (threads) the pass is split into.
@@ -309,7 +317,13 @@ impl Band {
                 }
                 let vmax = max_byte(fc);
                 if vmax > 0 {
-                    self.pending.push(Pending { y, x0, vmax });
+                    let mut mask = 0u16;
+                    for (i, px) in fc.chunks(BPP).enumerate().take(CHUNK) {
+                        if px.first().is_some_and(|&f| f != 0) {
+                            mask |= 1 << i;
+                        }
+                    }
+                    self.pending.push(Pending { y, x0, vmax, mask });
                 }
                 x0 += n;
             }
@@ -321,6 +335,7 @@ impl Band {
 #[derive(Debug, Default, Clone)]
 pub struct Classifier {
     cands: Vec<GamutCand>,
+    tests: Vec<ChromaTest>,
     chroma: Vec<ChromaF>,
     pending: Vec<Pending>,
     bands: Vec<Band>,
@@ -335,6 +350,7 @@ impl Classifier {
         let chunks = w.div_ceil(CHUNK) * h;
         let runs = (w / 2 + 1) * h;
         self.chroma.reserve(MAX_GAMUTS);
+        self.tests.reserve(MAX_GAMUTS);
         self.pending.reserve(chunks);
         let n_bands = threads.clamp(1, MAX_THREADS).min(h.max(1));
         self.bands.resize_with(n_bands, Band::default);
@@ -367,11 +383,18 @@ impl Classifier {
         let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
         self.chroma.clear();
         self.chroma.extend(tests.iter().map(ChromaF::new));
+        self.tests.clear();
+        self.tests.extend_from_slice(tests);
         self.pending.clear();
         // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
         // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
         // exact test too. With several gamuts the loosest bound serves.
-        let s_lo_min = self.chroma.iter().map(|c| c.s_lo as u32).min().unwrap_or(0);
+        let s_lo_min = self
+            .chroma
+            .iter()
+            .map(|c| c.s_lo.clamp(0, 1 << 16) as u32)
+            .min()
+            .unwrap_or(0);
         let s_lo_256 = (s_lo_min / 256).min(256) as u16;
         // Which channel may be the largest: a hue range that stays within one
         // sector (r, g or b largest) rules out the other channels' pixels with
@@ -442,10 +465,7 @@ impl Classifier {
         v_ranges: &[Option<(u8, u8)>],
     ) {
         let width = frame.width();
-        let mut v = [0u8; CHUNK];
-        let mut m = [0u8; CHUNK];
-        let mut sat = [0u8; CHUNK];
-        for (g, (cand, c)) in self.cands.iter_mut().zip(&self.chroma).enumerate() {
+        for (g, (cand, c)) in self.cands.iter_mut().zip(&self.tests).enumerate() {
             let Some((v_lo, v_hi)) = v_ranges.get(g).copied().flatten() else {
                 cand.end_rows_until(frame.height(), width);
                 continue;
@@ -471,19 +491,29 @@ impl Classifier {
                 let chunk = row
                     .get(start..(start + CHUNK * BPP).min(row.len()))
                     .unwrap_or(&[]);
-                let n = chunk.len() / BPP;
-                chroma_chunk::<BPP, R, G, B>(chunk, c, &mut v, &mut m, &mut sat);
-                let mut any = 0u8;
-                for (mi, &vi) in m.iter_mut().zip(v.iter()).take(n) {
-                    *mi &= u8::from(vi >= v_lo && vi <= v_hi);
-                    any |= *mi;
+                let n = (chunk.len() / BPP) as u32;
+                // The exact test, only on the pixels the prefilter let through.
+                let mut pass = 0u16;
+                let mut bits = p.mask;
+                while bits != 0 {
+                    let i = bits.trailing_zeros();
+                    bits &= bits - 1;
+                    let Some(px) = chunk.get(i as usize * BPP..i as usize * BPP + 3) else {
+                        continue;
+                    };
+                    let (r, gg, b) = (px[R], px[G], px[B]);
+                    let v = r.max(gg).max(b);
+                    if v >= v_lo && v <= v_hi && c.accepts(r, gg, b) {
+                        pass |= 1 << i;
+                        let d = u64::from(v - r.min(gg).min(b));
+                        // Saturation in 1/255, rounded down, by reciprocal: a
+                        // division here cost a third of this loop.
+                        let recip = RECIPROCAL.get(usize::from(v)).copied().unwrap_or(0);
+                        cand.s.push(((d * 255 * recip) >> 32) as u8);
+                    }
                 }
-                if any == 0 {
-                    cand.close(p.x0);
-                } else {
-                    cand.push_chunk(p.x0, m.get(..n).unwrap_or(&[]), &sat);
-                }
-                next_x = p.x0 + n as u32;
+                cand.push_bits(p.x0, n, pass);
+                next_x = p.x0 + n;
             }
             cand.close(next_x);
             cand.end_rows_until(frame.height(), width);
@@ -547,74 +577,6 @@ fn max_byte(bytes: &[u8]) -> u8 {
     lanes.iter().copied().max().unwrap_or(0).max(tail)
 }
 
-/// Value and hue/saturation mask of up to [`CHUNK`] packed pixels. The pixels are
-/// first split into planes, then tested in straight-line lane arithmetic with
-/// selects, which the compiler vectorises (the split keeps the 3- or 4-byte stride
-/// out of the arithmetic loop).
-#[inline(always)]
-fn chroma_chunk<const BPP: usize, const R: usize, const G: usize, const B: usize>(
-    chunk: &[u8],
-    c: &ChromaF,
-    v_out: &mut [u8; CHUNK],
-    m_out: &mut [u8; CHUNK],
-    s_out: &mut [u8; CHUNK],
-) {
-    const K: f32 = 60.0 * crate::gamut::HUE_SCALE as f32;
-    const SAT: f32 = crate::gamut::SAT_SCALE as f32;
-    let mut rp = [0u8; CHUNK];
-    let mut gp = [0u8; CHUNK];
-    let mut bp = [0u8; CHUNK];
-    for (i, p) in chunk.chunks_exact(BPP).take(CHUNK).enumerate() {
-        rp[i] = p[R];
-        gp[i] = p[G];
-        bp[i] = p[B];
-    }
-    let (h_lo, h_hi, s_lo, s_hi) = (c.h_lo, c.h_hi, c.s_lo, c.s_hi);
-    let wraps = c.wraps;
-    let black_fails = c.s_lo_positive;
-    for i in 0..CHUNK {
-        let (r8, g8, b8) = (rp[i], gp[i], bp[i]);
-        let max8 = r8.max(g8).max(b8);
-        let min8 = r8.min(g8).min(b8);
-        v_out[i] = max8;
-        let (r, g, b) = (f32::from(r8), f32::from(g8), f32::from(b8));
-        let max = f32::from(max8);
-        let d = max - f32::from(min8);
-        let is_r = r8 == max8;
-        let is_g = !is_r & (g8 == max8);
-        // Hexcone hue times d (OpenCV's sector order: r, then g, then b).
-        let num = if is_r {
-            g - b
-        } else if is_g {
-            b - r
-        } else {
-            r - g
-        };
-        let base = if is_r {
-            0.0
-        } else if is_g {
-            2.0
-        } else {
-            4.0
-        };
-        let hd0 = K * (base * d + num);
-        let hd = if hd0 < 0.0 { hd0 + 6.0 * K * d } else { hd0 };
-        let (lo, hi) = (h_lo * d, h_hi * d);
-        let above = hd >= lo;
-        let below = hd <= hi;
-        let hue_ok = if wraps { above | below } else { above & below };
-        let ds = d * SAT;
-        let sat_ok = (ds >= s_lo * max) & (ds <= s_hi * max) & !((max8 == 0) & black_fails);
-        m_out[i] = u8::from(hue_ok & sat_ok);
-        // Saturation in 1/255, rounded down, for stricter re-cuts.
-        s_out[i] = if max8 == 0 {
-            0
-        } else {
-            (d * 255.0 / max) as u8
-        };
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -654,6 +616,15 @@ mod tests {
             }
         }
         buf
+    }
+
+    #[test]
+    fn reciprocal_division_is_exact() {
+        for v in 1..256u64 {
+            for n in 0..(255 * 255 + 1) {
+                assert_eq!((n * RECIPROCAL[v as usize]) >> 32, n / v, "{n} / {v}");
+            }
+        }
     }
 
     #[test]

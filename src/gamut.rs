@@ -244,7 +244,7 @@ impl ChromaTest {
 
     /// Whether a pixel's hue and saturation are in the gamut. Written without
     /// division: hue·d is compared with the thresholds·d, where d = max − min.
-    #[cfg(test)]
+    #[inline]
     pub(crate) fn accepts(&self, r: u8, g: u8, b: u8) -> bool {
         let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
         let max = r.max(g).max(b);
