@@ -1,6 +1,14 @@
 //! Runs → 8-connected components → blobs with area, bounding box and centroid
 //! (Eq. 1-3 with I(x, y) = 1 on the binarised gamut).
 
+// Bounds: Run coordinates are below 2^14 (`camera::MAX_SIDE`) and run counts below 2^28,
+// so the u32 index arithmetic cannot overflow; moment sums are u64 and stay below
+// 2^14·2^14·2^14 = 2^42. `prev[i]`/`cur[j]` are guarded by the loop conditions.
+#![cfg_attr(
+    not(test),
+    allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
+)]
+
 use crate::classify::Runs;
 
 /// One connected region of in-gamut pixels.

@@ -7,6 +7,10 @@
 //!   centre in world coordinates, so `M_c = R·(M_s − T)` (Eq. 4) and
 //!   `s·m = K·M_c` (Eq. 5).
 
+// Bounds: Only f64 arithmetic and image sides of at most 2^14: nothing here can
+// overflow.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 use nalgebra::{Matrix3, Point2, Vector3};
 
 use crate::error::{Error, Result};

@@ -7,6 +7,15 @@
 //! the value interval is known and those few runs are cut to it. No HSV or
 //! equalised image is ever written.
 
+// Bounds: Bytes per row are at most 2^14·4, pixel and chunk counts below 2^28 (u32);
+// histogram bins are indexed by u8 values into 256-entry arrays and chunk lanes by
+// constants below `chunks_exact`'s length, so none of the indexing in the hot loops can
+// fail; u16 prefilter products are at most 255·256.
+#![cfg_attr(
+    not(test),
+    allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
+)]
+
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::ChromaTest;
 

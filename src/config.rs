@@ -36,6 +36,9 @@
 //! threads = 1      # threads for the pixel pass; results are identical for any value
 //! ```
 
+// Bounds: Counts of config entries only.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 use serde::Deserialize;
 
 use crate::camera::{centre, Intrinsics, Pose};

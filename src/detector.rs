@@ -2,6 +2,10 @@
 //! which reads like the paper's Section 3: blobs (3.1.1), prediction (3.1.2), RCM
 //! detection (3.1.3), direction (3.2).
 
+// Bounds: Marker counts are at most `pattern::MAX_MARKERS` and gamut counts at most
+// `MAX_GAMUTS`; the rest is f64.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 use core::fmt;
 
 use nalgebra::{Point2, Vector2};

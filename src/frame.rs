@@ -1,5 +1,9 @@
 //! Borrowed views of camera frames, validated once at construction.
 
+// Bounds: `width × bpp` is at most 2^14·4 and `y × stride` is checked against the buffer
+// length at construction (`checked_mul`).
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 use crate::camera::MAX_SIDE;
 use crate::error::{Error, Result};
 

@@ -6,6 +6,13 @@
 //! monotonic, so "equalised V in range" is the same as "raw V in an interval" that
 //! one histogram per frame determines. No equalised image is ever written.
 
+// Bounds: Hue·d is at most 5760·255 and d·65536 at most 2^24 (i32/i64); LUT indices are
+// u8 values or loop counters below 256 into 256-entry arrays.
+#![cfg_attr(
+    not(test),
+    allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
+)]
+
 use crate::error::{Error, Result};
 
 /// Hue thresholds are kept in 1/16 degree: fine enough that no 8-bit RGB hue

@@ -8,6 +8,10 @@
 //! anchor, so a hidden RCM can still be inferred from the rest; and the best
 //! candidate is compared with the best one elsewhere in the frame (ambiguity).
 
+// Bounds: Grid cells are at most 2^20 and blob indices below `MAX_BLOBS_LIMIT` (2^22),
+// so the u32/usize index arithmetic cannot overflow.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 use nalgebra::{Point2, Vector2};
 
 use crate::blobs::Blob;

@@ -1,6 +1,13 @@
 //! The marker pattern: 3-D marker positions, which one is the RCM, the graph that
 //! matching walks (Section 3.1.3, Fig. 4), and its prediction in the image (Eq. 4-5).
 
+// Bounds: Marker indices are below `MAX_MARKERS` (32) and every index used comes from a
+// loop over the same vector's length.
+#![cfg_attr(
+    not(test),
+    allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
+)]
+
 use nalgebra::{Point2, Vector3};
 
 use crate::camera::{Intrinsics, Pose, MIN_DEPTH_M};

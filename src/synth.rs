@@ -10,6 +10,13 @@
 //! coverage, so edges are anti-aliased without sampling bias and the intensity
 //! centroid of a marker is its true position.
 
+// Bounds: Image sides are at most `MAX_RENDER_SIDE` (2^13) and clutter counts at most
+// `MAX_CLUTTER`; pixel index arithmetic stays below 2^28.
+#![cfg_attr(
+    not(test),
+    allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
+)]
+
 use image::RgbImage;
 use nalgebra::{Point2, Rotation3, Unit, Vector3};
 use rayon::prelude::*;
