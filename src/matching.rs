@@ -164,10 +164,15 @@ struct Grid {
 /// The grid never has more cells than this, whatever the gate: bounds its memory.
 const MAX_GRID_CELLS: f64 = (1u32 << 20) as f64;
 
+/// Smallest grid cell side, pixels.
+const MIN_CELL_PX: f64 = 4.0;
+
 impl Grid {
     fn build(&mut self, blobs: &[Blob], cands: &[u32], width: u32, height: u32, radius: f64) {
         let (w, h) = (f64::from(width), f64::from(height));
-        let mut cell = radius.max(1.0);
+        // Cells at least 4 px wide: a 3×3 cell search still covers the gate, and
+        // the grid needs at most one cell per 16 pixels.
+        let mut cell = radius.max(MIN_CELL_PX);
         if (w / cell).ceil() * (h / cell).ceil() > MAX_GRID_CELLS {
             cell = (w * h / MAX_GRID_CELLS).sqrt().ceil() + 1.0;
         }
@@ -294,7 +299,9 @@ impl Matcher {
     /// Reserves room for `blobs` candidates on a `width × height` frame, so that
     /// matching never allocates afterwards.
     pub(crate) fn reserve(&mut self, blobs: usize, width: u32, height: u32) {
-        let cells = (f64::from(width) * f64::from(height)).min(MAX_GRID_CELLS) as usize + 1;
+        let cells = (f64::from(width) * f64::from(height) / (MIN_CELL_PX * MIN_CELL_PX))
+            .min(MAX_GRID_CELLS) as usize
+            + 1;
         self.cands.reserve(blobs);
         self.grid.items.reserve(blobs);
         // The grid may use up to MAX_GRID_CELLS plus a row and column of slack.
