@@ -100,6 +100,14 @@ fn benches(c: &mut Criterion) {
         &busy,
         &spec.pose,
     );
+    one.detect(&frame, &spec.pose).expect("detect");
+    assert!(
+        one.track(&frame, &spec.pose).expect("track").is_some() && one.window_hit(),
+        "tracking must hit"
+    );
+    g.bench_function("track-hit/1-thread", |b| {
+        b.iter(|| black_box(one.track(black_box(&frame), &spec.pose)))
+    });
     g.bench_function("stage/classify+equalise", |b| {
         b.iter(|| black_box(one.classify(black_box(&frame))))
     });

@@ -257,12 +257,15 @@ impl Band {
         &mut self,
         frame: &Frame,
         rows: core::ops::Range<u32>,
+        cols: core::ops::Range<u32>,
         pre: &Prefilter,
     ) {
+        let (c0, c1) = (cols.start as usize * BPP, cols.end as usize * BPP);
         let s_lo_256 = pre.s_lo_256;
         let [allow_r, allow_g, allow_b] = pre.allow;
         for y in rows {
-            let row = frame.row(y);
+            let full = frame.row(y);
+            let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
             let n_bytes = row.len();
             self.win_max.resize(n_bytes, 0);
             self.flag.resize(n_bytes, 0);
@@ -305,7 +308,7 @@ impl Band {
                     *f = hi.max(1) & pass & sector & first;
                 }
             }
-            let mut x0 = 0u32;
+            let mut x0 = cols.start;
             for (mxc, fc) in self
                 .win_max
                 .chunks(CHUNK * BPP)
@@ -389,6 +392,23 @@ impl Classifier {
         threads: usize,
         hist: &mut [u32; 256],
     ) {
+        let rows = 0..frame.height();
+        self.scan_window(frame, tests, threads, rows, 0..frame.width(), hist);
+    }
+
+    /// [`Classifier::scan`] restricted to a window of rows and columns (the
+    /// histogram then counts the window only).
+    pub(crate) fn scan_window(
+        &mut self,
+        frame: &Frame,
+        tests: &[ChromaTest],
+        threads: usize,
+        rows: core::ops::Range<u32>,
+        cols: core::ops::Range<u32>,
+        hist: &mut [u32; 256],
+    ) {
+        let rows = rows.start.min(frame.height())..rows.end.min(frame.height());
+        let cols = cols.start.min(frame.width())..cols.end.min(frame.width());
         let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
         self.chroma.clear();
         self.chroma.extend(tests.iter().map(ChromaF::new));
@@ -422,19 +442,19 @@ impl Classifier {
         // Row bands, one a thread; each band is scanned exactly as the single pass
         // would scan its rows, and bands are merged in row order, so the result is
         // the same bit for bit whatever the thread count.
-        let h = frame.height();
+        let h = rows.end.saturating_sub(rows.start);
         let n_bands = threads.clamp(1, MAX_THREADS).min(h as usize).max(1);
         self.bands.resize_with(n_bands, Band::default);
         let per = h.div_ceil(n_bands as u32);
         let run_band = |(k, band): (usize, &mut Band)| {
-            let y0 = (k as u32 * per).min(h);
-            let y1 = (y0 + per).min(h);
+            let y0 = (rows.start + k as u32 * per).min(rows.end);
+            let y1 = (y0 + per).min(rows.end);
             band.reset();
             match frame.format() {
-                PixelFormat::Rgb8 => band.scan::<3, 0>(frame, y0..y1, &pre),
-                PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, &pre),
-                PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, &pre),
-                PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, &pre),
+                PixelFormat::Rgb8 => band.scan::<3, 0>(frame, y0..y1, cols.clone(), &pre),
+                PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, cols.clone(), &pre),
+                PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, cols.clone(), &pre),
+                PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, cols.clone(), &pre),
             }
         };
         if n_bands == 1 {

@@ -189,6 +189,10 @@ pub struct Detector {
     matcher: Matcher,
     refiner: Refiner,
     reason: Option<NotFound>,
+    /// The last detection and the RCM pixel its pose predicted, for tracking.
+    last: Option<(Detection, Point2<f64>)>,
+    window_hist: [u32; 256],
+    window_hit: bool,
 }
 
 impl Detector {
@@ -257,6 +261,9 @@ impl Detector {
             matcher: Matcher::default(),
             refiner: Refiner::default(),
             reason: None,
+            last: None,
+            window_hist: [0; 256],
+            window_hit: false,
         };
         det.reserve();
         Ok(det)
@@ -308,6 +315,7 @@ impl Detector {
     /// A frame whose size differs from the camera's, or a pose that puts a marker
     /// behind the camera.
     pub fn detect(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Detection>> {
+        self.window_hit = false;
         self.reason = None;
         self.blobs.clear();
         // Check the pose before touching pixels: a bad pose is an error, not a miss.
@@ -317,6 +325,7 @@ impl Detector {
         }
         let first = self.match_pattern(frame, pose)?;
         if first.is_some() {
+            self.remember(first);
             return Ok(first);
         }
         let first_reason = self.reason;
@@ -327,11 +336,95 @@ impl Detector {
                 break;
             }
             if let Some(d) = self.match_pattern(frame, pose)? {
+                self.remember(Some(d));
                 return Ok(Some(d));
             }
         }
         self.reason = first_reason;
+        self.last = None;
         Ok(None)
+    }
+
+    fn remember(&mut self, d: Option<Detection>) {
+        self.last = d.map(|d| {
+            (
+                d,
+                self.predicted.first().copied().unwrap_or(Point2::origin()),
+            )
+        });
+    }
+
+    /// Like [`Detector::detect`], but when the previous call found the pattern it
+    /// first searches a window around where the pattern should now be (the last
+    /// detection moved by the change in the predicted RCM pixel between the two
+    /// poses), using the last full frame's equalised value threshold. When the
+    /// window gives no detection, the whole frame is searched as by `detect`.
+    ///
+    /// # Errors
+    /// As [`Detector::detect`].
+    pub fn track(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Detection>> {
+        self.window_hit = false;
+        self.reason = None;
+        self.blobs.clear();
+        let side_px = self.predict(pose)?;
+        let k = self.config.intrinsics;
+        if frame.width() != k.width() || frame.height() != k.height() {
+            return Err(Error::FrameSizeMismatch {
+                frame_width: frame.width(),
+                frame_height: frame.height(),
+                camera_width: k.width(),
+                camera_height: k.height(),
+            });
+        }
+        if let Some((last, last_pred)) = self.last {
+            let now = self.predicted.first().copied().unwrap_or(last_pred);
+            let shift = now - last_pred;
+            // The window: the last markers' box, moved, grown by three marker
+            // sides (inter-frame pose error and blur) and at least 16 px.
+            let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+            for p in last
+                .markers_px()
+                .iter()
+                .flatten()
+                .chain(core::iter::once(&last.rcm_px))
+            {
+                x0 = x0.min(p[0] + shift.x);
+                y0 = y0.min(p[1] + shift.y);
+                x1 = x1.max(p[0] + shift.x);
+                y1 = y1.max(p[1] + shift.y);
+            }
+            let grow = (3.0 * side_px).max(16.0);
+            let clip = |v: f64, max: u32| v.clamp(0.0, f64::from(max)) as u32;
+            let cols = clip(x0 - grow, k.width())..clip(x1 + grow + 1.0, k.width());
+            let rows = clip(y0 - grow, k.height())..clip(y1 + grow + 1.0, k.height());
+            if !cols.is_empty() && !rows.is_empty() && self.v_ranges.iter().any(Option::is_some) {
+                let mut tests = [Gamut::default().chroma_test(); MAX_GAMUTS];
+                for (t, g) in tests.iter_mut().zip(&self.gamuts) {
+                    *t = g.chroma_test();
+                }
+                let tests = tests.get(..self.gamuts.len()).unwrap_or(&[]);
+                self.classifier
+                    .scan_window(frame, tests, 1, rows, cols, &mut self.window_hist);
+                let n = self.gamuts.len().min(MAX_GAMUTS);
+                self.classifier
+                    .resolve(frame, self.v_ranges.get(..n).unwrap_or(&[]));
+                self.recut(0);
+                if self.label() {
+                    if let Some(d) = self.match_pattern(frame, pose)? {
+                        self.remember(Some(d));
+                        self.window_hit = true;
+                        return Ok(Some(d));
+                    }
+                }
+            }
+        }
+        self.detect(frame, pose)
+    }
+
+    /// Whether the last [`Detector::track`] found the pattern in its window
+    /// (rather than by searching the whole frame).
+    pub fn window_hit(&self) -> bool {
+        self.window_hit
     }
 
     /// Lowest saturation floor of the gamuts, in 1/255.
