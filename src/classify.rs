@@ -233,6 +233,8 @@ struct Band {
     /// 0xFF at each pixel's first byte of a row, 0 elsewhere (rebuilt when the row
     /// length changes).
     first_byte: Vec<u8>,
+    /// One YUV row converted to RGB8.
+    yuv_row: Vec<u8>,
 }
 
 impl Default for Band {
@@ -243,6 +245,7 @@ impl Default for Band {
             win_max: Vec::new(),
             flag: Vec::new(),
             first_byte: Vec::new(),
+            yuv_row: Vec::new(),
         }
     }
 }
@@ -263,8 +266,9 @@ impl Band {
         let (c0, c1) = (cols.start as usize * BPP, cols.end as usize * BPP);
         let s_lo_256 = pre.s_lo_256;
         let [allow_r, allow_g, allow_b] = pre.allow;
+        let mut yuv_row = core::mem::take(&mut self.yuv_row);
         for y in rows {
-            let full = frame.row(y);
+            let full = frame.row_packed(y, &mut yuv_row);
             let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
             let n_bytes = row.len();
             self.win_max.resize(n_bytes, 0);
@@ -340,6 +344,7 @@ impl Band {
                 x0 += n;
             }
         }
+        self.yuv_row = yuv_row;
     }
 }
 
@@ -372,6 +377,7 @@ impl Classifier {
             band.win_max.reserve(w * 4);
             band.flag.reserve(w * 4);
             band.first_byte.reserve(w * 4);
+            band.yuv_row.reserve(w * 3);
         }
         self.cands
             .resize_with(gamuts.min(MAX_GAMUTS), GamutCand::default);
@@ -451,7 +457,9 @@ impl Classifier {
             let y1 = (y0 + per).min(rows.end);
             band.reset();
             match frame.format() {
-                PixelFormat::Rgb8 => band.scan::<3, 0>(frame, y0..y1, cols.clone(), &pre),
+                PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
+                    band.scan::<3, 0>(frame, y0..y1, cols.clone(), &pre)
+                }
                 PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, cols.clone(), &pre),
                 PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, cols.clone(), &pre),
                 PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, cols.clone(), &pre),
@@ -481,7 +489,9 @@ impl Classifier {
             .resize_with(self.chroma.len(), GamutCand::default);
         self.cands.iter_mut().for_each(GamutCand::clear);
         match frame.format() {
-            PixelFormat::Rgb8 => self.resolve_chunks::<3, 0, 1, 2>(frame, v_ranges),
+            PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
+                self.resolve_chunks::<3, 0, 1, 2>(frame, v_ranges)
+            }
             PixelFormat::Bgr8 => self.resolve_chunks::<3, 2, 1, 0>(frame, v_ranges),
             PixelFormat::Rgba8 => self.resolve_chunks::<4, 0, 1, 2>(frame, v_ranges),
             PixelFormat::Bgra8 => self.resolve_chunks::<4, 2, 1, 0>(frame, v_ranges),
@@ -515,11 +525,20 @@ impl Classifier {
                 if p.x0 != next_x {
                     cand.close(next_x);
                 }
-                let row = frame.row(p.y);
-                let start = p.x0 as usize * BPP;
-                let chunk = row
-                    .get(start..(start + CHUNK * BPP).min(row.len()))
-                    .unwrap_or(&[]);
+                let mut yuv_chunk = [0u8; CHUNK * 3];
+                let chunk: &[u8] = if frame.format().is_yuv() {
+                    // Convert just this chunk's pixels.
+                    let n = CHUNK.min(width.saturating_sub(p.x0) as usize);
+                    for (i, px) in yuv_chunk.chunks_exact_mut(3).enumerate().take(n) {
+                        px.copy_from_slice(&frame.rgb_at(p.x0 + i as u32, p.y).unwrap_or([0; 3]));
+                    }
+                    yuv_chunk.get(..n * 3).unwrap_or(&[])
+                } else {
+                    let row = frame.row(p.y);
+                    let start = p.x0 as usize * BPP;
+                    row.get(start..(start + CHUNK * BPP).min(row.len()))
+                        .unwrap_or(&[])
+                };
                 let n = (chunk.len() / BPP) as u32;
                 // The exact test, only on the pixels the prefilter let through.
                 let mut pass = 0u16;

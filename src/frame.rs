@@ -7,10 +7,16 @@
 use crate::camera::MAX_SIDE;
 use crate::error::{Error, Result};
 
-/// How the bytes of a packed frame hold a pixel.
+/// How a frame's bytes hold its pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum PixelFormat {
+    /// Planar YUV 4:2:0: a Y plane and quarter-size U and V planes (the Pi camera
+    /// stack's YUV420). Full-range BT.601 (JFIF / sYCC).
+    I420,
+    /// Semi-planar YUV 4:2:0: a Y plane and a quarter-size plane of interleaved
+    /// U, V pairs. Full-range BT.601.
+    Nv12,
     /// 3 bytes a pixel: red, green, blue.
     Rgb8,
     /// 3 bytes a pixel: blue, green, red.
@@ -22,19 +28,25 @@ pub enum PixelFormat {
 }
 
 impl PixelFormat {
-    /// Bytes per pixel.
+    /// Bytes per pixel of a packed format (1 for the Y plane of YUV ones).
     pub fn bytes_per_pixel(self) -> usize {
         match self {
             Self::Rgb8 | Self::Bgr8 => 3,
             Self::Rgba8 | Self::Bgra8 => 4,
+            Self::I420 | Self::Nv12 => 1,
         }
     }
     /// Byte offsets of red, green and blue within a pixel.
     pub(crate) fn rgb_offsets(self) -> [usize; 3] {
         match self {
-            Self::Rgb8 | Self::Rgba8 => [0, 1, 2],
+            Self::Rgb8 | Self::Rgba8 | Self::I420 | Self::Nv12 => [0, 1, 2],
             Self::Bgr8 | Self::Bgra8 => [2, 1, 0],
         }
+    }
+
+    /// Whether the format is YUV (converted to RGB row by row as it is read).
+    pub fn is_yuv(self) -> bool {
+        matches!(self, Self::I420 | Self::Nv12)
     }
 }
 
@@ -48,6 +60,54 @@ pub struct Frame<'a> {
     height: u32,
     stride: usize,
     format: PixelFormat,
+    /// Chroma planes of YUV formats (U and V; NV12 has both in `u`) and their
+    /// stride; empty for packed formats.
+    u: &'a [u8],
+    v: &'a [u8],
+    uv_stride: usize,
+}
+
+/// One plane's stride and length check.
+fn check_plane(
+    plane: usize,
+    data: &[u8],
+    min_stride: usize,
+    stride: usize,
+    rows: usize,
+) -> Result<()> {
+    if stride < min_stride {
+        return Err(Error::StrideTooSmall {
+            plane,
+            stride,
+            min: min_stride,
+        });
+    }
+    let needed = stride.checked_mul(rows).ok_or(Error::BufferTooShort {
+        plane,
+        len: data.len(),
+        needed: usize::MAX,
+    })?;
+    if data.len() < needed {
+        return Err(Error::BufferTooShort {
+            plane,
+            len: data.len(),
+            needed,
+        });
+    }
+    Ok(())
+}
+
+/// Full-range BT.601 YUV to RGB in 16.16 fixed point, rounded and clamped.
+#[inline]
+fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
+    let (y, u, v) = (i32::from(y) << 16, i32::from(u) - 128, i32::from(v) - 128);
+    let c = |x: i32| ((x + (1 << 15)) >> 16).clamp(0, 255) as u8;
+    // 1.402, 0.344136, 0.714136, 1.772 in 1/65536.
+    [
+        c(y + 91_881 * v),
+        c(y - 22_554 * u - 46_802 * v),
+        c(y + 116_130 * u),
+    ]
 }
 
 impl<'a> Frame<'a> {
@@ -96,13 +156,138 @@ impl<'a> Frame<'a> {
                 needed,
             });
         }
+        if format.is_yuv() {
+            return Err(Error::InvalidParameter {
+                field: "format",
+                value: 0.0,
+                expected: "a packed format; use Frame::i420 or Frame::nv12 for YUV",
+            });
+        }
         Ok(Self {
             data,
             width,
             height,
             stride,
             format,
+            u: &[],
+            v: &[],
+            uv_stride: 0,
         })
+    }
+
+    fn check_side(width: u32, height: u32) -> Result<()> {
+        if width == 0 || height == 0 {
+            return Err(Error::ZeroSize { width, height });
+        }
+        if width > MAX_SIDE || height > MAX_SIDE {
+            return Err(Error::FrameTooLarge {
+                width,
+                height,
+                max: MAX_SIDE,
+            });
+        }
+        Ok(())
+    }
+
+    /// A view of a planar YUV 4:2:0 (I420) frame: Y plane with rows `y_stride`
+    /// apart, U and V planes of ⌈w/2⌉ × ⌈h/2⌉ with rows `uv_stride` apart.
+    ///
+    /// # Errors
+    /// A zero or oversized side, a stride too small for its plane (plane 0 Y,
+    /// 1 U, 2 V), or a plane shorter than stride × rows.
+    pub fn i420(
+        y: &'a [u8],
+        y_stride: usize,
+        u: &'a [u8],
+        v: &'a [u8],
+        uv_stride: usize,
+        width: u32,
+        height: u32,
+    ) -> Result<Self> {
+        Self::check_side(width, height)?;
+        let (cw, ch) = (width.div_ceil(2) as usize, height.div_ceil(2) as usize);
+        check_plane(0, y, width as usize, y_stride, height as usize)?;
+        check_plane(1, u, cw, uv_stride, ch)?;
+        check_plane(2, v, cw, uv_stride, ch)?;
+        Ok(Self {
+            data: y,
+            width,
+            height,
+            stride: y_stride,
+            format: PixelFormat::I420,
+            u,
+            v,
+            uv_stride,
+        })
+    }
+
+    /// A view of a semi-planar YUV 4:2:0 (NV12) frame: Y plane with rows
+    /// `y_stride` apart, interleaved U, V plane of ⌈h/2⌉ rows of ⌈w/2⌉ pairs,
+    /// `uv_stride` apart.
+    ///
+    /// # Errors
+    /// As [`Frame::i420`] (plane 1 is the UV plane).
+    pub fn nv12(
+        y: &'a [u8],
+        y_stride: usize,
+        uv: &'a [u8],
+        uv_stride: usize,
+        width: u32,
+        height: u32,
+    ) -> Result<Self> {
+        Self::check_side(width, height)?;
+        let (cw, ch) = (width.div_ceil(2) as usize, height.div_ceil(2) as usize);
+        check_plane(0, y, width as usize, y_stride, height as usize)?;
+        check_plane(1, uv, 2 * cw, uv_stride, ch)?;
+        Ok(Self {
+            data: y,
+            width,
+            height,
+            stride: y_stride,
+            format: PixelFormat::Nv12,
+            u: uv,
+            v: &[],
+            uv_stride,
+        })
+    }
+
+    /// Row `y` as packed bytes: packed formats return their row as it is; YUV rows
+    /// are converted to RGB8 into `scratch` (one row at a time, never the frame).
+    pub(crate) fn row_packed<'s>(&'s self, y: u32, scratch: &'s mut Vec<u8>) -> &'s [u8] {
+        if !self.format.is_yuv() {
+            return self.row(y);
+        }
+        scratch.clear();
+        let w = self.width as usize;
+        let cw = w.div_ceil(2);
+        let luma = self.row(y);
+        let cy = (y / 2) as usize * self.uv_stride;
+        let pair = |x: usize| -> (u8, u8) {
+            match self.format {
+                PixelFormat::Nv12 => {
+                    let i = cy + 2 * (x / 2);
+                    (
+                        self.u.get(i).copied().unwrap_or(128),
+                        self.u.get(i + 1).copied().unwrap_or(128),
+                    )
+                }
+                _ => {
+                    let i = cy + x / 2;
+                    (
+                        self.u.get(i).copied().unwrap_or(128),
+                        self.v.get(i).copied().unwrap_or(128),
+                    )
+                }
+            }
+        };
+        // Two pixels share a chroma sample: convert in pairs.
+        for (k, ys) in luma.chunks(2).enumerate().take(cw) {
+            let (u, v) = pair(2 * k);
+            for &l in ys {
+                scratch.extend_from_slice(&yuv_to_rgb(l, u, v));
+            }
+        }
+        scratch
     }
 
     /// A view of a tightly or loosely packed RGB8 frame.
@@ -139,7 +324,8 @@ impl<'a> Frame<'a> {
         self.format
     }
 
-    /// The `width × bytes per pixel` bytes of row `y`; empty past the last row.
+    /// The `width × bytes per pixel` bytes of row `y` (the Y row of YUV frames);
+    /// empty past the last row.
     pub(crate) fn row(&self, y: u32) -> &'a [u8] {
         let start = y as usize * self.stride;
         let len = self.width as usize * self.format.bytes_per_pixel();
@@ -150,6 +336,21 @@ impl<'a> Frame<'a> {
     pub fn rgb_at(&self, x: u32, y: u32) -> Option<[u8; 3]> {
         if x >= self.width || y >= self.height {
             return None;
+        }
+        if self.format.is_yuv() {
+            let luma = *self.data.get(y as usize * self.stride + x as usize)?;
+            let (cx, cy) = ((x / 2) as usize, (y / 2) as usize);
+            let (u, v) = match self.format {
+                PixelFormat::Nv12 => {
+                    let i = cy * self.uv_stride + 2 * cx;
+                    (*self.u.get(i)?, *self.u.get(i + 1)?)
+                }
+                _ => {
+                    let i = cy * self.uv_stride + cx;
+                    (*self.u.get(i)?, *self.v.get(i)?)
+                }
+            };
+            return Some(yuv_to_rgb(luma, u, v));
         }
         let bpp = self.format.bytes_per_pixel();
         let [ro, go, bo] = self.format.rgb_offsets();
