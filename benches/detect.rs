@@ -1,8 +1,8 @@
 //! Criterion benches of the whole `detect` and of each stage, on frames rendered by
 //! the crate's own renderer: the flight camera, 14.5 px markers, terrain with red
 //! clutter, sensor noise. The 1280×720 frames are also written to
-//! `target/bench-frames/` so that `../shared/tools/opencv_pipeline_speed.py` (or any
-//! OpenCV pipeline) can be timed on the very same pixels.
+//! `target/bench-frames/<name>/` so that `../shared/tools/opencv_pipeline_speed.py`
+//! (or any OpenCV pipeline) can be timed on the very same pixels.
 
 use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
