@@ -56,13 +56,14 @@ fn benches(c: &mut Criterion) {
     let (spec, img) = scene(11, 30, (8.0, 20.0), true);
     let (_, empty) = scene(21, 30, (8.0, 20.0), false);
     let (_, busy) = scene(31, 10_000, (1.5, 5.0), true);
-    let dir = std::path::Path::new("target/bench-frames");
-    if std::fs::create_dir_all(dir).is_ok() {
-        for (name, im) in [
-            ("flight", &img),
-            ("no_pattern", &empty),
-            ("clutter10k", &busy),
-        ] {
+    // One folder a frame, so an OpenCV timing of a folder times that frame alone.
+    for (name, im) in [
+        ("flight", &img),
+        ("no_pattern", &empty),
+        ("clutter10k", &busy),
+    ] {
+        let dir = std::path::Path::new("target/bench-frames").join(name);
+        if std::fs::create_dir_all(&dir).is_ok() {
             let _ = im.save(dir.join(format!("{name}.png")));
         }
     }
