@@ -1,0 +1,279 @@
+//! The `detect` example CLI on bad input. For each bad image or config among good
+//! ones: exactly one line on stderr naming the file (and the key, for a config),
+//! exit status 1, and the good images still processed, one JSON line each on
+//! stdout in input order (README, "The CLI").
+
+use std::ffi::OsString;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// The `detect` example binary, built for this test's target and profile.
+///
+/// Examples have no `CARGO_BIN_EXE_*`, so this asks cargo to build it into the
+/// target directory this test runs from (a no-op after `cargo test`, which builds
+/// the examples too, and a fresh build when only `--test cli` was built).
+fn detect_bin() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        // This test is <target-dir>[/<triple>]/<profile>/deps/cli-<hash>.
+        let exe = std::env::current_exe().expect("test executable path");
+        let profile_dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("test executable is in <profile>/deps");
+        let above = profile_dir.parent().expect("a target directory");
+        // A cross build's <triple> directory starts with this binary's architecture
+        // and sits in a target directory (marked by cargo's CACHEDIR.TAG).
+        let triple = above
+            .file_name()
+            .and_then(|s| s.to_str())
+            .filter(|name| name.starts_with(&format!("{}-", std::env::consts::ARCH)))
+            .filter(|_| {
+                above
+                    .parent()
+                    .is_some_and(|t| t.join("CACHEDIR.TAG").is_file())
+            });
+        let target_dir = match triple {
+            Some(_) => above.parent().unwrap_or(above),
+            None => above,
+        };
+        let mut cargo = Command::new(env!("CARGO"));
+        cargo
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["build", "--quiet", "--example", "detect", "--target-dir"])
+            .arg(target_dir);
+        match profile_dir.file_name().and_then(|s| s.to_str()) {
+            Some("debug") => {}
+            Some("release") => {
+                cargo.arg("--release");
+            }
+            Some(other) => {
+                cargo.args(["--profile", other]);
+            }
+            None => panic!("no profile directory above {}", exe.display()),
+        }
+        if let Some(triple) = triple {
+            cargo.args(["--target", triple]);
+        }
+        let out = cargo.output().expect("run cargo");
+        assert!(
+            out.status.success(),
+            "cargo build --example detect failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let bin = profile_dir
+            .join("examples")
+            .join(format!("detect{}", std::env::consts::EXE_SUFFIX));
+        assert!(bin.is_file(), "{} was not built", bin.display());
+        bin
+    })
+}
+
+/// The command to run a target binary: directly, or through the runner cargo was
+/// given for this target (`CARGO_TARGET_<TRIPLE>_RUNNER`, e.g. qemu when the
+/// tests are cross-compiled), since the test runs under that same runner.
+fn command(bin: &Path) -> Command {
+    let prefix = format!(
+        "CARGO_TARGET_{}_",
+        std::env::consts::ARCH.to_uppercase().replace('-', "_")
+    );
+    let runner = std::env::vars()
+        .find(|(k, v)| k.starts_with(&prefix) && k.ends_with("_RUNNER") && !v.trim().is_empty())
+        .map(|(_, v)| v);
+    match runner {
+        Some(r) => {
+            let mut words = r.split_whitespace();
+            let mut c = Command::new(words.next().unwrap_or_default());
+            c.args(words).arg(bin);
+            c
+        }
+        None => Command::new(bin),
+    }
+}
+
+/// A scratch directory under the system temp dir, removed when dropped.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("colormark-cli-{}-{name}", std::process::id()));
+        // A leftover of an earlier run with the same pid would mix in old files.
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).expect("create scratch dir");
+        Self(dir)
+    }
+
+    fn path(&self, file: &str) -> PathBuf {
+        self.0.join(file)
+    }
+
+    /// Copies a shipped fixture's image and sidecar config in as `as_name`.
+    fn fixture(&self, fixture: &str, as_name: &str) -> PathBuf {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+        let png = self.path(&format!("{as_name}.png"));
+        fs::copy(src.join(format!("{fixture}.png")), &png).expect("copy fixture image");
+        fs::copy(
+            src.join(format!("{fixture}.toml")),
+            self.path(&format!("{as_name}.toml")),
+        )
+        .expect("copy fixture config");
+        png
+    }
+
+    /// The `flight_14px` sidecar with `from` replaced by `to`, for image `name`.
+    fn config_variant(&self, name: &str, from: &str, to: &str) -> PathBuf {
+        let png = self.fixture("flight_14px", name);
+        let toml = self.path(&format!("{name}.toml"));
+        let text = fs::read_to_string(&toml).expect("read sidecar");
+        assert!(text.contains(from), "fixture config has no `{from}`");
+        fs::write(&toml, text.replacen(from, to, 1)).expect("write sidecar");
+        png
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+struct Output {
+    code: Option<i32>,
+    stdout: Vec<String>,
+    stderr: Vec<String>,
+}
+
+fn run_detect(images: &[&Path]) -> Output {
+    let out = command(detect_bin())
+        .args(images.iter().map(|p| OsString::from(p.as_os_str())))
+        .output()
+        .expect("run detect");
+    let lines = |b: &[u8]| {
+        String::from_utf8_lossy(b)
+            .lines()
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    Output {
+        code: out.status.code(),
+        stdout: lines(&out.stdout),
+        stderr: lines(&out.stderr),
+    }
+}
+
+/// Runs `detect` on good, bad, good and checks the contract: exit 1, one stderr
+/// line that names `names_file` and contains each of `mentions`, and one JSON
+/// line per good image, in order, the first found and the second not.
+fn bad_between_good(scratch: &Scratch, bad: &Path, names_file: &Path, mentions: &[&str]) {
+    let found = scratch.fixture("flight_14px", "good_found");
+    let not_found = scratch.fixture("no_pattern", "good_not_found");
+    let out = run_detect(&[&found, bad, &not_found]);
+    assert_eq!(out.code, Some(1), "stderr: {:?}", out.stderr);
+    assert_eq!(out.stderr.len(), 1, "want one line: {:?}", out.stderr);
+    let line = &out.stderr[0];
+    let file = names_file.display().to_string();
+    assert!(line.contains(&file), "`{line}` does not name {file}");
+    for m in mentions {
+        assert!(line.contains(m), "`{line}` does not mention `{m}`");
+    }
+    assert_eq!(out.stdout.len(), 2, "want two JSON lines: {:?}", out.stdout);
+    for (line, (image, was_found)) in out.stdout.iter().zip([(&found, true), (&not_found, false)]) {
+        let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
+        assert_eq!(v["image"], image.display().to_string(), "{line}");
+        assert_eq!(v["found"], was_found, "{line}");
+    }
+}
+
+#[test]
+fn good_images_exit_zero_with_one_json_line_each() {
+    // The control for the tests below: the same two good images alone succeed.
+    let s = Scratch::new("good");
+    let a = s.fixture("flight_14px", "a");
+    let b = s.fixture("no_pattern", "b");
+    let out = run_detect(&[&a, &b]);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    assert!(out.stderr.is_empty(), "{:?}", out.stderr);
+    assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
+}
+
+#[test]
+fn truncated_png() {
+    let s = Scratch::new("truncated");
+    let png = s.fixture("flight_14px", "truncated");
+    let bytes = fs::read(&png).unwrap();
+    fs::write(&png, &bytes[..bytes.len() / 2]).unwrap();
+    bad_between_good(&s, &png, &png, &["image"]);
+}
+
+#[test]
+fn zero_byte_image() {
+    let s = Scratch::new("empty");
+    let png = s.fixture("flight_14px", "empty");
+    fs::write(&png, b"").unwrap();
+    bad_between_good(&s, &png, &png, &["image"]);
+}
+
+#[test]
+fn directory_given_as_an_image() {
+    let s = Scratch::new("directory");
+    let png = s.fixture("flight_14px", "folder");
+    fs::remove_file(&png).unwrap();
+    fs::create_dir(&png).unwrap();
+    bad_between_good(&s, &png, &png, &["image", "directory"]);
+}
+
+#[test]
+fn missing_image() {
+    let s = Scratch::new("missing");
+    let png = s.fixture("flight_14px", "gone");
+    fs::remove_file(&png).unwrap();
+    bad_between_good(&s, &png, &png, &["image"]);
+}
+
+#[test]
+fn config_with_nan() {
+    let s = Scratch::new("nan");
+    let png = s.config_variant("nan", "fx = 14492.753623188406", "fx = nan");
+    bad_between_good(&s, &png, &s.path("nan.toml"), &["fx"]);
+}
+
+#[test]
+fn config_with_a_wrong_type() {
+    let s = Scratch::new("type");
+    let png = s.config_variant("type", "width = 1280", "width = \"wide\"");
+    bad_between_good(&s, &png, &s.path("type.toml"), &["width"]);
+}
+
+#[test]
+fn config_with_a_missing_section() {
+    let s = Scratch::new("section");
+    let png = s.config_variant("section", "[pose]", "# no pose section");
+    // Its keys would now belong to [camera], so drop them too.
+    let toml = s.path("section.toml");
+    let text: String = fs::read_to_string(&toml)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("rotation") && !l.starts_with("position"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fs::write(&toml, text).unwrap();
+    bad_between_good(&s, &png, &toml, &["pose"]);
+}
+
+#[test]
+fn config_with_an_unknown_key() {
+    let s = Scratch::new("unknown");
+    let png = s.config_variant("unknown", "cy = 359.5", "cy = 359.5\nzoom = 2.0");
+    bad_between_good(&s, &png, &s.path("unknown.toml"), &["zoom"]);
+}
+
+#[test]
+fn missing_sidecar_config() {
+    let s = Scratch::new("nosidecar");
+    let png = s.fixture("flight_14px", "lonely");
+    let toml = s.path("lonely.toml");
+    fs::remove_file(&toml).unwrap();
+    bad_between_good(&s, &png, &toml, &[]);
+}
