@@ -330,8 +330,23 @@ impl Detector {
         }
         let first_reason = self.reason;
         let base = self.base_saturation();
+        // Re-cutting can only help while some blob is too large to be a marker
+        // (markers bridged together), and a floor that removes no pixel is not
+        // labelled and matched again. Both keep adversarial frames (all red,
+        // colour noise) from paying for every retry.
+        let side_px = self.predict(pose)?;
+        let amax = side_px * side_px * self.config.matching.area_ratio.1;
+        let mut pixels = self.runs.iter().map(Runs::pixels).sum::<u64>();
         for &s_min in RETRY_SATURATIONS.iter().filter(|&&s| s > base) {
+            if !self.blobs.iter().any(|b| f64::from(b.area) > amax) {
+                break;
+            }
             self.recut(s_min);
+            let now = self.runs.iter().map(Runs::pixels).sum::<u64>();
+            if now == pixels {
+                continue;
+            }
+            pixels = now;
             if !self.label() {
                 break;
             }
