@@ -383,14 +383,7 @@ impl Detector {
         self.blobs.clear();
         let side_px = self.predict(pose)?;
         let k = self.config.intrinsics;
-        if frame.width() != k.width() || frame.height() != k.height() {
-            return Err(Error::FrameSizeMismatch {
-                frame_width: frame.width(),
-                frame_height: frame.height(),
-                camera_width: k.width(),
-                camera_height: k.height(),
-            });
-        }
+        check_size(frame, &k)?;
         if let Some((last, last_pred)) = self.last {
             let now = self.predicted.first().copied().unwrap_or(last_pred);
             let shift = now - last_pred;
@@ -477,14 +470,7 @@ impl Detector {
             r.row_end.clear();
         });
         let k = self.config.intrinsics;
-        if frame.width() != k.width() || frame.height() != k.height() {
-            return Err(Error::FrameSizeMismatch {
-                frame_width: frame.width(),
-                frame_height: frame.height(),
-                camera_width: k.width(),
-                camera_height: k.height(),
-            });
-        }
+        check_size(frame, &k)?;
         let mut tests = [Gamut::default().chroma_test(); MAX_GAMUTS];
         for (t, g) in tests.iter_mut().zip(&self.gamuts) {
             *t = g.chroma_test();
@@ -674,6 +660,19 @@ impl Detector {
         self.reason = Some(reason);
         None
     }
+}
+
+/// A frame of another size than the camera's is unusable input.
+fn check_size(frame: &Frame, k: &Intrinsics) -> Result<()> {
+    if frame.width() != k.width() || frame.height() != k.height() {
+        return Err(Error::FrameSizeMismatch {
+            frame_width: frame.width(),
+            frame_height: frame.height(),
+            camera_width: k.width(),
+            camera_height: k.height(),
+        });
+    }
+    Ok(())
 }
 
 /// A similarity `q = [a −b; b a]·(p − p̄) + q̄` fitted by least squares.

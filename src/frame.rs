@@ -123,39 +123,15 @@ impl<'a> Frame<'a> {
         stride: usize,
         format: PixelFormat,
     ) -> Result<Self> {
-        if width == 0 || height == 0 {
-            return Err(Error::ZeroSize { width, height });
-        }
-        if width > MAX_SIDE || height > MAX_SIDE {
-            return Err(Error::FrameTooLarge {
-                width,
-                height,
-                max: MAX_SIDE,
-            });
-        }
-        // Both products fit: sides are at most 2^14 and pixels at most 4 bytes.
-        let min = width as usize * format.bytes_per_pixel();
-        if stride < min {
-            return Err(Error::StrideTooSmall {
-                plane: 0,
-                stride,
-                min,
-            });
-        }
-        let needed = stride
-            .checked_mul(height as usize)
-            .ok_or(Error::BufferTooShort {
-                plane: 0,
-                len: data.len(),
-                needed: usize::MAX,
-            })?;
-        if data.len() < needed {
-            return Err(Error::BufferTooShort {
-                plane: 0,
-                len: data.len(),
-                needed,
-            });
-        }
+        Self::check_side(width, height)?;
+        // The product fits: sides are at most 2^14 and pixels at most 4 bytes.
+        check_plane(
+            0,
+            data,
+            width as usize * format.bytes_per_pixel(),
+            stride,
+            height as usize,
+        )?;
         if format.is_yuv() {
             return Err(Error::InvalidParameter {
                 field: "format",
