@@ -50,7 +50,7 @@ if ! have_tools; then
     have_tools || { echo "error: tools still missing after apt-get install" >&2; exit 1; }
 fi
 
-echo "== $($DEB_RUSTC --version) (Debian) for $TARGET, under $(qemu-aarch64-static --version | head -n1)"
+echo "== $($DEB_RUSTC --version) (Debian) for $TARGET, under $(qemu-aarch64-static --version | sed -n 1p)"
 export RUSTC=$DEB_RUSTC
 # Doctests are cross-compiled by newer cargo too; they need the same std.
 [[ -x $DEB_RUSTDOC ]] && export RUSTDOC=$DEB_RUSTDOC
@@ -59,6 +59,10 @@ export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 # It is not needed: libc6:arm64 (multiarch, pulled in by the arm64 std) puts
 # the loader at /lib/ld-linux-aarch64.so.1 where the binaries look for it.
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER=qemu-aarch64-static
+# No debuginfo for this build: linking the test binaries with it made the cold
+# build about twice as slow here (panics still give file:line, backtraces only
+# lose line numbers).
+export CARGO_PROFILE_RELEASE_DEBUG=0
 # Release: the property tests render and detect 1280x720 scenes, far too slow
 # unoptimised under emulation. Own target dir so the host build is not rebuilt.
 time "$DEB_CARGO" test --locked --release --target "$TARGET" \
