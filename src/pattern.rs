@@ -169,6 +169,14 @@ impl Pattern {
                 continue;
             };
             let c = pose.to_camera(m);
+            // Finite but enormous positions overflow in R·(M − T): say so, rather
+            // than call the marker "behind the camera".
+            if let Some(&bad) = c.iter().find(|v| !v.is_finite()) {
+                return Err(Error::NonFinite {
+                    field: "marker position in the camera frame",
+                    value: bad,
+                });
+            }
             let px = intrinsics.project(&c);
             match px {
                 Some(p) => out.push(p),
