@@ -38,6 +38,21 @@ pub struct Intrinsics {
     cy: f64,
 }
 
+/// A camera or frame side must be non-zero and at most [`MAX_SIDE`].
+pub(crate) fn check_side(width: u32, height: u32) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::ZeroSize { width, height });
+    }
+    if width > MAX_SIDE || height > MAX_SIDE {
+        return Err(Error::FrameTooLarge {
+            width,
+            height,
+            max: MAX_SIDE,
+        });
+    }
+    Ok(())
+}
+
 fn positive(field: &'static str, value: f64) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
@@ -61,16 +76,7 @@ impl Intrinsics {
     /// A zero or oversized image side, a focal length that is not finite and
     /// positive, or a non-finite principal point.
     pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Result<Self> {
-        if width == 0 || height == 0 {
-            return Err(Error::ZeroSize { width, height });
-        }
-        if width > MAX_SIDE || height > MAX_SIDE {
-            return Err(Error::FrameTooLarge {
-                width,
-                height,
-                max: MAX_SIDE,
-            });
-        }
+        check_side(width, height)?;
         Ok(Self {
             width,
             height,

@@ -16,7 +16,7 @@ use crate::classify::{Classifier, Runs, MAX_GAMUTS};
 use crate::direction;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::gamut::Gamut;
+use crate::gamut::{ChromaTest, Gamut};
 use crate::matching::{Match, MatchParams, Matcher, Prediction};
 use crate::pattern::{Pattern, MAX_MARKERS};
 use crate::refine::Refiner;
@@ -178,6 +178,8 @@ pub struct Detector {
     config: DetectorConfig,
     /// Distinct gamuts, and the gamut index of each canonical marker.
     gamuts: Vec<Gamut>,
+    /// The gamuts' hue/saturation tests in integer form, made once.
+    tests: Vec<ChromaTest>,
     canon_gamut: Vec<u8>,
     hist: [u32; 256],
     v_ranges: [Option<(u8, u8)>; MAX_GAMUTS],
@@ -249,6 +251,7 @@ impl Detector {
             .collect();
         let mut det = Self {
             runs: vec![Runs::default(); gamuts.len()],
+            tests: gamuts.iter().map(Gamut::chroma_test).collect(),
             gamuts,
             canon_gamut,
             config,
@@ -406,13 +409,14 @@ impl Detector {
             let cols = clip(x0 - grow, k.width())..clip(x1 + grow + 1.0, k.width());
             let rows = clip(y0 - grow, k.height())..clip(y1 + grow + 1.0, k.height());
             if !cols.is_empty() && !rows.is_empty() && self.v_ranges.iter().any(Option::is_some) {
-                let mut tests = [Gamut::default().chroma_test(); MAX_GAMUTS];
-                for (t, g) in tests.iter_mut().zip(&self.gamuts) {
-                    *t = g.chroma_test();
-                }
-                let tests = tests.get(..self.gamuts.len()).unwrap_or(&[]);
-                self.classifier
-                    .scan_window(frame, tests, 1, rows, cols, &mut self.window_hist);
+                self.classifier.scan_window(
+                    frame,
+                    &self.tests,
+                    1,
+                    rows,
+                    cols,
+                    &mut self.window_hist,
+                );
                 let n = self.gamuts.len().min(MAX_GAMUTS);
                 self.classifier
                     .resolve(frame, self.v_ranges.get(..n).unwrap_or(&[]));
@@ -471,13 +475,8 @@ impl Detector {
         });
         let k = self.config.intrinsics;
         check_size(frame, &k)?;
-        let mut tests = [Gamut::default().chroma_test(); MAX_GAMUTS];
-        for (t, g) in tests.iter_mut().zip(&self.gamuts) {
-            *t = g.chroma_test();
-        }
-        let tests = tests.get(..self.gamuts.len()).unwrap_or(&[]);
         self.classifier
-            .scan(frame, tests, self.config.threads, &mut self.hist);
+            .scan(frame, &self.tests, self.config.threads, &mut self.hist);
         let mut any = false;
         for (slot, g) in self.v_ranges.iter_mut().zip(&self.gamuts) {
             *slot = g.value_interval(&self.hist);

@@ -4,7 +4,7 @@
 // length at construction (`checked_mul`).
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
-use crate::camera::MAX_SIDE;
+use crate::camera::check_side;
 use crate::error::{Error, Result};
 
 /// How a frame's bytes hold its pixels.
@@ -123,7 +123,7 @@ impl<'a> Frame<'a> {
         stride: usize,
         format: PixelFormat,
     ) -> Result<Self> {
-        Self::check_side(width, height)?;
+        check_side(width, height)?;
         // The product fits: sides are at most 2^14 and pixels at most 4 bytes.
         check_plane(
             0,
@@ -151,20 +151,6 @@ impl<'a> Frame<'a> {
         })
     }
 
-    fn check_side(width: u32, height: u32) -> Result<()> {
-        if width == 0 || height == 0 {
-            return Err(Error::ZeroSize { width, height });
-        }
-        if width > MAX_SIDE || height > MAX_SIDE {
-            return Err(Error::FrameTooLarge {
-                width,
-                height,
-                max: MAX_SIDE,
-            });
-        }
-        Ok(())
-    }
-
     /// A view of a planar YUV 4:2:0 (I420) frame: Y plane with rows `y_stride`
     /// apart, U and V planes of ⌈w/2⌉ × ⌈h/2⌉ with rows `uv_stride` apart.
     ///
@@ -180,7 +166,7 @@ impl<'a> Frame<'a> {
         width: u32,
         height: u32,
     ) -> Result<Self> {
-        Self::check_side(width, height)?;
+        check_side(width, height)?;
         let (cw, ch) = (width.div_ceil(2) as usize, height.div_ceil(2) as usize);
         check_plane(0, y, width as usize, y_stride, height as usize)?;
         check_plane(1, u, cw, uv_stride, ch)?;
@@ -211,7 +197,7 @@ impl<'a> Frame<'a> {
         width: u32,
         height: u32,
     ) -> Result<Self> {
-        Self::check_side(width, height)?;
+        check_side(width, height)?;
         let (cw, ch) = (width.div_ceil(2) as usize, height.div_ceil(2) as usize);
         check_plane(0, y, width as usize, y_stride, height as usize)?;
         check_plane(1, uv, 2 * cw, uv_stride, ch)?;

@@ -363,26 +363,11 @@ impl Matcher {
                     None => m,
                     Some(b) => {
                         let separate = !shares_blobs(&b.blob, &m.blob);
-                        if m.cost < b.cost {
-                            let rival = if separate {
-                                m.rival_cost.min(b.cost)
-                            } else {
-                                m.rival_cost.min(b.rival_cost)
-                            };
-                            Match {
-                                rival_cost: rival,
-                                ..m
-                            }
-                        } else {
-                            let rival = if separate {
-                                b.rival_cost.min(m.cost)
-                            } else {
-                                b.rival_cost.min(m.rival_cost)
-                            };
-                            Match {
-                                rival_cost: rival,
-                                ..b
-                            }
+                        let (win, lose) = if m.cost < b.cost { (m, b) } else { (b, m) };
+                        let rival = if separate { lose.cost } else { lose.rival_cost };
+                        Match {
+                            rival_cost: win.rival_cost.min(rival),
+                            ..win
                         }
                     }
                 });
