@@ -54,10 +54,54 @@ pub(crate) struct Refiner {
     proj: Vec<f64>,
     /// Summed-area table of (band projection, band count).
     sum: Vec<(f64, f64)>,
+    /// The window's colours.
+    rgb: Vec<[f64; 3]>,
+    /// Distance along rows, scratch of the distance transform.
+    row_dist: Vec<u8>,
 }
 
-fn rgb_vec(p: [u8; 3]) -> Vector3<f64> {
-    Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+/// Chebyshev (chessboard) distance to the zero pixels of a `w × h` grid, capped at
+/// the grid's starting values (`OUTER + 1` away from the mask): first the distance
+/// along each row, then for each pixel the least `max(|dy|, row distance)` over the
+/// rows within the cap, which is the Chebyshev distance by definition. `row` is
+/// scratch.
+fn chebyshev_distance(d: &mut [u8], row: &mut Vec<u8>, w: usize, h: usize) {
+    let far = (OUTER + 1) as u8;
+    row.clear();
+    row.resize(w * h, far);
+    for (src, dst) in d.chunks_exact(w).zip(row.chunks_exact_mut(w)) {
+        let mut run = far;
+        for (&s, o) in src.iter().zip(dst.iter_mut()) {
+            run = if s == 0 {
+                0
+            } else {
+                run.saturating_add(1).min(far)
+            };
+            *o = run;
+        }
+        let mut run = far;
+        for (&s, o) in src.iter().zip(dst.iter_mut()).rev() {
+            run = if s == 0 {
+                0
+            } else {
+                run.saturating_add(1).min(far)
+            };
+            *o = (*o).min(run);
+        }
+    }
+    let reach = OUTER as usize;
+    for (y, out) in d.chunks_exact_mut(w).enumerate() {
+        out.fill(far);
+        for yy in y.saturating_sub(reach)..(y + reach + 1).min(h) {
+            let dy = y.abs_diff(yy) as u8;
+            let Some(src) = row.get(yy * w..yy * w + w) else {
+                continue;
+            };
+            for (o, &r) in out.iter_mut().zip(src) {
+                *o = (*o).min(r.max(dy));
+            }
+        }
+    }
 }
 
 impl Refiner {
@@ -68,6 +112,8 @@ impl Refiner {
         self.dist.reserve(n);
         self.band.reserve(n);
         self.proj.reserve(n);
+        self.rgb.reserve(n);
+        self.row_dist.reserve(n);
         self.sum.reserve((side + 1) * (side + 1));
     }
 
@@ -101,56 +147,40 @@ impl Refiner {
         // The mask: the gamut's runs inside the blob's box (another blob inside a
         // marker's box is too small to matter here).
         for y in by0..=by1 {
+            let row = (y - y0) as usize * w;
             for r in runs.row(y as usize) {
                 let (a, b) = (r.x0.max(bx0), r.x1.min(bx1 + 1));
-                for x in a..b {
-                    if let Some(d) = self.dist.get_mut((y - y0) as usize * w + (x - x0) as usize) {
-                        *d = 0;
+                if a < b {
+                    let span = row + (a - x0) as usize..row + (b - x0) as usize;
+                    if let Some(d) = self.dist.get_mut(span) {
+                        d.fill(0);
                     }
                 }
             }
         }
-        // Chebyshev distance transform by repeated 3×3 dilation (OUTER passes of a
-        // window of at most 200² pixels).
-        for step in 1..=OUTER as u8 {
-            for yy in 0..h {
-                for xx in 0..w {
-                    if self.dist.get(yy * w + xx).copied() != Some(far) {
-                        continue;
-                    }
-                    let mut near = false;
-                    for ny in yy.saturating_sub(1)..=(yy + 1).min(h - 1) {
-                        for nx in xx.saturating_sub(1)..=(xx + 1).min(w - 1) {
-                            near |= self.dist.get(ny * w + nx).is_some_and(|&d| d < step);
-                        }
-                    }
-                    if near {
-                        if let Some(d) = self.dist.get_mut(yy * w + xx) {
-                            *d = step;
-                        }
-                    }
-                }
+        chebyshev_distance(&mut self.dist, &mut self.row_dist, w, h);
+        // The window's colours, read once.
+        self.rgb.clear();
+        for yy in 0..h as u32 {
+            for xx in 0..w as u32 {
+                self.rgb
+                    .push(frame.rgb_at(x0 + xx, y0 + yy).map_or([0.0; 3], |p| {
+                        [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
+                    }));
             }
         }
-        let at = |xx: usize, yy: usize| frame.rgb_at(x0 + xx as u32, y0 + yy as u32);
         // Band statistics (INNER < d ≤ OUTER) and the blob's mean colour (d = 0).
         let (mut n, mut sum, mut sq) = (0.0f64, Vector3::zeros(), Matrix3::zeros());
         let (mut nm, mut msum) = (0.0f64, Vector3::zeros());
-        for yy in 0..h {
-            for xx in 0..w {
-                let Some(&d) = self.dist.get(yy * w + xx) else {
-                    continue;
-                };
-                let Some(p) = at(xx, yy) else { continue };
-                let v = rgb_vec(p);
-                if d == 0 {
-                    nm += 1.0;
-                    msum += v;
-                } else if u32::from(d) > INNER && u32::from(d) <= OUTER {
-                    n += 1.0;
-                    sum += v;
-                    sq += v * v.transpose();
-                }
+        for (&d, p) in self.dist.iter().zip(&self.rgb) {
+            let v = Vector3::from(*p);
+            if d == 0 {
+                nm += 1.0;
+                msum += v;
+            } else if u32::from(d) > INNER && u32::from(d) <= OUTER {
+                n += 1.0;
+                sum += v;
+                sq += v * v.transpose();
             }
         }
         if n < 8.0 || nm < 1.0 {
@@ -173,17 +203,18 @@ impl Refiner {
         // side), else the band's median. Box sums over the window make it O(1).
         self.band.clear();
         self.proj.clear();
-        self.proj.resize(w * h, 0.0);
         self.sum.clear();
         self.sum.resize((w + 1) * (h + 1), (0.0, 0.0));
         for yy in 0..h {
             let mut row_acc = (0.0f64, 0.0f64);
             for xx in 0..w {
-                let d = self.dist.get(yy * w + xx).copied().map_or(0, u32::from);
-                let q = at(xx, yy).map_or(0.0, |p| u.dot(&(rgb_vec(p) - bg)));
-                if let Some(slot) = self.proj.get_mut(yy * w + xx) {
-                    *slot = q;
-                }
+                let i = yy * w + xx;
+                let d = self.dist.get(i).copied().map_or(0, u32::from);
+                let q = self
+                    .rgb
+                    .get(i)
+                    .map_or(0.0, |p| u.dot(&(Vector3::from(*p) - bg)));
+                self.proj.push(q);
                 if d > INNER && d <= OUTER {
                     self.band.push(q);
                     row_acc.0 += q;
@@ -247,6 +278,44 @@ impl Refiner {
             c
         } else {
             blob.centroid
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The two-pass transform equals the brute-force capped Chebyshev distance.
+    #[test]
+    fn chebyshev_matches_brute_force() {
+        let (w, h) = (23usize, 17usize);
+        let far = (OUTER + 1) as u8;
+        let mut s = 99u64;
+        for _ in 0..20 {
+            let mut d = vec![far; w * h];
+            let mut zeros = Vec::new();
+            for (i, cell) in d.iter_mut().enumerate() {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                if (s >> 59) == 0 {
+                    *cell = 0;
+                    zeros.push((i % w, i / w));
+                }
+            }
+            let want: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    zeros
+                        .iter()
+                        .map(|&(zx, zy)| x.abs_diff(zx).max(y.abs_diff(zy)))
+                        .min()
+                        .map_or(far, |m| m.min(usize::from(far)) as u8)
+                })
+                .collect();
+            chebyshev_distance(&mut d, &mut Vec::new(), w, h);
+            assert_eq!(d, want);
         }
     }
 }
