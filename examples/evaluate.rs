@@ -388,7 +388,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         .map(|job| {
             let o = scenes::run(job, &pattern, frames);
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-            if k % step == 0 || k == total {
+            if k.is_multiple_of(step) || k == total {
                 eprintln!(
                     "  {k}/{total} scenes, {:.0} s",
                     started.elapsed().as_secs_f64()

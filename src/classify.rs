@@ -18,6 +18,7 @@
 
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::ChromaTest;
+use crate::simd::{self, Kernel, Thresholds};
 
 /// A horizontal run of pixels `[x0, x1)` on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,7 +75,7 @@ impl Runs {
 
 /// Pixels tested exactly together when the prefilter lets any of them through:
 /// short, so that one candidate pixel drags few others through the exact test.
-const CHUNK: usize = 16;
+const CHUNK: usize = simd::CHUNK;
 
 /// What the pass's prefilter needs of one gamut's exact test.
 #[derive(Debug, Clone, Copy)]
@@ -218,6 +219,7 @@ struct Prefilter {
     s_lo_256: u16,
     /// 0xFF where r, g, b may be the largest channel.
     allow: [u8; 3],
+    kernel: Kernel,
 }
 
 /// One band of rows of the pass: its histogram, its noted chunks and its row
@@ -235,6 +237,10 @@ struct Band {
     first_byte: Vec<u8>,
     /// One YUV row converted to RGB8.
     yuv_row: Vec<u8>,
+    /// A vector kernel's output for one row: each pixel's value, each chunk's
+    /// prefilter bits.
+    vrow: Vec<u8>,
+    masks: Vec<u16>,
 }
 
 impl Default for Band {
@@ -246,6 +252,8 @@ impl Default for Band {
             flag: Vec::new(),
             first_byte: Vec::new(),
             yuv_row: Vec::new(),
+            vrow: Vec::new(),
+            masks: Vec::new(),
         }
     }
 }
@@ -266,10 +274,24 @@ impl Band {
         let (c0, c1) = (cols.start as usize * BPP, cols.end as usize * BPP);
         let s_lo_256 = pre.s_lo_256;
         let [allow_r, allow_g, allow_b] = pre.allow;
+        // The same thresholds by byte position within a pixel.
+        let thr = Thresholds {
+            s_lo_256,
+            allow: if R == 0 {
+                [allow_r, allow_g, allow_b]
+            } else {
+                [allow_b, allow_g, allow_r]
+            },
+        };
         let mut yuv_row = core::mem::take(&mut self.yuv_row);
         for y in rows {
             let full = frame.row_packed(y, &mut yuv_row);
             let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
+            if pre.kernel != Kernel::Portable
+                && self.scan_row_vector::<BPP>(row, y, cols.start, &thr, pre.kernel)
+            {
+                continue;
+            }
             let n_bytes = row.len();
             self.win_max.resize(n_bytes, 0);
             self.flag.resize(n_bytes, 0);
@@ -346,11 +368,57 @@ impl Band {
         }
         self.yuv_row = yuv_row;
     }
+
+    /// One row by a vector kernel: the value histogram from the kernel's values and
+    /// the chunks from its prefilter bits, exactly as the portable loops note them.
+    /// `false` when the kernel declined the row.
+    fn scan_row_vector<const BPP: usize>(
+        &mut self,
+        row: &[u8],
+        y: u32,
+        x_start: u32,
+        thr: &Thresholds,
+        kernel: Kernel,
+    ) -> bool {
+        let n = row.len() / BPP;
+        self.vrow.resize(n, 0);
+        self.masks.resize(n.div_ceil(CHUNK), 0);
+        if !simd::classify_row::<BPP>(kernel, row, thr, &mut self.vrow, &mut self.masks) {
+            return false;
+        }
+        let mut quads = self.vrow.chunks_exact(4);
+        for q in &mut quads {
+            self.sub[0][usize::from(q[0])] += 1;
+            self.sub[1][usize::from(q[1])] += 1;
+            self.sub[2][usize::from(q[2])] += 1;
+            self.sub[3][usize::from(q[3])] += 1;
+        }
+        for &v in quads.remainder() {
+            self.sub[0][usize::from(v)] += 1;
+        }
+        let mut x0 = x_start;
+        for (&mask, vals) in self.masks.iter().zip(self.vrow.chunks(CHUNK)) {
+            if mask != 0 {
+                let vmax = vals
+                    .iter()
+                    .enumerate()
+                    .filter(|&(i, _)| mask >> i & 1 == 1)
+                    .map(|(_, &v)| v.max(1))
+                    .max()
+                    .unwrap_or(1);
+                self.pending.push(Pending { y, x0, vmax, mask });
+            }
+            x0 += CHUNK as u32;
+        }
+        true
+    }
 }
 
 /// Per-frame classification state, owned by the detector.
 #[derive(Debug, Default, Clone)]
 pub struct Classifier {
+    /// How rows are classified: the fastest kernel the CPU runs.
+    kernel: Kernel,
     cands: Vec<GamutCand>,
     tests: Vec<ChromaTest>,
     chroma: Vec<ChromaF>,
@@ -378,6 +446,8 @@ impl Classifier {
             band.flag.reserve(w * 4);
             band.first_byte.reserve(w * 4);
             band.yuv_row.reserve(w * 3);
+            band.vrow.reserve(w);
+            band.masks.reserve(w.div_ceil(CHUNK));
         }
         self.cands
             .resize_with(gamuts.min(MAX_GAMUTS), GamutCand::default);
@@ -386,6 +456,12 @@ impl Classifier {
             c.runs.row_end.reserve(h);
             c.s.reserve(w * h);
         }
+    }
+
+    /// Uses `kernel` for the pass (tests compare kernels).
+    #[cfg(test)]
+    pub(crate) fn set_kernel(&mut self, kernel: Kernel) {
+        self.kernel = kernel;
     }
 
     /// The pass over the pixels: fills `hist` with the value histogram of the whole
@@ -444,6 +520,7 @@ impl Classifier {
         let pre = Prefilter {
             s_lo_256,
             allow: [allow(0), allow(1), allow(2)],
+            kernel: self.kernel,
         };
         // Row bands, one a thread; each band is scanned exactly as the single pass
         // would scan its rows, and bands are merged in row order, so the result is
@@ -701,11 +778,18 @@ mod tests {
     }
 
     fn check_against_reference(buf: &[u8], w: u32, h: u32, presets: &[Preset]) {
+        for kernel in Kernel::available() {
+            check_kernel(buf, w, h, presets, kernel);
+        }
+    }
+
+    fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) {
         let frame = Frame::rgb8(buf, w, h, w as usize * 3).unwrap();
         for &preset in presets {
             let g = Gamut::preset(preset);
             let t = g.chroma_test();
             let mut cl = Classifier::default();
+            cl.set_kernel(kernel);
             let mut hist = [0u32; 256];
             cl.scan(&frame, &[t], 1, &mut hist);
             let mut want_hist = [0u32; 256];
@@ -730,7 +814,7 @@ mod tests {
                         got[x as usize] = true;
                     }
                 }
-                assert_eq!(got, want, "{preset:?} row {y}");
+                assert_eq!(got, want, "{kernel:?} {preset:?} row {y}");
             }
         }
     }
@@ -744,8 +828,9 @@ mod tests {
             bgra.extend_from_slice(&[p[2], p[1], p[0], 0]);
         }
         let t = Gamut::preset(Preset::Red).chroma_test();
-        let run = |f: Frame| {
+        let run = |f: Frame, kernel: Kernel| {
             let mut cl = Classifier::default();
+            cl.set_kernel(kernel);
             let mut hist = [0u32; 256];
             cl.scan(&f, &[t], 1, &mut hist);
             let mut r = Runs::default();
@@ -753,8 +838,60 @@ mod tests {
             cl.finish(0, 0, &mut r);
             (hist, r.runs, r.row_end)
         };
-        let a = run(Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap());
-        let b = run(Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap());
-        assert_eq!(a, b);
+        for kernel in Kernel::available() {
+            let a = run(Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap(), kernel);
+            let b = run(
+                Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap(),
+                kernel,
+            );
+            assert_eq!(a, b, "{kernel:?}");
+        }
+    }
+
+    /// The vector kernels note exactly the chunks, masks and histogram the portable
+    /// loops do, on a whole scene-like frame in every packed format and with
+    /// windows whose edges cut chunks.
+    #[test]
+    fn kernels_note_what_portable_notes() {
+        let (w, h) = (203u32, 40u32);
+        let rgb = sparse(w, h);
+        let noise = bytes((w * h * 3) as usize, 5);
+        let tests = [
+            Gamut::preset(Preset::Red).chroma_test(),
+            Gamut::preset(Preset::Green).chroma_test(),
+        ];
+        for buf in [&rgb, &noise] {
+            let mut rgba = Vec::new();
+            let mut bgr = Vec::new();
+            for p in buf.chunks_exact(3) {
+                rgba.extend_from_slice(&[p[0], p[1], p[2], 7]);
+                bgr.extend_from_slice(&[p[2], p[1], p[0]]);
+            }
+            let frames = [
+                Frame::rgb8(buf, w, h, w as usize * 3).unwrap(),
+                Frame::new(&bgr, w, h, w as usize * 3, PixelFormat::Bgr8).unwrap(),
+                Frame::new(&rgba, w, h, w as usize * 4, PixelFormat::Rgba8).unwrap(),
+            ];
+            for f in &frames {
+                for (rows, cols) in [(0..h, 0..w), (3..29, 5..150), (0..h, 17..18)] {
+                    let mut got = Vec::new();
+                    for kernel in Kernel::available() {
+                        let mut cl = Classifier::default();
+                        cl.set_kernel(kernel);
+                        let mut hist = [0u32; 256];
+                        cl.scan_window(f, &tests, 1, rows.clone(), cols.clone(), &mut hist);
+                        let pending: Vec<_> = cl
+                            .pending
+                            .iter()
+                            .map(|p| (p.y, p.x0, p.vmax, p.mask))
+                            .collect();
+                        got.push((hist, pending));
+                    }
+                    for g in &got[1..] {
+                        assert_eq!(g, &got[0], "{:?} {rows:?} {cols:?}", f.format());
+                    }
+                }
+            }
+        }
     }
 }

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
-#![forbid(unsafe_code)]
+// Only `simd` (vector loads, stores and feature-checked calls) may use `unsafe`.
+#![deny(unsafe_code)]
 #![deny(missing_docs)]
 #![cfg_attr(
     not(test),
@@ -25,6 +26,7 @@ pub mod gamut;
 pub mod matching;
 pub mod pattern;
 mod refine;
+mod simd;
 pub mod synth;
 
 pub use blobs::Blob;
