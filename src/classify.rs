@@ -18,7 +18,7 @@
 
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::ChromaTest;
-use crate::simd::{self, Kernel, Thresholds};
+use crate::simd::{self, ChunkBits, Kernel, Thresholds};
 
 /// A horizontal run of pixels `[x0, x1)` on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,21 +116,8 @@ impl ChromaF {
     }
 }
 
-/// `⌈2^32 / v⌉` for v in 1..=255 (0 for 0): `(n · RECIPROCAL[v]) >> 32` is
-/// `⌊n / v⌋` exactly for every n < 2^16, since the rounding error n·(v − 2^32 mod v)
-/// / (v·2^32) stays below 1/v.
-const RECIPROCAL: [u64; 256] = {
-    let mut t = [0u64; 256];
-    let mut v = 1;
-    while v < 256 {
-        t[v] = (1u64 << 32).div_ceil(v as u64);
-        v += 1;
-    }
-    t
-};
-
 /// Most distinct gamuts one pattern may use (markers may each carry their own).
-pub const MAX_GAMUTS: usize = 4;
+pub const MAX_GAMUTS: usize = simd::MAX_GAMUTS;
 
 /// Candidate runs of one gamut: pixels passing its full test, with the saturation
 /// of each, so that a stricter saturation floor can re-cut them without another
@@ -198,36 +185,49 @@ impl GamutCand {
     }
 }
 
-/// A chunk that the prefilter let through: its row, first pixel, and the largest
-/// value among its flagged pixels (at least 1), so that chunks whose candidates are
-/// all too dark for the equalised value range are skipped without a test.
-#[derive(Debug, Clone, Copy)]
+/// A chunk with pixels that pass some gamut's hue and saturation test: its row,
+/// first pixel, and the largest value among those pixels, so that chunks whose
+/// candidates are all too dark for the equalised value range are skipped at once.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Pending {
     y: u32,
     x0: u32,
+    /// Least and largest value of the passing pixels.
+    vmin: u8,
     vmax: u8,
-    /// Bit i set: pixel `x0 + i` passed the prefilter.
-    mask: u16,
+    /// Bit i of `exact[g]`: pixel `x0 + i` passes gamut g's hue and saturation test.
+    exact: ChunkBits,
+    /// Index in the band's `vals_v` and `vals_s` of the first passing pixel (one
+    /// entry for each pixel with a bit in any `exact`, in pixel order).
+    start: u32,
 }
+
+/// Interleaved value histograms a band keeps (summed at the end).
+const SUBS: usize = 8;
 
 /// Most bands (threads) the pass is split into.
 pub const MAX_THREADS: usize = 64;
 
 /// The prefilter's thresholds, shared by all bands.
 #[derive(Debug, Clone, Copy)]
-struct Prefilter {
+struct Prefilter<'t> {
     s_lo_256: u16,
     /// 0xFF where r, g, b may be the largest channel.
     allow: [u8; 3],
     kernel: Kernel,
+    /// The exact hue and saturation tests, one a gamut.
+    tests: &'t [ChromaTest],
 }
 
 /// One band of rows of the pass: its histogram, its noted chunks and its row
 /// scratch.
 #[derive(Debug, Clone)]
 struct Band {
-    sub: [[u32; 256]; 4],
+    sub: [[u32; 256]; SUBS],
     pending: Vec<Pending>,
+    /// Value and saturation (1/255, rounded down) of the pixels `pending` notes.
+    vals_v: Vec<u8>,
+    vals_s: Vec<u8>,
     /// Row scratch: max over each 3-byte window, and the prefilter's result there
     /// (the window max where it passes, kept ≥ 1; 0 where it fails).
     win_max: Vec<u8>,
@@ -237,31 +237,37 @@ struct Band {
     first_byte: Vec<u8>,
     /// One YUV row converted to RGB8.
     yuv_row: Vec<u8>,
-    /// A vector kernel's output for one row: each pixel's value, each chunk's
-    /// prefilter bits.
+    /// A vector kernel's output for one row: each pixel's value and saturation,
+    /// each chunk's exact bits.
     vrow: Vec<u8>,
-    masks: Vec<u16>,
+    srow: Vec<u8>,
+    exact_row: Vec<ChunkBits>,
 }
 
 impl Default for Band {
     fn default() -> Self {
         Self {
-            sub: [[0; 256]; 4],
+            sub: [[0; 256]; SUBS],
             pending: Vec::new(),
+            vals_v: Vec::new(),
+            vals_s: Vec::new(),
             win_max: Vec::new(),
             flag: Vec::new(),
             first_byte: Vec::new(),
             yuv_row: Vec::new(),
             vrow: Vec::new(),
-            masks: Vec::new(),
+            srow: Vec::new(),
+            exact_row: Vec::new(),
         }
     }
 }
 
 impl Band {
     fn reset(&mut self) {
-        self.sub = [[0; 256]; 4];
+        self.sub = [[0; 256]; SUBS];
         self.pending.clear();
+        self.vals_v.clear();
+        self.vals_s.clear();
     }
 
     fn scan<const BPP: usize, const R: usize>(
@@ -288,7 +294,7 @@ impl Band {
             let full = frame.row_packed(y, &mut yuv_row);
             let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
             if pre.kernel != Kernel::Portable
-                && self.scan_row_vector::<BPP>(row, y, cols.start, &thr, pre.kernel)
+                && self.scan_row_vector::<BPP, R>(row, y, cols.start, &thr, pre)
             {
                 continue;
             }
@@ -335,11 +341,12 @@ impl Band {
                 }
             }
             let mut x0 = cols.start;
-            for (mxc, fc) in self
-                .win_max
-                .chunks(CHUNK * BPP)
-                .zip(self.flag.chunks(CHUNK * BPP))
-            {
+            // Out of `self` while `note` writes to it.
+            let (win_max, flag) = (
+                core::mem::take(&mut self.win_max),
+                core::mem::take(&mut self.flag),
+            );
+            for (mxc, fc) in win_max.chunks(CHUNK * BPP).zip(flag.chunks(CHUNK * BPP)) {
                 let n = (mxc.len() / BPP) as u32;
                 // Histogram with four interleaved counters, so repeated values do not
                 // serialise on one counter.
@@ -353,18 +360,21 @@ impl Band {
                 for pv in quads_v.remainder().chunks(BPP) {
                     self.sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
                 }
-                let vmax = max_byte(fc);
-                if vmax > 0 {
+                if max_byte(fc) > 0 {
                     let mut mask = 0u16;
                     for (i, px) in fc.chunks(BPP).enumerate().take(CHUNK) {
                         if px.first().is_some_and(|&f| f != 0) {
                             mask |= 1 << i;
                         }
                     }
-                    self.pending.push(Pending { y, x0, vmax, mask });
+                    let at = (x0 - cols.start) as usize * BPP;
+                    let px = row.get(at..(at + CHUNK * BPP).min(n_bytes)).unwrap_or(&[]);
+                    self.note::<BPP, R>(px, y, x0, mask, pre.tests);
                 }
                 x0 += n;
             }
+            self.win_max = win_max;
+            self.flag = flag;
         }
         self.yuv_row = yuv_row;
     }
@@ -372,45 +382,119 @@ impl Band {
     /// One row by a vector kernel: the value histogram from the kernel's values and
     /// the chunks from its prefilter bits, exactly as the portable loops note them.
     /// `false` when the kernel declined the row.
-    fn scan_row_vector<const BPP: usize>(
+    fn scan_row_vector<const BPP: usize, const R: usize>(
         &mut self,
         row: &[u8],
         y: u32,
         x_start: u32,
         thr: &Thresholds,
-        kernel: Kernel,
+        pre: &Prefilter,
     ) -> bool {
+        let kernel = pre.kernel;
         let n = row.len() / BPP;
         self.vrow.resize(n, 0);
-        self.masks.resize(n.div_ceil(CHUNK), 0);
-        if !simd::classify_row::<BPP>(kernel, row, thr, &mut self.vrow, &mut self.masks) {
+        self.srow.resize(n, 0);
+        self.exact_row.resize(n.div_ceil(CHUNK), [0; MAX_GAMUTS]);
+        if !simd::classify_row::<BPP, R>(
+            kernel,
+            row,
+            thr,
+            pre.tests,
+            &mut self.vrow,
+            &mut self.srow,
+            &mut self.exact_row,
+        ) {
             return false;
         }
-        let mut quads = self.vrow.chunks_exact(4);
-        for q in &mut quads {
-            self.sub[0][usize::from(q[0])] += 1;
-            self.sub[1][usize::from(q[1])] += 1;
-            self.sub[2][usize::from(q[2])] += 1;
-            self.sub[3][usize::from(q[3])] += 1;
+        // Eight interleaved counters: neighbouring pixels often share a value,
+        // and increments of one counter would wait on each other.
+        let mut groups = self.vrow.chunks_exact(SUBS);
+        for q in &mut groups {
+            for (sub, &v) in self.sub.iter_mut().zip(q) {
+                sub[usize::from(v)] += 1;
+            }
         }
-        for &v in quads.remainder() {
+        for &v in groups.remainder() {
             self.sub[0][usize::from(v)] += 1;
         }
-        let mut x0 = x_start;
-        for (&mask, vals) in self.masks.iter().zip(self.vrow.chunks(CHUNK)) {
-            if mask != 0 {
-                let vmax = vals
-                    .iter()
-                    .enumerate()
-                    .filter(|&(i, _)| mask >> i & 1 == 1)
-                    .map(|(_, &v)| v.max(1))
-                    .max()
-                    .unwrap_or(1);
-                self.pending.push(Pending { y, x0, vmax, mask });
+        for (c, (exact, (vs, ss))) in self
+            .exact_row
+            .iter()
+            .zip(self.vrow.chunks(CHUNK).zip(self.srow.chunks(CHUNK)))
+            .enumerate()
+        {
+            let union = exact.iter().fold(0u16, |a, &e| a | e);
+            if union == 0 {
+                continue;
             }
-            x0 += CHUNK as u32;
+            let start = self.vals_v.len() as u32;
+            let (mut vmin, mut vmax) = (u8::MAX, 0u8);
+            for (i, (&v, &s)) in vs.iter().zip(ss).enumerate() {
+                if union >> i & 1 == 1 {
+                    self.vals_v.push(v);
+                    self.vals_s.push(s);
+                    vmin = vmin.min(v);
+                    vmax = vmax.max(v);
+                }
+            }
+            self.pending.push(Pending {
+                y,
+                x0: x_start + (c * CHUNK) as u32,
+                vmin,
+                vmax,
+                exact: *exact,
+                start,
+            });
         }
         true
+    }
+
+    /// The portable path's exact stage: each gamut's hue and saturation test on the
+    /// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache);
+    /// notes the chunk when any pixel passes.
+    #[inline]
+    fn note<const BPP: usize, const R: usize>(
+        &mut self,
+        px: &[u8],
+        y: u32,
+        x0: u32,
+        mask: u16,
+        tests: &[ChromaTest],
+    ) {
+        let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
+        let start = self.vals_v.len() as u32;
+        let mut exact = [0u16; MAX_GAMUTS];
+        let (mut vmin, mut vmax) = (u8::MAX, 0u8);
+        let mut bits = mask;
+        while bits != 0 {
+            let i = bits.trailing_zeros();
+            bits &= bits - 1;
+            let Some(p) = px.get(i as usize * BPP..i as usize * BPP + 3) else {
+                continue;
+            };
+            let (r, g, b) = (p[ri], p[1], p[bi]);
+            let (pass, sat) = simd::exact_pixel(r, g, b, tests);
+            if pass != 0 {
+                for (k, e) in exact.iter_mut().enumerate() {
+                    *e |= u16::from(pass >> k & 1) << i;
+                }
+                let v = r.max(g).max(b);
+                self.vals_v.push(v);
+                self.vals_s.push(sat);
+                vmin = vmin.min(v);
+                vmax = vmax.max(v);
+            }
+        }
+        if exact.iter().any(|&e| e != 0) {
+            self.pending.push(Pending {
+                y,
+                x0,
+                vmin,
+                vmax,
+                exact,
+                start,
+            });
+        }
     }
 }
 
@@ -422,7 +506,6 @@ pub struct Classifier {
     cands: Vec<GamutCand>,
     tests: Vec<ChromaTest>,
     chroma: Vec<ChromaF>,
-    pending: Vec<Pending>,
     bands: Vec<Band>,
 }
 
@@ -432,22 +515,23 @@ impl Classifier {
     /// every chunk noted, and every other pixel a run of its own.
     pub(crate) fn reserve(&mut self, width: u32, height: u32, gamuts: usize, threads: usize) {
         let (w, h) = (width as usize, height as usize);
-        let chunks = w.div_ceil(CHUNK) * h;
         let runs = (w / 2 + 1) * h;
         self.chroma.reserve(MAX_GAMUTS);
         self.tests.reserve(MAX_GAMUTS);
-        self.pending.reserve(chunks);
         let n_bands = threads.clamp(1, MAX_THREADS).min(h.max(1));
         self.bands.resize_with(n_bands, Band::default);
         for band in &mut self.bands {
-            band.pending
-                .reserve(chunks.div_ceil(n_bands) + w.div_ceil(CHUNK));
+            let band_rows = h.div_ceil(n_bands);
+            band.pending.reserve(band_rows * w.div_ceil(CHUNK));
+            band.vals_v.reserve(band_rows * w);
+            band.vals_s.reserve(band_rows * w);
             band.win_max.reserve(w * 4);
             band.flag.reserve(w * 4);
             band.first_byte.reserve(w * 4);
             band.yuv_row.reserve(w * 3);
             band.vrow.reserve(w);
-            band.masks.reserve(w.div_ceil(CHUNK));
+            band.srow.reserve(w);
+            band.exact_row.reserve(w.div_ceil(CHUNK));
         }
         self.cands
             .resize_with(gamuts.min(MAX_GAMUTS), GamutCand::default);
@@ -496,7 +580,6 @@ impl Classifier {
         self.chroma.extend(tests.iter().map(ChromaF::new));
         self.tests.clear();
         self.tests.extend_from_slice(tests);
-        self.pending.clear();
         // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
         // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
         // exact test too. With several gamuts the loosest bound serves.
@@ -521,6 +604,7 @@ impl Classifier {
             s_lo_256,
             allow: [allow(0), allow(1), allow(2)],
             kernel: self.kernel,
+            tests,
         };
         // Row bands, one a thread; each band is scanned exactly as the single pass
         // would scan its rows, and bands are merged in row order, so the result is
@@ -550,7 +634,6 @@ impl Classifier {
         }
         *hist = [0; 256];
         for band in &self.bands {
-            self.pending.extend_from_slice(&band.pending);
             for sub in &band.sub {
                 for (h, &c) in hist.iter_mut().zip(sub.iter()) {
                     *h += c;
@@ -559,89 +642,72 @@ impl Classifier {
         }
     }
 
-    /// The exact test on the noted chunks, now that the value interval of each
-    /// gamut (`None`: the gamut selects nothing this frame) is known.
+    /// Gamut runs from the noted chunks, now that the value interval of each gamut
+    /// (`None`: the gamut selects nothing this frame) is known: the pass already
+    /// ran the exact hue and saturation test, so only the value is checked here,
+    /// and no pixel is read again.
     pub(crate) fn resolve(&mut self, frame: &Frame, v_ranges: &[Option<(u8, u8)>]) {
         self.cands
             .resize_with(self.chroma.len(), GamutCand::default);
         self.cands.iter_mut().for_each(GamutCand::clear);
-        match frame.format() {
-            PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
-                self.resolve_chunks::<3, 0, 1, 2>(frame, v_ranges)
-            }
-            PixelFormat::Bgr8 => self.resolve_chunks::<3, 2, 1, 0>(frame, v_ranges),
-            PixelFormat::Rgba8 => self.resolve_chunks::<4, 0, 1, 2>(frame, v_ranges),
-            PixelFormat::Bgra8 => self.resolve_chunks::<4, 2, 1, 0>(frame, v_ranges),
-        }
-    }
-
-    fn resolve_chunks<const BPP: usize, const R: usize, const G: usize, const B: usize>(
-        &mut self,
-        frame: &Frame,
-        v_ranges: &[Option<(u8, u8)>],
-    ) {
-        let width = frame.width();
-        for (g, (cand, c)) in self.cands.iter_mut().zip(&self.tests).enumerate() {
+        let (width, height) = (frame.width(), frame.height());
+        for (g, cand) in self.cands.iter_mut().enumerate() {
             let Some((v_lo, v_hi)) = v_ranges.get(g).copied().flatten() else {
-                cand.end_rows_until(frame.height(), width);
+                cand.end_rows_until(height, width);
                 continue;
             };
             let mut next_x = 0u32;
             let mut cur_row = u32::MAX;
-            for p in &self.pending {
-                if p.vmax < v_lo {
-                    continue;
-                }
-                if p.y != cur_row {
-                    // A run open at the last chunk's end stops there.
-                    cand.close(next_x);
-                    cand.end_rows_until(p.y, width);
-                    cur_row = p.y;
-                    next_x = 0;
-                }
-                if p.x0 != next_x {
-                    cand.close(next_x);
-                }
-                let mut yuv_chunk = [0u8; CHUNK * 3];
-                let chunk: &[u8] = if frame.format().is_yuv() {
-                    // Convert just this chunk's pixels.
-                    let n = CHUNK.min(width.saturating_sub(p.x0) as usize);
-                    for (i, px) in yuv_chunk.chunks_exact_mut(3).enumerate().take(n) {
-                        px.copy_from_slice(&frame.rgb_at(p.x0 + i as u32, p.y).unwrap_or([0; 3]));
-                    }
-                    yuv_chunk.get(..n * 3).unwrap_or(&[])
-                } else {
-                    let row = frame.row(p.y);
-                    let start = p.x0 as usize * BPP;
-                    row.get(start..(start + CHUNK * BPP).min(row.len()))
-                        .unwrap_or(&[])
-                };
-                let n = (chunk.len() / BPP) as u32;
-                // The exact test, only on the pixels the prefilter let through.
-                let mut pass = 0u16;
-                let mut bits = p.mask;
-                while bits != 0 {
-                    let i = bits.trailing_zeros();
-                    bits &= bits - 1;
-                    let Some(px) = chunk.get(i as usize * BPP..i as usize * BPP + 3) else {
+            // Bands hold consecutive rows in order.
+            for band in &self.bands {
+                for p in &band.pending {
+                    let exact = p.exact.get(g).copied().unwrap_or(0);
+                    if p.vmax < v_lo || exact == 0 {
                         continue;
-                    };
-                    let (r, gg, b) = (px[R], px[G], px[B]);
-                    let v = r.max(gg).max(b);
-                    if v >= v_lo && v <= v_hi && c.accepts(r, gg, b) {
-                        pass |= 1 << i;
-                        let d = u64::from(v - r.min(gg).min(b));
-                        // Saturation in 1/255, rounded down, by reciprocal: a
-                        // division here cost a third of this loop.
-                        let recip = RECIPROCAL.get(usize::from(v)).copied().unwrap_or(0);
-                        cand.s.push(((d * 255 * recip) >> 32) as u8);
                     }
+                    if p.y != cur_row {
+                        // A run open at the last chunk's end stops there.
+                        cand.close(next_x);
+                        cand.end_rows_until(p.y, width);
+                        cur_row = p.y;
+                        next_x = 0;
+                    }
+                    if p.x0 != next_x {
+                        cand.close(next_x);
+                    }
+                    let n = CHUNK.min(width.saturating_sub(p.x0) as usize) as u32;
+                    let noted = p.exact.iter().fold(0u16, |a, &e| a | e);
+                    let start = p.start as usize;
+                    let count = noted.count_ones() as usize;
+                    let pass = if exact == noted && p.vmin >= v_lo && p.vmax <= v_hi {
+                        // Every noted pixel passes (the common case with one
+                        // gamut): their saturations are already in order.
+                        cand.s.extend_from_slice(
+                            band.vals_s.get(start..start + count).unwrap_or(&[]),
+                        );
+                        exact
+                    } else {
+                        let mut pass = 0u16;
+                        let mut bits = noted;
+                        let mut k = start;
+                        while bits != 0 {
+                            let i = bits.trailing_zeros();
+                            bits &= bits - 1;
+                            let v = band.vals_v.get(k).copied().unwrap_or(0);
+                            if exact >> i & 1 == 1 && v >= v_lo && v <= v_hi {
+                                pass |= 1 << i;
+                                cand.s.push(band.vals_s.get(k).copied().unwrap_or(0));
+                            }
+                            k += 1;
+                        }
+                        pass
+                    };
+                    cand.push_bits(p.x0, n, pass);
+                    next_x = p.x0 + n;
                 }
-                cand.push_bits(p.x0, n, pass);
-                next_x = p.x0 + n;
             }
             cand.close(next_x);
-            cand.end_rows_until(frame.height(), width);
+            cand.end_rows_until(height, width);
         }
     }
 
@@ -747,7 +813,7 @@ mod tests {
     fn reciprocal_division_is_exact() {
         for v in 1..256u64 {
             for n in 0..(255 * 255 + 1) {
-                assert_eq!((n * RECIPROCAL[v as usize]) >> 32, n / v, "{n} / {v}");
+                assert_eq!((n * simd::RECIPROCAL[v as usize]) >> 32, n / v, "{n} / {v}");
             }
         }
     }
@@ -881,9 +947,15 @@ mod tests {
                         let mut hist = [0u32; 256];
                         cl.scan_window(f, &tests, 1, rows.clone(), cols.clone(), &mut hist);
                         let pending: Vec<_> = cl
-                            .pending
+                            .bands
                             .iter()
-                            .map(|p| (p.y, p.x0, p.vmax, p.mask))
+                            .flat_map(|b| {
+                                b.pending.iter().map(|p| {
+                                    let n = p.exact.iter().fold(0, |a, &e| a | e).count_ones();
+                                    let r = p.start as usize..p.start as usize + n as usize;
+                                    (*p, b.vals_v[r.clone()].to_vec(), b.vals_s[r].to_vec())
+                                })
+                            })
                             .collect();
                         got.push((hist, pending));
                     }

@@ -251,7 +251,9 @@ impl ChromaTest {
 
     /// Whether a pixel's hue and saturation are in the gamut. Written without
     /// division: hue·d is compared with the thresholds·d, where d = max − min.
-    #[inline]
+    /// The reference that [`ChromaTest::accepts_fast`], which the pass uses, is
+    /// tested against.
+    #[cfg(test)]
     pub(crate) fn accepts(&self, r: u8, g: u8, b: u8) -> bool {
         let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
         let max = r.max(g).max(b);
@@ -285,6 +287,46 @@ impl ChromaTest {
         } else {
             hd >= lo && hd <= hi
         }
+    }
+}
+
+impl ChromaTest {
+    /// [`ChromaTest::accepts`] without branches, in 32-bit integers, for the pass's
+    /// hot loop (mispredicted branches cost most of the branchy form on noisy
+    /// pixels). Every product fits: `d·2^16`, `s·max` ≤ 2^16·255, and hue·d ≤
+    /// 5760·255. Tested equal to `accepts` on every RGB triple.
+    #[inline(always)]
+    pub(crate) fn accepts_fast(&self, r: u8, g: u8, b: u8) -> bool {
+        let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
+        let max = r.max(g).max(b);
+        let min = r.min(g).min(b);
+        let d = max - min;
+        let ds = d << 16;
+        // Saturation bounds are within 0..=2^16 (checked when the gamut is made).
+        let (s_lo, s_hi) = (self.s_lo as i32, self.s_hi as i32);
+        let sat = (ds >= s_lo * max) & (ds <= s_hi * max) & !((max == 0) & (s_lo > 0));
+        let k = 60 * HUE_SCALE;
+        let is_r = max == r;
+        let is_g = !is_r & (max == g);
+        let (o, base) = if is_r {
+            (g - b, 0)
+        } else if is_g {
+            (b - r, 2 * k * d)
+        } else {
+            (r - g, 4 * k * d)
+        };
+        let h = base + k * o;
+        // Only the r sector can go negative; it wraps to 300°..360°.
+        let hd = h + i32::from(h < 0) * 6 * k * d;
+        let (lo, hi) = (self.h_lo * d, self.h_hi * d);
+        let above = hd >= lo;
+        let below = hd <= hi;
+        let hue = if self.wraps {
+            above | below
+        } else {
+            above & below
+        };
+        sat & hue
     }
 }
 
@@ -392,5 +434,37 @@ mod tests {
         assert!(e(Gamut::new((f64::NAN, 20.0), (0.4, 1.0), (0.2, 1.0))));
         assert!(e(Gamut::new((10.0, 20.0), (0.4, 1.5), (0.2, 1.0))));
         assert!(Gamut::new((350.0, 10.0), (0.4, 1.0), (0.2, 1.0)).is_ok());
+    }
+
+    /// The branch-free form agrees with the reference on all 2^24 colours, for
+    /// every preset and for gamuts at the edges (full circle, zero saturation).
+    #[test]
+    fn fast_chroma_test_equals_reference_everywhere() {
+        let mut gamuts: Vec<Gamut> = [
+            Preset::Red,
+            Preset::Yellow,
+            Preset::Green,
+            Preset::Blue,
+            Preset::Magenta,
+        ]
+        .iter()
+        .map(|&p| Gamut::preset(p))
+        .collect();
+        gamuts.push(Gamut::new((0.0, 360.0), (0.0, 1.0), (0.0, 1.0)).unwrap());
+        gamuts.push(Gamut::new((300.0, 61.0), (0.05, 0.9), (0.0, 1.0)).unwrap());
+        for g in &gamuts {
+            let t = g.chroma_test();
+            for r in 0..=255u8 {
+                for gg in 0..=255u8 {
+                    for b in 0..=255u8 {
+                        assert_eq!(
+                            t.accepts_fast(r, gg, b),
+                            t.accepts(r, gg, b),
+                            "{g:?} at {r},{gg},{b}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }

@@ -1,14 +1,18 @@
 //! Vector kernels of the pixel pass: one packed row of RGB-ordered or BGR-ordered
-//! pixels in, each pixel's value `max(r, g, b)` and each 16-pixel chunk's prefilter
-//! bits out.
+//! pixels in; each pixel's value `max(r, g, b)`, and for each 16-pixel chunk the
+//! pixels that pass each gamut's exact hue and saturation test (with their
+//! saturation) out.
 //!
 //! The portable pass in `classify` works on every byte position so that plain loops
 //! vectorise, which does three times the work a pixel needs and a second, strided
 //! loop for the histogram. These kernels split the channels with shuffles (AVX2 on
 //! x86-64, chosen at run time) or structure loads (NEON, always present on aarch64)
-//! and test 32 or 16 whole pixels at a time. [`pixel`] is the scalar reference; the
-//! tests check every kernel against it, bit for bit, and `classify`'s tests check
-//! the whole pass against the portable one.
+//! and test 32 or 16 whole pixels at a time: first a cheap saturation and sector
+//! prefilter on bytes, then, only in blocks where some pixel passes it, the exact
+//! integer test of [`ChromaTest::accepts_fast`] in 32-bit lanes. [`pixel`] and
+//! [`exact_pixel`] are the scalar reference; the tests check every kernel against
+//! them, bit for bit, and `classify`'s tests check the whole pass against the
+//! portable one.
 //!
 //! This is the crate's only module with `unsafe`: the loads and stores of vector
 //! registers from slices, whose lengths are checked right before, and the call of a
@@ -22,8 +26,16 @@
     allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
 )]
 
-/// Pixels a prefilter mask covers.
+use crate::gamut::ChromaTest;
+
+/// Pixels a chunk's masks cover.
 pub(crate) const CHUNK: usize = 16;
+
+/// Most distinct gamuts one pattern may use (markers may each carry their own).
+pub(crate) const MAX_GAMUTS: usize = 4;
+
+/// Per chunk and gamut: bit j set when pixel j of the chunk passes that gamut.
+pub(crate) type ChunkBits = [u16; MAX_GAMUTS];
 
 /// The prefilter's thresholds, as the pass applies them to the colour bytes of a
 /// pixel in memory order (`x0, x1, x2`).
@@ -92,22 +104,66 @@ pub(crate) fn pixel(x0: u8, x1: u8, x2: u8, t: &Thresholds) -> (u8, bool) {
     (hi, sat && sector)
 }
 
+/// `⌈2^32 / v⌉` for v in 1..=255 (0 for 0): `(n · RECIPROCAL[v]) >> 32` is
+/// `⌊n / v⌋` exactly for every n < 2^16, since the rounding error n·(v − 2^32 mod v)
+/// / (v·2^32) stays below 1/v.
+pub(crate) const RECIPROCAL: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut v = 1;
+    while v < 256 {
+        t[v] = (1u64 << 32).div_ceil(v as u64);
+        v += 1;
+    }
+    t
+};
+
+/// Saturation `(max − min)/max` in 1/255, rounded down (0 for black), by
+/// reciprocal rather than division.
+#[inline(always)]
+pub(crate) fn saturation_255(hi: u8, lo: u8) -> u8 {
+    let recip = RECIPROCAL.get(usize::from(hi)).copied().unwrap_or(0);
+    ((u64::from(hi - lo) * 255 * recip) >> 32) as u8
+}
+
+/// The scalar reference of the exact stage: for a pixel the prefilter let through
+/// (true `r, g, b`), bit g set when gamut g accepts it, and its saturation.
+#[inline(always)]
+pub(crate) fn exact_pixel(r: u8, g: u8, b: u8, tests: &[ChromaTest]) -> (u8, u8) {
+    let mut bits = 0u8;
+    for (k, t) in tests.iter().enumerate().take(MAX_GAMUTS) {
+        bits |= u8::from(t.accepts_fast(r, g, b)) << k;
+    }
+    (bits, saturation_255(r.max(g).max(b), r.min(g).min(b)))
+}
+
 /// Classifies the packed row `row` of `BPP`-byte pixels (`BPP` is 3 or 4, colour in
-/// the first three bytes) with a vector kernel: `v[i]` gets pixel i's value and
-/// bit j of `masks[c]` tells whether pixel `16c + j` passed the prefilter. `v` must
-/// hold one byte a pixel and `masks` one entry per started chunk. Returns `false`,
-/// touching nothing, for [`Kernel::Portable`] or a size mismatch.
-pub(crate) fn classify_row<const BPP: usize>(
+/// the first three bytes, red at byte `R`, 0 or 2) with a vector kernel: `v[i]`
+/// gets pixel i's value; `exact[c]` the pixels of chunk c that pass the prefilter
+/// and each of `tests` (at most [`MAX_GAMUTS`]); `sat[i]` pixel i's saturation in
+/// 1/255 wherever some bit of its chunk is set for it (elsewhere it is left
+/// unspecified). `v` and `sat` must hold one byte a pixel and `exact` one entry per
+/// started chunk. Returns `false`, touching nothing, for [`Kernel::Portable`] or a
+/// size mismatch.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     kernel: Kernel,
     row: &[u8],
     t: &Thresholds,
+    tests: &[ChromaTest],
     v: &mut [u8],
-    masks: &mut [u16],
+    sat: &mut [u8],
+    exact: &mut [ChunkBits],
 ) -> bool {
     let n = row.len() / BPP;
-    if !(BPP == 3 || BPP == 4) || v.len() != n || masks.len() != n.div_ceil(CHUNK) {
+    if !(BPP == 3 || BPP == 4)
+        || !(R == 0 || R == 2)
+        || v.len() != n
+        || sat.len() != n
+        || exact.len() != n.div_ceil(CHUNK)
+    {
         return false;
     }
+    let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
     let done = match kernel {
         Kernel::Portable => return false,
         #[cfg(target_arch = "x86_64")]
@@ -117,33 +173,86 @@ pub(crate) fn classify_row<const BPP: usize>(
             }
             // SAFETY: the CPU has just reported AVX2, the only feature the function
             // is compiled for.
-            unsafe { avx2::rows::<BPP>(row, t, v, masks) }
+            unsafe { avx2::rows::<BPP, R>(row, t, tests, v, sat, exact) }
         }
-        #[cfg(target_arch = "aarch64")]
         // SAFETY: NEON is part of the aarch64 baseline every aarch64 target
         // (and the Pi 4B's Cortex-A72) has.
-        Kernel::Neon => unsafe { neon::rows::<BPP>(row, t, v, masks) },
+        #[cfg(target_arch = "aarch64")]
+        Kernel::Neon => unsafe { neon::rows::<BPP, R>(row, t, tests, v, sat, exact) },
     };
     // The pixels after the last whole block, one at a time.
-    for c in masks.iter_mut().skip(done / CHUNK) {
-        *c = 0;
+    for c in exact.iter_mut().skip(done / CHUNK) {
+        *c = [0; MAX_GAMUTS];
     }
-    for (i, (px, out)) in row
+    let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
+    for (i, ((px, vo), so)) in row
         .chunks_exact(BPP)
         .zip(v.iter_mut())
+        .zip(sat.iter_mut())
         .enumerate()
         .skip(done)
     {
         let (hi, pass) = pixel(px[0], px[1], px[2], t);
-        *out = hi;
+        *vo = hi;
         if pass {
-            if let Some(m) = masks.get_mut(i / CHUNK) {
-                *m |= 1 << (i % CHUNK);
+            let (bits, s) = exact_pixel(px[ri], px[1], px[bi], tests);
+            *so = s;
+            if let Some(c) = exact.get_mut(i / CHUNK) {
+                for (g, e) in c.iter_mut().enumerate() {
+                    *e |= u16::from(bits >> g & 1) << (i % CHUNK);
+                }
             }
         }
     }
     true
 }
+
+/// One gamut's exact test in the form the vector kernels take it.
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(
+    not(any(target_arch = "x86_64", target_arch = "aarch64")),
+    allow(dead_code)
+)]
+struct ExactParams {
+    h_lo: i32,
+    h_hi: i32,
+    wraps: bool,
+    s_lo: i32,
+    s_hi: i32,
+}
+
+#[cfg_attr(
+    not(any(target_arch = "x86_64", target_arch = "aarch64")),
+    allow(dead_code)
+)]
+fn exact_params(tests: &[ChromaTest]) -> [ExactParams; MAX_GAMUTS] {
+    let mut p = [ExactParams {
+        h_lo: 0,
+        h_hi: 0,
+        wraps: false,
+        s_lo: 0,
+        s_hi: 0,
+    }; MAX_GAMUTS];
+    for (slot, t) in p.iter_mut().zip(tests) {
+        let (h_lo, h_hi, wraps, s_lo, s_hi) = t.parts();
+        // Saturation bounds lie in 0..=2^16 (checked when the gamut is made).
+        *slot = ExactParams {
+            h_lo,
+            h_hi,
+            wraps,
+            s_lo: s_lo.clamp(0, 1 << 16) as i32,
+            s_hi: s_hi.clamp(0, 1 << 16) as i32,
+        };
+    }
+    p
+}
+
+/// Hue step of 60° in the exact test's units (1/16°).
+#[cfg_attr(
+    not(any(target_arch = "x86_64", target_arch = "aarch64")),
+    allow(dead_code)
+)]
+const K60: i32 = 60 * crate::gamut::HUE_SCALE;
 
 /// Byte shuffles that gather channel `c` of 16 `bpp`-byte pixels from source
 /// register `s` (bytes `16s .. 16s + 16` of the pixels): lanes whose byte lies in
@@ -164,7 +273,8 @@ const fn gather(bpp: usize, c: usize, s: usize) -> [u8; 16] {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{gather, Thresholds, CHUNK};
+    use super::{exact_params, gather, ChunkBits, ExactParams, Thresholds, CHUNK, K60};
+    use crate::gamut::ChromaTest;
     use core::arch::x86_64::*;
 
     /// Shuffles for channel c from register s, for 3- and 4-byte pixels.
@@ -217,14 +327,95 @@ mod avx2 {
         pair(x, x)
     }
 
+    /// Bytes `8j .. 8j + 8` of `x` as eight 32-bit lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn widen(x: __m256i, j: usize) -> __m256i {
+        let half = if j < 2 {
+            _mm256_castsi256_si128(x)
+        } else {
+            _mm256_extracti128_si256::<1>(x)
+        };
+        let q = if j.is_multiple_of(2) {
+            half
+        } else {
+            _mm_srli_si128::<8>(half)
+        };
+        _mm256_cvtepu8_epi32(q)
+    }
+
+    /// One gamut's exact test, the lane form of `ChromaTest::accepts_fast`: all
+    /// ones in the lanes that pass.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn exact8(r: __m256i, g: __m256i, b: __m256i, p: &ExactParams) -> __m256i {
+        let zero = _mm256_setzero_si256();
+        let max = _mm256_max_epi32(_mm256_max_epi32(r, g), b);
+        let min = _mm256_min_epi32(_mm256_min_epi32(r, g), b);
+        let d = _mm256_sub_epi32(max, min);
+        let ds = _mm256_slli_epi32::<16>(d);
+        let lo_s = _mm256_mullo_epi32(_mm256_set1_epi32(p.s_lo), max);
+        let hi_s = _mm256_mullo_epi32(_mm256_set1_epi32(p.s_hi), max);
+        let mut bad = _mm256_or_si256(_mm256_cmpgt_epi32(lo_s, ds), _mm256_cmpgt_epi32(ds, hi_s));
+        if p.s_lo > 0 {
+            bad = _mm256_or_si256(bad, _mm256_cmpeq_epi32(max, zero));
+        }
+        let is_r = _mm256_cmpeq_epi32(max, r);
+        let is_g = _mm256_andnot_si256(is_r, _mm256_cmpeq_epi32(max, g));
+        let o = _mm256_blendv_epi8(
+            _mm256_blendv_epi8(_mm256_sub_epi32(r, g), _mm256_sub_epi32(b, r), is_g),
+            _mm256_sub_epi32(g, b),
+            is_r,
+        );
+        let k = _mm256_set1_epi32(K60);
+        let kd = _mm256_mullo_epi32(d, k);
+        let kd2 = _mm256_slli_epi32::<1>(kd);
+        let kd4 = _mm256_slli_epi32::<2>(kd);
+        let base = _mm256_andnot_si256(is_r, _mm256_blendv_epi8(kd4, kd2, is_g));
+        let h = _mm256_add_epi32(base, _mm256_mullo_epi32(o, k));
+        let hd = _mm256_add_epi32(
+            h,
+            _mm256_and_si256(_mm256_cmpgt_epi32(zero, h), _mm256_add_epi32(kd2, kd4)),
+        );
+        let lo = _mm256_mullo_epi32(_mm256_set1_epi32(p.h_lo), d);
+        let hi = _mm256_mullo_epi32(_mm256_set1_epi32(p.h_hi), d);
+        let not_above = _mm256_cmpgt_epi32(lo, hd);
+        let not_below = _mm256_cmpgt_epi32(hd, hi);
+        let hue_bad = if p.wraps {
+            _mm256_and_si256(not_above, not_below)
+        } else {
+            _mm256_or_si256(not_above, not_below)
+        };
+        _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi32(-1))
+    }
+
+    /// Saturation in 1/255, rounded down, of eight lanes: ⌊255·d / max⌋ by a
+    /// correctly rounded f32 division, which is exact here (a non-integer quotient
+    /// is at least 1/255 from the next integer; the rounding error is below 2^-16).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn saturation8(r: __m256i, g: __m256i, b: __m256i) -> __m256i {
+        let max = _mm256_max_epi32(_mm256_max_epi32(r, g), b);
+        let min = _mm256_min_epi32(_mm256_min_epi32(r, g), b);
+        let num = _mm256_mullo_epi32(_mm256_sub_epi32(max, min), _mm256_set1_epi32(255));
+        let q = _mm256_div_ps(_mm256_cvtepi32_ps(num), _mm256_cvtepi32_ps(max));
+        // Black (0/0) gives NaN, which converts to i32::MIN: its saturation is 0.
+        _mm256_andnot_si256(
+            _mm256_cmpeq_epi32(max, _mm256_setzero_si256()),
+            _mm256_cvttps_epi32(q),
+        )
+    }
+
     /// Whole 32-pixel blocks of `row`; returns the pixels done. Callers must know
     /// that the CPU has AVX2.
     #[target_feature(enable = "avx2")]
-    pub(super) fn rows<const BPP: usize>(
+    pub(super) fn rows<const BPP: usize, const R: usize>(
         row: &[u8],
         t: &Thresholds,
+        tests: &[ChromaTest],
         v: &mut [u8],
-        masks: &mut [u16],
+        sat: &mut [u8],
+        exact: &mut [ChunkBits],
     ) -> usize {
         const BLOCK: usize = 2 * CHUNK;
         // Shuffle tables for this pixel size: [channel][source register].
@@ -239,14 +430,18 @@ mod avx2 {
                 };
             }
         }
+        let params = exact_params(tests);
+        let params = params.get(..tests.len()).unwrap_or(&[]);
         let s_lo = _mm256_set1_epi16(t.s_lo_256 as i16);
         let allow = t.allow.map(|a| _mm256_set1_epi8(a as i8));
         let zero = _mm256_setzero_si256();
+        let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
         let mut done = 0;
-        for ((px, vo), mo) in row
+        for (((px, vo), so), eo) in row
             .chunks_exact(BLOCK * BPP)
             .zip(v.chunks_exact_mut(BLOCK))
-            .zip(masks.chunks_exact_mut(2))
+            .zip(sat.chunks_exact_mut(BLOCK))
+            .zip(exact.chunks_exact_mut(2))
         {
             // Register s holds bytes 16s.. of pixels 0..16 (low half) and of
             // pixels 16..32 (high half).
@@ -268,20 +463,13 @@ mod avx2 {
             let lo = _mm256_min_epu8(_mm256_min_epu8(x0, x1), x2);
             let d = _mm256_sub_epi8(hi, lo);
             // d·256 ≥ s_lo·hi in unsigned 16-bit lanes (both sides ≤ 65280).
-            let sat_half = |hi16: __m256i, d16: __m256i| {
-                let lhs = _mm256_slli_epi16::<8>(d16);
-                let rhs = _mm256_mullo_epi16(hi16, s_lo);
-                _mm256_cmpeq_epi16(_mm256_max_epu16(lhs, rhs), lhs)
-            };
-            let sat = _mm256_packs_epi16(
-                sat_half(
-                    _mm256_unpacklo_epi8(hi, zero),
-                    _mm256_unpacklo_epi8(d, zero),
-                ),
-                sat_half(
-                    _mm256_unpackhi_epi8(hi, zero),
-                    _mm256_unpackhi_epi8(d, zero),
-                ),
+            let lhs_lo = _mm256_slli_epi16::<8>(_mm256_unpacklo_epi8(d, zero));
+            let rhs_lo = _mm256_mullo_epi16(_mm256_unpacklo_epi8(hi, zero), s_lo);
+            let lhs_hi = _mm256_slli_epi16::<8>(_mm256_unpackhi_epi8(d, zero));
+            let rhs_hi = _mm256_mullo_epi16(_mm256_unpackhi_epi8(hi, zero), s_lo);
+            let sat_ok = _mm256_packs_epi16(
+                _mm256_cmpeq_epi16(_mm256_max_epu16(lhs_lo, rhs_lo), lhs_lo),
+                _mm256_cmpeq_epi16(_mm256_max_epu16(lhs_hi, rhs_hi), lhs_hi),
             );
             let sector = _mm256_or_si256(
                 _mm256_or_si256(
@@ -290,11 +478,37 @@ mod avx2 {
                 ),
                 _mm256_and_si256(_mm256_cmpeq_epi8(x2, hi), allow[2]),
             );
-            let bits = _mm256_movemask_epi8(_mm256_and_si256(sat, sector)) as u32;
-            mo[0] = bits as u16;
-            mo[1] = (bits >> 16) as u16;
+            let flagged = _mm256_movemask_epi8(_mm256_and_si256(sat_ok, sector)) as u32;
             // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
             unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
+            let mut bits = [0u32; super::MAX_GAMUTS];
+            if flagged != 0 {
+                // The exact stage, in four groups of eight 32-bit lanes.
+                let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
+                let mut s32 = [zero; 4];
+                for (j, sj) in s32.iter_mut().enumerate() {
+                    let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
+                    for (bg, p) in bits.iter_mut().zip(params) {
+                        let m = _mm256_movemask_ps(_mm256_castsi256_ps(exact8(r, g, b, p)));
+                        *bg |= (m as u32 & 0xFF) << (8 * j);
+                    }
+                    *sj = saturation8(r, g, b);
+                }
+                let packed = _mm256_packus_epi16(
+                    _mm256_packus_epi32(s32[0], s32[1]),
+                    _mm256_packus_epi32(s32[2], s32[3]),
+                );
+                let packed = _mm256_permutevar8x32_epi32(packed, order);
+                // SAFETY: `so` is exactly 32 writable bytes; the store is unaligned.
+                unsafe { _mm256_storeu_si256(so.as_mut_ptr().cast(), packed) };
+                for bg in &mut bits {
+                    *bg &= flagged;
+                }
+            }
+            for (g, &bg) in bits.iter().enumerate() {
+                eo[0][g] = bg as u16;
+                eo[1][g] = (bg >> 16) as u16;
+            }
             done += BLOCK;
         }
         done
@@ -303,26 +517,108 @@ mod avx2 {
 
 #[cfg(target_arch = "aarch64")]
 mod neon {
-    use super::{Thresholds, CHUNK};
+    use super::{exact_params, ChunkBits, ExactParams, Thresholds, CHUNK, K60};
+    use crate::gamut::ChromaTest;
     use core::arch::aarch64::*;
+
+    /// Lanes `4j .. 4j + 4` of `x` as 32-bit integers.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn widen(x: uint8x16_t, j: usize) -> int32x4_t {
+        let h = if j < 2 {
+            vmovl_u8(vget_low_u8(x))
+        } else {
+            vmovl_high_u8(x)
+        };
+        let q = if j.is_multiple_of(2) {
+            vmovl_u16(vget_low_u16(h))
+        } else {
+            vmovl_high_u16(h)
+        };
+        vreinterpretq_s32_u32(q)
+    }
+
+    /// One gamut's exact test, the lane form of `ChromaTest::accepts_fast`.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn exact4(r: int32x4_t, g: int32x4_t, b: int32x4_t, p: &ExactParams) -> uint32x4_t {
+        let zero = vdupq_n_s32(0);
+        let max = vmaxq_s32(vmaxq_s32(r, g), b);
+        let min = vminq_s32(vminq_s32(r, g), b);
+        let d = vsubq_s32(max, min);
+        let ds = vshlq_n_s32::<16>(d);
+        let lo_s = vmulq_n_s32(max, p.s_lo);
+        let hi_s = vmulq_n_s32(max, p.s_hi);
+        let mut bad = vorrq_u32(vcgtq_s32(lo_s, ds), vcgtq_s32(ds, hi_s));
+        if p.s_lo > 0 {
+            bad = vorrq_u32(bad, vceqq_s32(max, zero));
+        }
+        let is_r = vceqq_s32(max, r);
+        let is_g = vbicq_u32(vceqq_s32(max, g), is_r);
+        let o = vbslq_s32(
+            is_r,
+            vsubq_s32(g, b),
+            vbslq_s32(is_g, vsubq_s32(b, r), vsubq_s32(r, g)),
+        );
+        let kd = vmulq_n_s32(d, K60);
+        let kd2 = vshlq_n_s32::<1>(kd);
+        let kd4 = vshlq_n_s32::<2>(kd);
+        let base = vbslq_s32(is_r, zero, vbslq_s32(is_g, kd2, kd4));
+        let h = vaddq_s32(base, vmulq_n_s32(o, K60));
+        let wrap = vandq_s32(
+            vreinterpretq_s32_u32(vcltq_s32(h, zero)),
+            vaddq_s32(kd2, kd4),
+        );
+        let hd = vaddq_s32(h, wrap);
+        let lo = vmulq_n_s32(d, p.h_lo);
+        let hi = vmulq_n_s32(d, p.h_hi);
+        let not_above = vcgtq_s32(lo, hd);
+        let not_below = vcgtq_s32(hd, hi);
+        let hue_bad = if p.wraps {
+            vandq_u32(not_above, not_below)
+        } else {
+            vorrq_u32(not_above, not_below)
+        };
+        vmvnq_u32(vorrq_u32(bad, hue_bad))
+    }
+
+    /// Saturation in 1/255, rounded down, of four lanes (see the AVX2 form for why
+    /// the f32 division is exact); black gives 0.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn saturation4(r: int32x4_t, g: int32x4_t, b: int32x4_t) -> uint32x4_t {
+        let max = vmaxq_s32(vmaxq_s32(r, g), b);
+        let min = vminq_s32(vminq_s32(r, g), b);
+        let num = vmulq_n_s32(vsubq_s32(max, min), 255);
+        let q = vdivq_f32(vcvtq_f32_s32(num), vcvtq_f32_s32(max));
+        vbicq_u32(vcvtq_u32_f32(q), vceqq_s32(max, vdupq_n_s32(0)))
+    }
 
     /// Whole 16-pixel blocks of `row`; returns the pixels done.
     #[target_feature(enable = "neon")]
-    pub(super) fn rows<const BPP: usize>(
+    pub(super) fn rows<const BPP: usize, const R: usize>(
         row: &[u8],
         t: &Thresholds,
+        tests: &[ChromaTest],
         v: &mut [u8],
-        masks: &mut [u16],
+        sat: &mut [u8],
+        exact: &mut [ChunkBits],
     ) -> usize {
+        let params = exact_params(tests);
+        let params = params.get(..tests.len()).unwrap_or(&[]);
         let allow = t.allow.map(|a| vdupq_n_u8(a));
         let weights: [u8; 16] = [1, 2, 4, 8, 16, 32, 64, 128, 1, 2, 4, 8, 16, 32, 64, 128];
         // SAFETY: `weights` is 16 readable bytes.
         let weights = unsafe { vld1q_u8(weights.as_ptr()) };
+        let lane_bits: [u32; 4] = [1, 2, 4, 8];
+        // SAFETY: `lane_bits` is 4 readable u32.
+        let lane_bits = unsafe { vld1q_u32(lane_bits.as_ptr()) };
         let mut done = 0;
-        for ((px, vo), mo) in row
+        for (((px, vo), so), eo) in row
             .chunks_exact(CHUNK * BPP)
             .zip(v.chunks_exact_mut(CHUNK))
-            .zip(masks.iter_mut())
+            .zip(sat.chunks_exact_mut(CHUNK))
+            .zip(exact.iter_mut())
         {
             let (x0, x1, x2) = if BPP == 3 {
                 // SAFETY: `px` is exactly 48 readable bytes, what vld3q reads.
@@ -346,7 +642,7 @@ mod neon {
                 vshll_high_n_u8::<8>(d),
                 vmulq_n_u16(vmovl_high_u8(hi), s_lo),
             );
-            let sat = vcombine_u8(vmovn_u16(sat_lo), vmovn_u16(sat_hi));
+            let sat_ok = vcombine_u8(vmovn_u16(sat_lo), vmovn_u16(sat_hi));
             let sector = vorrq_u8(
                 vorrq_u8(
                     vandq_u8(vceqq_u8(x0, hi), allow[0]),
@@ -354,11 +650,32 @@ mod neon {
                 ),
                 vandq_u8(vceqq_u8(x2, hi), allow[2]),
             );
-            let bits = vandq_u8(vandq_u8(sat, sector), weights);
-            *mo = u16::from(vaddv_u8(vget_low_u8(bits)))
-                | (u16::from(vaddv_u8(vget_high_u8(bits))) << 8);
+            let fb = vandq_u8(vandq_u8(sat_ok, sector), weights);
+            let flagged =
+                u16::from(vaddv_u8(vget_low_u8(fb))) | (u16::from(vaddv_u8(vget_high_u8(fb))) << 8);
             // SAFETY: `vo` is exactly 16 writable bytes.
             unsafe { vst1q_u8(vo.as_mut_ptr(), hi) };
+            *eo = [0; super::MAX_GAMUTS];
+            if flagged != 0 {
+                let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
+                let mut s32 = [vdupq_n_u32(0); 4];
+                for (j, sj) in s32.iter_mut().enumerate() {
+                    let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
+                    for (e, p) in eo.iter_mut().zip(params) {
+                        let m = vaddvq_u32(vandq_u32(exact4(r, g, b, p), lane_bits)) as u16;
+                        *e |= m << (4 * j);
+                    }
+                    *sj = saturation4(r, g, b);
+                }
+                let s16a = vcombine_u16(vmovn_u32(s32[0]), vmovn_u32(s32[1]));
+                let s16b = vcombine_u16(vmovn_u32(s32[2]), vmovn_u32(s32[3]));
+                let s8 = vcombine_u8(vmovn_u16(s16a), vmovn_u16(s16b));
+                // SAFETY: `so` is exactly 16 writable bytes.
+                unsafe { vst1q_u8(so.as_mut_ptr(), s8) };
+                for e in eo.iter_mut() {
+                    *e &= flagged;
+                }
+            }
             done += CHUNK;
         }
         done
@@ -389,21 +706,74 @@ mod tests {
             .collect()
     }
 
-    fn reference<const BPP: usize>(row: &[u8], t: &Thresholds) -> (Vec<u8>, Vec<u16>) {
+    type Out = (Vec<u8>, Vec<ChunkBits>, Vec<Option<u8>>);
+
+    /// The scalar reference of a whole row: values, exact bits, and the
+    /// saturation of each pixel some gamut accepts.
+    fn reference<const BPP: usize, const R: usize>(
+        row: &[u8],
+        t: &Thresholds,
+        tests: &[ChromaTest],
+    ) -> Out {
         let n = row.len() / BPP;
+        let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
         let mut v = vec![0; n];
-        let mut m = vec![0u16; n.div_ceil(CHUNK)];
+        let mut e = vec![[0u16; MAX_GAMUTS]; n.div_ceil(CHUNK)];
+        let mut s = vec![None; n];
         for (i, px) in row.chunks_exact(BPP).enumerate() {
             let (hi, pass) = pixel(px[0], px[1], px[2], t);
             v[i] = hi;
             if pass {
-                m[i / CHUNK] |= 1 << (i % CHUNK);
+                let (bits, sv) = exact_pixel(px[ri], px[1], px[bi], tests);
+                for (g, eg) in e[i / CHUNK].iter_mut().enumerate() {
+                    *eg |= u16::from(bits >> g & 1) << (i % CHUNK);
+                }
+                if bits != 0 {
+                    s[i] = Some(sv);
+                }
             }
         }
-        (v, m)
+        (v, e, s)
     }
 
-    fn check<const BPP: usize>() {
+    fn run<const BPP: usize, const R: usize>(
+        kernel: Kernel,
+        row: &[u8],
+        t: &Thresholds,
+        tests: &[ChromaTest],
+    ) -> Out {
+        let n = row.len() / BPP;
+        let mut v = vec![0xAA; n];
+        let mut sat = vec![0xAA; n];
+        let mut e = vec![[0xAAAA; MAX_GAMUTS]; n.div_ceil(CHUNK)];
+        assert!(classify_row::<BPP, R>(
+            kernel, row, t, tests, &mut v, &mut sat, &mut e
+        ));
+        let s = (0..n)
+            .map(|i| {
+                let any = e[i / CHUNK].iter().any(|&m| m >> (i % CHUNK) & 1 == 1);
+                any.then_some(sat[i])
+            })
+            .collect();
+        (v, e, s)
+    }
+
+    fn gamut_tests() -> Vec<ChromaTest> {
+        use crate::gamut::{Gamut, Preset};
+        vec![
+            Gamut::preset(Preset::Red).chroma_test(),
+            Gamut::preset(Preset::Green).chroma_test(),
+            Gamut::new((0.0, 360.0), (0.0, 1.0), (0.0, 1.0))
+                .unwrap()
+                .chroma_test(),
+            Gamut::new((300.0, 61.0), (0.05, 0.9), (0.0, 1.0))
+                .unwrap()
+                .chroma_test(),
+        ]
+    }
+
+    fn check<const BPP: usize, const R: usize>() {
+        let tests = gamut_tests();
         for kernel in Kernel::available() {
             if kernel == Kernel::Portable {
                 continue;
@@ -417,11 +787,14 @@ mod tests {
                     for a in 0..8u8 {
                         let allow = [0, 1, 2].map(|b| if a >> b & 1 == 1 { 0xFF } else { 0 });
                         let t = Thresholds { s_lo_256, allow };
-                        let mut v = vec![0xAA; *n];
-                        let mut m = vec![0xAAAA; n.div_ceil(CHUNK)];
-                        assert!(classify_row::<BPP>(kernel, &row, &t, &mut v, &mut m));
-                        let want = reference::<BPP>(&row, &t);
-                        assert_eq!((v, m), want, "{kernel:?} n={n} s={s_lo_256} a={a}");
+                        for g in [0, 1, 4] {
+                            let ts = &tests[..g];
+                            assert_eq!(
+                                run::<BPP, R>(kernel, &row, &t, ts),
+                                reference::<BPP, R>(&row, &t, ts),
+                                "{kernel:?} n={n} s={s_lo_256} a={a} gamuts={g}"
+                            );
+                        }
                     }
                 }
             }
@@ -430,12 +803,44 @@ mod tests {
 
     #[test]
     fn kernels_equal_scalar_reference_rgb() {
-        check::<3>();
+        check::<3, 0>();
+        check::<3, 2>();
     }
 
     #[test]
     fn kernels_equal_scalar_reference_rgba() {
-        check::<4>();
+        check::<4, 0>();
+        check::<4, 2>();
+    }
+
+    /// The exact stage agrees with the reference on every colour: all 2^24 RGB
+    /// triples pass through the kernels with the prefilter open.
+    #[test]
+    fn kernels_exact_stage_on_every_colour() {
+        let tests = gamut_tests();
+        let t = Thresholds {
+            s_lo_256: 0,
+            allow: [0xFF; 3],
+        };
+        let mut row = Vec::with_capacity(3 * 65536);
+        for kernel in Kernel::available() {
+            if kernel == Kernel::Portable {
+                continue;
+            }
+            for r in 0..=255u8 {
+                row.clear();
+                for g in 0..=255u8 {
+                    for b in 0..=255u8 {
+                        row.extend_from_slice(&[r, g, b]);
+                    }
+                }
+                assert_eq!(
+                    run::<3, 0>(kernel, &row, &t, &tests),
+                    reference::<3, 0>(&row, &t, &tests),
+                    "{kernel:?} r={r}"
+                );
+            }
+        }
     }
 
     #[test]
@@ -463,19 +868,24 @@ mod tests {
             allow: [0xFF; 3],
         };
         let row = [0u8; 48];
-        assert!(!classify_row::<3>(
+        let mut e = [[0u16; MAX_GAMUTS]; 1];
+        assert!(!classify_row::<3, 0>(
             Kernel::Portable,
             &row,
             &t,
+            &[],
             &mut [0; 16],
-            &mut [0; 1]
+            &mut [0; 16],
+            &mut e
         ));
-        assert!(!classify_row::<3>(
+        assert!(!classify_row::<3, 0>(
             Kernel::best(),
             &row,
             &t,
+            &[],
             &mut [0; 15],
-            &mut [0; 1]
+            &mut [0; 16],
+            &mut e
         ));
     }
 }
