@@ -19,6 +19,8 @@
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::ChromaTest;
 use crate::simd::{self, ChunkBits, Kernel, Thresholds};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 /// A horizontal run of pixels `[x0, x1)` on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -219,15 +221,30 @@ struct Prefilter<'t> {
     tests: &'t [ChromaTest],
 }
 
-/// One band of rows of the pass: its histogram, its noted chunks and its row
-/// scratch.
-#[derive(Debug, Clone)]
-struct Band {
-    sub: [[u32; 256]; SUBS],
+/// Rows in one block of the pass: the unit the threads share out.
+const BLOCK_ROWS: u32 = 8;
+
+/// What the pass notes in one block of rows.
+#[derive(Debug, Default)]
+struct BlockOut {
     pending: Vec<Pending>,
     /// Value and saturation (1/255, rounded down) of the pixels `pending` notes.
     vals_v: Vec<u8>,
     vals_s: Vec<u8>,
+}
+
+impl BlockOut {
+    fn clear(&mut self) {
+        self.pending.clear();
+        self.vals_v.clear();
+        self.vals_s.clear();
+    }
+}
+
+/// One thread's share of the pass: its histogram and its row scratch.
+#[derive(Debug, Clone)]
+struct Band {
+    sub: [[u32; 256]; SUBS],
     /// Row scratch: max over each 3-byte window, and the prefilter's result there
     /// (the window max where it passes, kept ≥ 1; 0 where it fails).
     win_max: Vec<u8>,
@@ -248,9 +265,6 @@ impl Default for Band {
     fn default() -> Self {
         Self {
             sub: [[0; 256]; SUBS],
-            pending: Vec::new(),
-            vals_v: Vec::new(),
-            vals_s: Vec::new(),
             win_max: Vec::new(),
             flag: Vec::new(),
             first_byte: Vec::new(),
@@ -265,17 +279,16 @@ impl Default for Band {
 impl Band {
     fn reset(&mut self) {
         self.sub = [[0; 256]; SUBS];
-        self.pending.clear();
-        self.vals_v.clear();
-        self.vals_s.clear();
     }
 
+    /// Scans `rows × cols` into the histogram and `out`.
     fn scan<const BPP: usize, const R: usize>(
         &mut self,
         frame: &Frame,
         rows: core::ops::Range<u32>,
         cols: core::ops::Range<u32>,
         pre: &Prefilter,
+        out: &mut BlockOut,
     ) {
         let (c0, c1) = (cols.start as usize * BPP, cols.end as usize * BPP);
         let s_lo_256 = pre.s_lo_256;
@@ -294,7 +307,7 @@ impl Band {
             let full = frame.row_packed(y, &mut yuv_row);
             let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
             if pre.kernel != Kernel::Portable
-                && self.scan_row_vector::<BPP, R>(row, y, cols.start, &thr, pre)
+                && self.scan_row_vector::<BPP, R>(row, y, cols.start, &thr, pre, out)
             {
                 continue;
             }
@@ -369,7 +382,7 @@ impl Band {
                     }
                     let at = (x0 - cols.start) as usize * BPP;
                     let px = row.get(at..(at + CHUNK * BPP).min(n_bytes)).unwrap_or(&[]);
-                    self.note::<BPP, R>(px, y, x0, mask, pre.tests);
+                    note::<BPP, R>(px, y, x0, mask, pre.tests, out);
                 }
                 x0 += n;
             }
@@ -389,6 +402,7 @@ impl Band {
         x_start: u32,
         thr: &Thresholds,
         pre: &Prefilter,
+        out: &mut BlockOut,
     ) -> bool {
         let kernel = pre.kernel;
         let n = row.len() / BPP;
@@ -427,17 +441,17 @@ impl Band {
             if union == 0 {
                 continue;
             }
-            let start = self.vals_v.len() as u32;
+            let start = out.vals_v.len() as u32;
             let (mut vmin, mut vmax) = (u8::MAX, 0u8);
             for (i, (&v, &s)) in vs.iter().zip(ss).enumerate() {
                 if union >> i & 1 == 1 {
-                    self.vals_v.push(v);
-                    self.vals_s.push(s);
+                    out.vals_v.push(v);
+                    out.vals_s.push(s);
                     vmin = vmin.min(v);
                     vmax = vmax.max(v);
                 }
             }
-            self.pending.push(Pending {
+            out.pending.push(Pending {
                 y,
                 x0: x_start + (c * CHUNK) as u32,
                 vmin,
@@ -448,65 +462,69 @@ impl Band {
         }
         true
     }
+}
 
-    /// The portable path's exact stage: each gamut's hue and saturation test on the
-    /// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache);
-    /// notes the chunk when any pixel passes.
-    #[inline]
-    fn note<const BPP: usize, const R: usize>(
-        &mut self,
-        px: &[u8],
-        y: u32,
-        x0: u32,
-        mask: u16,
-        tests: &[ChromaTest],
-    ) {
-        let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
-        let start = self.vals_v.len() as u32;
-        let mut exact = [0u16; MAX_GAMUTS];
-        let (mut vmin, mut vmax) = (u8::MAX, 0u8);
-        let mut bits = mask;
-        while bits != 0 {
-            let i = bits.trailing_zeros();
-            bits &= bits - 1;
-            let Some(p) = px.get(i as usize * BPP..i as usize * BPP + 3) else {
-                continue;
-            };
-            let (r, g, b) = (p[ri], p[1], p[bi]);
-            let (pass, sat) = simd::exact_pixel(r, g, b, tests);
-            if pass != 0 {
-                for (k, e) in exact.iter_mut().enumerate() {
-                    *e |= u16::from(pass >> k & 1) << i;
-                }
-                let v = r.max(g).max(b);
-                self.vals_v.push(v);
-                self.vals_s.push(sat);
-                vmin = vmin.min(v);
-                vmax = vmax.max(v);
+/// The portable path's exact stage: each gamut's hue and saturation test on the
+/// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache);
+/// notes the chunk when any pixel passes.
+#[inline]
+fn note<const BPP: usize, const R: usize>(
+    px: &[u8],
+    y: u32,
+    x0: u32,
+    mask: u16,
+    tests: &[ChromaTest],
+    out: &mut BlockOut,
+) {
+    let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
+    let start = out.vals_v.len() as u32;
+    let mut exact = [0u16; MAX_GAMUTS];
+    let (mut vmin, mut vmax) = (u8::MAX, 0u8);
+    let mut bits = mask;
+    while bits != 0 {
+        let i = bits.trailing_zeros();
+        bits &= bits - 1;
+        let Some(p) = px.get(i as usize * BPP..i as usize * BPP + 3) else {
+            continue;
+        };
+        let (r, g, b) = (p[ri], p[1], p[bi]);
+        let (pass, sat) = simd::exact_pixel(r, g, b, tests);
+        if pass != 0 {
+            for (k, e) in exact.iter_mut().enumerate() {
+                *e |= u16::from(pass >> k & 1) << i;
             }
+            let v = r.max(g).max(b);
+            out.vals_v.push(v);
+            out.vals_s.push(sat);
+            vmin = vmin.min(v);
+            vmax = vmax.max(v);
         }
-        if exact.iter().any(|&e| e != 0) {
-            self.pending.push(Pending {
-                y,
-                x0,
-                vmin,
-                vmax,
-                exact,
-                start,
-            });
-        }
+    }
+    if exact.iter().any(|&e| e != 0) {
+        out.pending.push(Pending {
+            y,
+            x0,
+            vmin,
+            vmax,
+            exact,
+            start,
+        });
     }
 }
 
 /// Per-frame classification state, owned by the detector.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default)]
 pub struct Classifier {
     /// How rows are classified: the fastest kernel the CPU runs.
     kernel: Kernel,
     cands: Vec<GamutCand>,
     tests: Vec<ChromaTest>,
     chroma: Vec<ChromaF>,
+    /// One a thread.
     bands: Vec<Band>,
+    /// One a block of rows; the first `n_blocks` hold the last pass's notes.
+    blocks: Vec<Mutex<BlockOut>>,
+    n_blocks: usize,
 }
 
 impl Classifier {
@@ -520,11 +538,16 @@ impl Classifier {
         self.tests.reserve(MAX_GAMUTS);
         let n_bands = threads.clamp(1, MAX_THREADS).min(h.max(1));
         self.bands.resize_with(n_bands, Band::default);
+        let n_blocks = h.div_ceil(BLOCK_ROWS as usize);
+        self.blocks.resize_with(n_blocks, Mutex::default);
+        let rows = BLOCK_ROWS as usize;
+        for block in &mut self.blocks {
+            let out = block.get_mut().unwrap_or_else(PoisonError::into_inner);
+            out.pending.reserve(rows * w.div_ceil(CHUNK));
+            out.vals_v.reserve(rows * w);
+            out.vals_s.reserve(rows * w);
+        }
         for band in &mut self.bands {
-            let band_rows = h.div_ceil(n_bands);
-            band.pending.reserve(band_rows * w.div_ceil(CHUNK));
-            band.vals_v.reserve(band_rows * w);
-            band.vals_s.reserve(band_rows * w);
             band.win_max.reserve(w * 4);
             band.flag.reserve(w * 4);
             band.first_byte.reserve(w * 4);
@@ -606,31 +629,55 @@ impl Classifier {
             kernel: self.kernel,
             tests,
         };
-        // Row bands, one a thread; each band is scanned exactly as the single pass
-        // would scan its rows, and bands are merged in row order, so the result is
-        // the same bit for bit whatever the thread count.
+        // Blocks of rows, taken in turn by whichever thread is free. The caller's
+        // thread starts at once; helpers join when they wake (which takes longer
+        // than a frame's pass on some machines), so a late helper costs nothing.
+        // Each block is scanned exactly as one pass would scan its rows and the
+        // blocks are read in row order, so the result is the same bit for bit
+        // whatever the thread count; the histogram is a sum, in any order.
         let h = rows.end.saturating_sub(rows.start);
-        let n_bands = threads.clamp(1, MAX_THREADS).min(h as usize).max(1);
+        let n_blocks = h.div_ceil(BLOCK_ROWS) as usize;
+        if self.blocks.len() < n_blocks {
+            // Only when `reserve` was not called for this size (the detector
+            // always calls it): grow, once.
+            self.blocks.resize_with(n_blocks, Mutex::default);
+        }
+        self.n_blocks = n_blocks;
+        let n_bands = threads.clamp(1, MAX_THREADS).min(n_blocks).max(1);
         self.bands.resize_with(n_bands, Band::default);
-        let per = h.div_ceil(n_bands as u32);
-        let run_band = |(k, band): (usize, &mut Band)| {
-            let y0 = (rows.start + k as u32 * per).min(rows.end);
-            let y1 = (y0 + per).min(rows.end);
+        let next = AtomicUsize::new(0);
+        let blocks = self.blocks.get(..n_blocks).unwrap_or(&[]);
+        let work = |band: &mut Band| {
             band.reset();
-            match frame.format() {
-                PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
-                    band.scan::<3, 0>(frame, y0..y1, cols.clone(), &pre)
+            loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(slot) = blocks.get(k) else { break };
+                let mut out = slot.lock().unwrap_or_else(PoisonError::into_inner);
+                out.clear();
+                let y0 = (rows.start + k as u32 * BLOCK_ROWS).min(rows.end);
+                let y1 = (y0 + BLOCK_ROWS).min(rows.end);
+                let (c, o) = (cols.clone(), &mut *out);
+                match frame.format() {
+                    PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
+                        band.scan::<3, 0>(frame, y0..y1, c, &pre, o)
+                    }
+                    PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, c, &pre, o),
+                    PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, c, &pre, o),
+                    PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, c, &pre, o),
                 }
-                PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, cols.clone(), &pre),
-                PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, cols.clone(), &pre),
-                PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, cols.clone(), &pre),
             }
         };
-        if n_bands == 1 {
-            self.bands.iter_mut().enumerate().for_each(run_band);
-        } else {
-            use rayon::prelude::*;
-            self.bands.par_iter_mut().enumerate().for_each(run_band);
+        match self.bands.split_first_mut() {
+            Some((own, helpers)) if !helpers.is_empty() => {
+                rayon::in_place_scope(|s| {
+                    for helper in helpers {
+                        s.spawn(|_| work(helper));
+                    }
+                    work(own);
+                });
+            }
+            Some((own, _)) => work(own),
+            None => {}
         }
         *hist = [0; 256];
         for band in &self.bands {
@@ -658,8 +705,9 @@ impl Classifier {
             };
             let mut next_x = 0u32;
             let mut cur_row = u32::MAX;
-            // Bands hold consecutive rows in order.
-            for band in &self.bands {
+            // Blocks hold consecutive rows in order.
+            for slot in self.blocks.iter_mut().take(self.n_blocks) {
+                let band = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
                 for p in &band.pending {
                     let exact = p.exact.get(g).copied().unwrap_or(0);
                     if p.vmax < v_lo || exact == 0 {
@@ -947,7 +995,11 @@ mod tests {
                         let mut hist = [0u32; 256];
                         cl.scan_window(f, &tests, 1, rows.clone(), cols.clone(), &mut hist);
                         let pending: Vec<_> = cl
-                            .bands
+                            .blocks
+                            .iter()
+                            .take(cl.n_blocks)
+                            .map(|m| m.lock().unwrap())
+                            .collect::<Vec<_>>()
                             .iter()
                             .flat_map(|b| {
                                 b.pending.iter().map(|p| {
