@@ -599,10 +599,13 @@ impl Classifier {
         let rows = rows.start.min(frame.height())..rows.end.min(frame.height());
         let cols = cols.start.min(frame.width())..cols.end.min(frame.width());
         let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
-        self.chroma.clear();
-        self.chroma.extend(tests.iter().map(ChromaF::new));
-        self.tests.clear();
-        self.tests.extend_from_slice(tests);
+        if self.tests != tests || self.chroma.len() != tests.len() {
+            // Sampling a hue range costs microseconds: only when the gamuts change.
+            self.chroma.clear();
+            self.chroma.extend(tests.iter().map(ChromaF::new));
+            self.tests.clear();
+            self.tests.extend_from_slice(tests);
+        }
         // Conservative saturation prefilter in 16-bit lanes: d·65536 ≥ s_lo·max
         // implies d·256 ≥ ⌊s_lo/256⌋·max, so a pixel failing the latter fails the
         // exact test too. With several gamuts the loosest bound serves.
