@@ -121,14 +121,16 @@ impl ChromaF {
 /// Most distinct gamuts one pattern may use (markers may each carry their own).
 pub const MAX_GAMUTS: usize = simd::MAX_GAMUTS;
 
-/// Candidate runs of one gamut: pixels passing its full test, with the saturation
-/// of each, so that a stricter saturation floor can re-cut them without another
-/// pass over the frame.
+/// Candidate runs of one gamut: pixels passing its full test, and, once a stricter
+/// saturation floor is first asked for, the saturation of each (read from the frame
+/// once, so that further floors re-cut without reading it again).
 #[derive(Debug, Default, Clone)]
 struct GamutCand {
     runs: Runs,
-    /// Saturation of each candidate pixel in 1/255, rounded down.
+    /// Saturation of each candidate pixel in 1/255, rounded down, in run order;
+    /// empty until [`Classifier::finish`] first needs it.
     s: Vec<u8>,
+    s_ready: bool,
     open: Option<u32>,
     /// Rows completed so far.
     rows: u32,
@@ -139,6 +141,7 @@ impl GamutCand {
         self.runs.runs.clear();
         self.runs.row_end.clear();
         self.s.clear();
+        self.s_ready = false;
         self.open = None;
         self.rows = 0;
     }
@@ -194,14 +197,12 @@ impl GamutCand {
 struct Pending {
     y: u32,
     x0: u32,
-    /// Least and largest value of the passing pixels.
+    /// Least and largest value of the passing pixels: when the value interval
+    /// holds both, the whole chunk passes without looking at its pixels again.
     vmin: u8,
     vmax: u8,
     /// Bit i of `exact[g]`: pixel `x0 + i` passes gamut g's hue and saturation test.
     exact: ChunkBits,
-    /// Index in the band's `vals_v` and `vals_s` of the first passing pixel (one
-    /// entry for each pixel with a bit in any `exact`, in pixel order).
-    start: u32,
 }
 
 /// Interleaved value histograms a band keeps (summed at the end).
@@ -228,16 +229,11 @@ const BLOCK_ROWS: u32 = 8;
 #[derive(Debug, Default)]
 struct BlockOut {
     pending: Vec<Pending>,
-    /// Value and saturation (1/255, rounded down) of the pixels `pending` notes.
-    vals_v: Vec<u8>,
-    vals_s: Vec<u8>,
 }
 
 impl BlockOut {
     fn clear(&mut self) {
         self.pending.clear();
-        self.vals_v.clear();
-        self.vals_s.clear();
     }
 }
 
@@ -254,10 +250,9 @@ struct Band {
     first_byte: Vec<u8>,
     /// One YUV row converted to RGB8.
     yuv_row: Vec<u8>,
-    /// A vector kernel's output for one row: each pixel's value and saturation,
-    /// each chunk's exact bits.
+    /// A vector kernel's output for one row: each pixel's value, each chunk's
+    /// exact bits.
     vrow: Vec<u8>,
-    srow: Vec<u8>,
     exact_row: Vec<ChunkBits>,
 }
 
@@ -270,7 +265,6 @@ impl Default for Band {
             first_byte: Vec::new(),
             yuv_row: Vec::new(),
             vrow: Vec::new(),
-            srow: Vec::new(),
             exact_row: Vec::new(),
         }
     }
@@ -407,7 +401,6 @@ impl Band {
         let kernel = pre.kernel;
         let n = row.len() / BPP;
         self.vrow.resize(n, 0);
-        self.srow.resize(n, 0);
         self.exact_row.resize(n.div_ceil(CHUNK), [0; MAX_GAMUTS]);
         if !simd::classify_row::<BPP, R>(
             kernel,
@@ -415,7 +408,6 @@ impl Band {
             thr,
             pre.tests,
             &mut self.vrow,
-            &mut self.srow,
             &mut self.exact_row,
         ) {
             return false;
@@ -431,25 +423,22 @@ impl Band {
         for &v in groups.remainder() {
             self.sub[0][usize::from(v)] += 1;
         }
-        for (c, (exact, (vs, ss))) in self
+        for (c, (exact, vs)) in self
             .exact_row
             .iter()
-            .zip(self.vrow.chunks(CHUNK).zip(self.srow.chunks(CHUNK)))
+            .zip(self.vrow.chunks(CHUNK))
             .enumerate()
         {
             let union = exact.iter().fold(0u16, |a, &e| a | e);
             if union == 0 {
                 continue;
             }
-            let start = out.vals_v.len() as u32;
+            // Least and largest value over the passing pixels, without branches.
             let (mut vmin, mut vmax) = (u8::MAX, 0u8);
-            for (i, (&v, &s)) in vs.iter().zip(ss).enumerate() {
-                if union >> i & 1 == 1 {
-                    out.vals_v.push(v);
-                    out.vals_s.push(s);
-                    vmin = vmin.min(v);
-                    vmax = vmax.max(v);
-                }
+            for (i, &v) in vs.iter().enumerate() {
+                let keep = 0u8.wrapping_sub((union >> i & 1) as u8);
+                vmin = vmin.min(v | !keep);
+                vmax = vmax.max(v & keep);
             }
             out.pending.push(Pending {
                 y,
@@ -457,7 +446,6 @@ impl Band {
                 vmin,
                 vmax,
                 exact: *exact,
-                start,
             });
         }
         true
@@ -465,8 +453,8 @@ impl Band {
 }
 
 /// The portable path's exact stage: each gamut's hue and saturation test on the
-/// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache);
-/// notes the chunk when any pixel passes.
+/// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache); notes
+/// the chunk when any pixel passes.
 #[inline]
 fn note<const BPP: usize, const R: usize>(
     px: &[u8],
@@ -477,7 +465,6 @@ fn note<const BPP: usize, const R: usize>(
     out: &mut BlockOut,
 ) {
     let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
-    let start = out.vals_v.len() as u32;
     let mut exact = [0u16; MAX_GAMUTS];
     let (mut vmin, mut vmax) = (u8::MAX, 0u8);
     let mut bits = mask;
@@ -488,14 +475,12 @@ fn note<const BPP: usize, const R: usize>(
             continue;
         };
         let (r, g, b) = (p[ri], p[1], p[bi]);
-        let (pass, sat) = simd::exact_pixel(r, g, b, tests);
+        let pass = simd::exact_pixel(r, g, b, tests);
         if pass != 0 {
             for (k, e) in exact.iter_mut().enumerate() {
                 *e |= u16::from(pass >> k & 1) << i;
             }
             let v = r.max(g).max(b);
-            out.vals_v.push(v);
-            out.vals_s.push(sat);
             vmin = vmin.min(v);
             vmax = vmax.max(v);
         }
@@ -507,7 +492,33 @@ fn note<const BPP: usize, const R: usize>(
             vmin,
             vmax,
             exact,
-            start,
+        });
+    }
+}
+
+/// The colours of pixels `x0 .. x0 + out.len()` of row `y`, in r, g, b order
+/// (black past the frame's edge).
+fn read_rgb(frame: &Frame, y: u32, x0: u32, out: &mut [[u8; 3]]) {
+    let fmt = frame.format();
+    if fmt.is_yuv() {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = frame.rgb_at(x0 + i as u32, y).unwrap_or([0; 3]);
+        }
+        return;
+    }
+    let bpp = fmt.bytes_per_pixel();
+    let [ro, go, bo] = fmt.rgb_offsets();
+    let row = frame.row(y);
+    let start = x0 as usize * bpp;
+    let span = row.get(start..).unwrap_or(&[]);
+    let mut px = span.chunks_exact(bpp);
+    for o in out.iter_mut() {
+        *o = px.next().map_or([0; 3], |p| {
+            [
+                p.get(ro).copied().unwrap_or(0),
+                p.get(go).copied().unwrap_or(0),
+                p.get(bo).copied().unwrap_or(0),
+            ]
         });
     }
 }
@@ -544,8 +555,6 @@ impl Classifier {
         for block in &mut self.blocks {
             let out = block.get_mut().unwrap_or_else(PoisonError::into_inner);
             out.pending.reserve(rows * w.div_ceil(CHUNK));
-            out.vals_v.reserve(rows * w);
-            out.vals_s.reserve(rows * w);
         }
         for band in &mut self.bands {
             band.win_max.reserve(w * 4);
@@ -553,7 +562,6 @@ impl Classifier {
             band.first_byte.reserve(w * 4);
             band.yuv_row.reserve(w * 3);
             band.vrow.reserve(w);
-            band.srow.reserve(w);
             band.exact_row.reserve(w.div_ceil(CHUNK));
         }
         self.cands
@@ -695,7 +703,7 @@ impl Classifier {
     /// Gamut runs from the noted chunks, now that the value interval of each gamut
     /// (`None`: the gamut selects nothing this frame) is known: the pass already
     /// ran the exact hue and saturation test, so only the value is checked here,
-    /// and no pixel is read again.
+    /// from each chunk's value range; only chunks the interval cuts are read again.
     pub(crate) fn resolve(&mut self, frame: &Frame, v_ranges: &[Option<(u8, u8)>]) {
         self.cands
             .resize_with(self.chroma.len(), GamutCand::default);
@@ -710,8 +718,8 @@ impl Classifier {
             let mut cur_row = u32::MAX;
             // Blocks hold consecutive rows in order.
             for slot in self.blocks.iter_mut().take(self.n_blocks) {
-                let band = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
-                for p in &band.pending {
+                let block = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
+                for p in &block.pending {
                     let exact = p.exact.get(g).copied().unwrap_or(0);
                     if p.vmax < v_lo || exact == 0 {
                         continue;
@@ -727,29 +735,18 @@ impl Classifier {
                         cand.close(next_x);
                     }
                     let n = CHUNK.min(width.saturating_sub(p.x0) as usize) as u32;
-                    let noted = p.exact.iter().fold(0u16, |a, &e| a | e);
-                    let start = p.start as usize;
-                    let count = noted.count_ones() as usize;
-                    let pass = if exact == noted && p.vmin >= v_lo && p.vmax <= v_hi {
-                        // Every noted pixel passes (the common case with one
-                        // gamut): their saturations are already in order.
-                        cand.s.extend_from_slice(
-                            band.vals_s.get(start..start + count).unwrap_or(&[]),
-                        );
+                    let pass = if p.vmin >= v_lo && p.vmax <= v_hi {
+                        // Every passing pixel is within the value interval.
                         exact
                     } else {
+                        // The interval cuts this chunk: read its values again.
+                        let mut rgb = [[0u8; 3]; CHUNK];
+                        read_rgb(frame, p.y, p.x0, &mut rgb);
                         let mut pass = 0u16;
-                        let mut bits = noted;
-                        let mut k = start;
-                        while bits != 0 {
-                            let i = bits.trailing_zeros();
-                            bits &= bits - 1;
-                            let v = band.vals_v.get(k).copied().unwrap_or(0);
-                            if exact >> i & 1 == 1 && v >= v_lo && v <= v_hi {
-                                pass |= 1 << i;
-                                cand.s.push(band.vals_s.get(k).copied().unwrap_or(0));
-                            }
-                            k += 1;
+                        for (i, c) in rgb.iter().enumerate() {
+                            let v = c[0].max(c[1]).max(c[2]);
+                            let inside = exact >> i & 1 == 1 && v >= v_lo && v <= v_hi;
+                            pass |= u16::from(inside) << i;
                         }
                         pass
                     };
@@ -763,11 +760,11 @@ impl Classifier {
     }
 
     /// Cuts gamut `g`'s candidate runs to the pixels whose saturation (1/255) is at
-    /// least `s_min`.
-    pub(crate) fn finish(&self, g: usize, s_min: u8, out: &mut Runs) {
+    /// least `s_min`; `frame` is the frame the last pass classified.
+    pub(crate) fn finish(&mut self, frame: &Frame, g: usize, s_min: u8, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
-        let Some(cand) = self.cands.get(g) else {
+        let Some(cand) = self.cands.get_mut(g) else {
             return;
         };
         if s_min == 0 {
@@ -775,6 +772,27 @@ impl Classifier {
             out.row_end.extend_from_slice(&cand.runs.row_end);
             return;
         }
+        if !cand.s_ready {
+            // First stricter floor this frame: the candidates' saturations, once.
+            cand.s.clear();
+            let mut rgb = [[0u8; 3]; CHUNK];
+            for y in 0..cand.runs.rows() {
+                for run in cand.runs.row(y) {
+                    let mut x = run.x0;
+                    while x < run.x1 {
+                        let n = ((run.x1 - x) as usize).min(CHUNK);
+                        let part = rgb.get_mut(..n).unwrap_or(&mut []);
+                        read_rgb(frame, y as u32, x, part);
+                        cand.s.extend(part.iter().map(|c| {
+                            simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
+                        }));
+                        x += n as u32;
+                    }
+                }
+            }
+            cand.s_ready = true;
+        }
+        let cand = &*cand;
         let mut k = 0usize;
         for y in 0..cand.runs.rows() {
             for run in cand.runs.row(y) {
@@ -917,21 +935,26 @@ mod tests {
             let v = (64u8, 250u8);
             let mut runs = Runs::default();
             cl.resolve(&frame, &[Some(v)]);
-            cl.finish(0, 0, &mut runs);
-            for y in 0..h {
-                let mut want = vec![false; w as usize];
-                for x in 0..w {
-                    let [r, gg, b] = frame.rgb_at(x, y).unwrap();
-                    let val = r.max(gg).max(b);
-                    want[x as usize] = t.accepts(r, gg, b) && val >= v.0 && val <= v.1;
-                }
-                let mut got = vec![false; w as usize];
-                for run in runs.row(y as usize) {
-                    for x in run.x0..run.x1 {
-                        got[x as usize] = true;
+            // Floors in the order the detector's retries use them, and back to 0.
+            for s_min in [0u8, 115, 150, 200, 0] {
+                cl.finish(&frame, 0, s_min, &mut runs);
+                for y in 0..h {
+                    let mut want = vec![false; w as usize];
+                    for x in 0..w {
+                        let [r, gg, b] = frame.rgb_at(x, y).unwrap();
+                        let val = r.max(gg).max(b);
+                        let sat = simd::saturation_255(val, r.min(gg).min(b));
+                        want[x as usize] =
+                            t.accepts(r, gg, b) && val >= v.0 && val <= v.1 && sat >= s_min;
                     }
+                    let mut got = vec![false; w as usize];
+                    for run in runs.row(y as usize) {
+                        for x in run.x0..run.x1 {
+                            got[x as usize] = true;
+                        }
+                    }
+                    assert_eq!(got, want, "{kernel:?} {preset:?} s_min {s_min} row {y}");
                 }
-                assert_eq!(got, want, "{kernel:?} {preset:?} row {y}");
             }
         }
     }
@@ -952,7 +975,7 @@ mod tests {
             cl.scan(&f, &[t], 1, &mut hist);
             let mut r = Runs::default();
             cl.resolve(&f, &[Some((0, 255))]);
-            cl.finish(0, 0, &mut r);
+            cl.finish(&f, 0, 0, &mut r);
             (hist, r.runs, r.row_end)
         };
         for kernel in Kernel::available() {
@@ -1004,13 +1027,7 @@ mod tests {
                             .map(|m| m.lock().unwrap())
                             .collect::<Vec<_>>()
                             .iter()
-                            .flat_map(|b| {
-                                b.pending.iter().map(|p| {
-                                    let n = p.exact.iter().fold(0, |a, &e| a | e).count_ones();
-                                    let r = p.start as usize..p.start as usize + n as usize;
-                                    (*p, b.vals_v[r.clone()].to_vec(), b.vals_s[r].to_vec())
-                                })
-                            })
+                            .flat_map(|b| b.pending.clone())
                             .collect();
                         got.push((hist, pending));
                     }

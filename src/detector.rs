@@ -344,7 +344,7 @@ impl Detector {
             if !self.blobs.iter().any(|b| f64::from(b.area) > amax) {
                 break;
             }
-            self.recut(s_min);
+            self.recut(frame, s_min);
             let now = self.runs.iter().map(Runs::pixels).sum::<u64>();
             if now == pixels {
                 continue;
@@ -420,7 +420,7 @@ impl Detector {
                 let n = self.gamuts.len().min(MAX_GAMUTS);
                 self.classifier
                     .resolve(frame, self.v_ranges.get(..n).unwrap_or(&[]));
-                self.recut(0);
+                self.recut(frame, 0);
                 if self.label() {
                     if let Some(d) = self.match_pattern(frame, pose)? {
                         self.remember(Some(d));
@@ -489,16 +489,16 @@ impl Detector {
         let n = self.gamuts.len().min(MAX_GAMUTS);
         self.classifier
             .resolve(frame, self.v_ranges.get(..n).unwrap_or(&[]));
-        self.recut(0);
+        self.recut(frame, 0);
         Ok(true)
     }
 
     /// Cuts every gamut's classified pixels to its value interval and saturation
     /// floor `s_min` (1/255).
-    fn recut(&mut self, s_min: u8) {
+    fn recut(&mut self, frame: &Frame, s_min: u8) {
         for (g, runs) in self.runs.iter_mut().enumerate() {
             match self.v_ranges.get(g).copied().flatten() {
-                Some(_) => self.classifier.finish(g, s_min, runs),
+                Some(_) => self.classifier.finish(frame, g, s_min, runs),
                 None => {
                     runs.runs.clear();
                     runs.row_end.clear();

@@ -1,7 +1,6 @@
 //! Vector kernels of the pixel pass: one packed row of RGB-ordered or BGR-ordered
 //! pixels in; each pixel's value `max(r, g, b)`, and for each 16-pixel chunk the
-//! pixels that pass each gamut's exact hue and saturation test (with their
-//! saturation) out.
+//! pixels that pass each gamut's exact hue and saturation test, out.
 //!
 //! The portable pass in `classify` works on every byte position so that plain loops
 //! vectorise, which does three times the work a pixel needs and a second, strided
@@ -126,39 +125,34 @@ pub(crate) fn saturation_255(hi: u8, lo: u8) -> u8 {
 }
 
 /// The scalar reference of the exact stage: for a pixel the prefilter let through
-/// (true `r, g, b`), bit g set when gamut g accepts it, and its saturation.
+/// (true `r, g, b`), bit g set when gamut g accepts it.
 #[inline(always)]
-pub(crate) fn exact_pixel(r: u8, g: u8, b: u8, tests: &[ChromaTest]) -> (u8, u8) {
+pub(crate) fn exact_pixel(r: u8, g: u8, b: u8, tests: &[ChromaTest]) -> u8 {
     let mut bits = 0u8;
     for (k, t) in tests.iter().enumerate().take(MAX_GAMUTS) {
         bits |= u8::from(t.accepts_fast(r, g, b)) << k;
     }
-    (bits, saturation_255(r.max(g).max(b), r.min(g).min(b)))
+    bits
 }
 
 /// Classifies the packed row `row` of `BPP`-byte pixels (`BPP` is 3 or 4, colour in
 /// the first three bytes, red at byte `R`, 0 or 2) with a vector kernel: `v[i]`
 /// gets pixel i's value; `exact[c]` the pixels of chunk c that pass the prefilter
-/// and each of `tests` (at most [`MAX_GAMUTS`]); `sat[i]` pixel i's saturation in
-/// 1/255 wherever some bit of its chunk is set for it (elsewhere it is left
-/// unspecified). `v` and `sat` must hold one byte a pixel and `exact` one entry per
-/// started chunk. Returns `false`, touching nothing, for [`Kernel::Portable`] or a
-/// size mismatch.
-#[allow(clippy::too_many_arguments)]
+/// and each of `tests` (at most [`MAX_GAMUTS`]). `v` must hold one byte a pixel and
+/// `exact` one entry per started chunk. Returns `false`, touching nothing, for
+/// [`Kernel::Portable`] or a size mismatch.
 pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     kernel: Kernel,
     row: &[u8],
     t: &Thresholds,
     tests: &[ChromaTest],
     v: &mut [u8],
-    sat: &mut [u8],
     exact: &mut [ChunkBits],
 ) -> bool {
     let n = row.len() / BPP;
     if !(BPP == 3 || BPP == 4)
         || !(R == 0 || R == 2)
         || v.len() != n
-        || sat.len() != n
         || exact.len() != n.div_ceil(CHUNK)
     {
         return false;
@@ -173,30 +167,28 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
             }
             // SAFETY: the CPU has just reported AVX2, the only feature the function
             // is compiled for.
-            unsafe { avx2::rows::<BPP, R>(row, t, tests, v, sat, exact) }
+            unsafe { avx2::rows::<BPP, R>(row, t, tests, v, exact) }
         }
         // SAFETY: NEON is part of the aarch64 baseline every aarch64 target
         // (and the Pi 4B's Cortex-A72) has.
         #[cfg(target_arch = "aarch64")]
-        Kernel::Neon => unsafe { neon::rows::<BPP, R>(row, t, tests, v, sat, exact) },
+        Kernel::Neon => unsafe { neon::rows::<BPP, R>(row, t, tests, v, exact) },
     };
     // The pixels after the last whole block, one at a time.
     for c in exact.iter_mut().skip(done / CHUNK) {
         *c = [0; MAX_GAMUTS];
     }
     let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
-    for (i, ((px, vo), so)) in row
+    for (i, (px, vo)) in row
         .chunks_exact(BPP)
         .zip(v.iter_mut())
-        .zip(sat.iter_mut())
         .enumerate()
         .skip(done)
     {
         let (hi, pass) = pixel(px[0], px[1], px[2], t);
         *vo = hi;
         if pass {
-            let (bits, s) = exact_pixel(px[ri], px[1], px[bi], tests);
-            *so = s;
+            let bits = exact_pixel(px[ri], px[1], px[bi], tests);
             if let Some(c) = exact.get_mut(i / CHUNK) {
                 for (g, e) in c.iter_mut().enumerate() {
                     *e |= u16::from(bits >> g & 1) << (i % CHUNK);
@@ -389,23 +381,6 @@ mod avx2 {
         _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi32(-1))
     }
 
-    /// Saturation in 1/255, rounded down, of eight lanes: ⌊255·d / max⌋ by a
-    /// correctly rounded f32 division, which is exact here (a non-integer quotient
-    /// is at least 1/255 from the next integer; the rounding error is below 2^-16).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn saturation8(r: __m256i, g: __m256i, b: __m256i) -> __m256i {
-        let max = _mm256_max_epi32(_mm256_max_epi32(r, g), b);
-        let min = _mm256_min_epi32(_mm256_min_epi32(r, g), b);
-        let num = _mm256_mullo_epi32(_mm256_sub_epi32(max, min), _mm256_set1_epi32(255));
-        let q = _mm256_div_ps(_mm256_cvtepi32_ps(num), _mm256_cvtepi32_ps(max));
-        // Black (0/0) gives NaN, which converts to i32::MIN: its saturation is 0.
-        _mm256_andnot_si256(
-            _mm256_cmpeq_epi32(max, _mm256_setzero_si256()),
-            _mm256_cvttps_epi32(q),
-        )
-    }
-
     /// Whole 32-pixel blocks of `row`; returns the pixels done. Callers must know
     /// that the CPU has AVX2.
     #[target_feature(enable = "avx2")]
@@ -414,7 +389,6 @@ mod avx2 {
         t: &Thresholds,
         tests: &[ChromaTest],
         v: &mut [u8],
-        sat: &mut [u8],
         exact: &mut [ChunkBits],
     ) -> usize {
         const BLOCK: usize = 2 * CHUNK;
@@ -435,12 +409,10 @@ mod avx2 {
         let s_lo = _mm256_set1_epi16(t.s_lo_256 as i16);
         let allow = t.allow.map(|a| _mm256_set1_epi8(a as i8));
         let zero = _mm256_setzero_si256();
-        let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
         let mut done = 0;
-        for (((px, vo), so), eo) in row
+        for ((px, vo), eo) in row
             .chunks_exact(BLOCK * BPP)
             .zip(v.chunks_exact_mut(BLOCK))
-            .zip(sat.chunks_exact_mut(BLOCK))
             .zip(exact.chunks_exact_mut(2))
         {
             // Register s holds bytes 16s.. of pixels 0..16 (low half) and of
@@ -483,24 +455,19 @@ mod avx2 {
             unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
             let mut bits = [0u32; super::MAX_GAMUTS];
             if flagged != 0 {
-                // The exact stage, in four groups of eight 32-bit lanes.
+                // The exact stage, in groups of eight 32-bit lanes, for the groups
+                // with a flagged pixel only (clutter flags one or two of four).
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
-                let mut s32 = [zero; 4];
-                for (j, sj) in s32.iter_mut().enumerate() {
+                for j in 0..4 {
+                    if (flagged >> (8 * j)) & 0xFF == 0 {
+                        continue;
+                    }
                     let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
                     for (bg, p) in bits.iter_mut().zip(params) {
                         let m = _mm256_movemask_ps(_mm256_castsi256_ps(exact8(r, g, b, p)));
                         *bg |= (m as u32 & 0xFF) << (8 * j);
                     }
-                    *sj = saturation8(r, g, b);
                 }
-                let packed = _mm256_packus_epi16(
-                    _mm256_packus_epi32(s32[0], s32[1]),
-                    _mm256_packus_epi32(s32[2], s32[3]),
-                );
-                let packed = _mm256_permutevar8x32_epi32(packed, order);
-                // SAFETY: `so` is exactly 32 writable bytes; the store is unaligned.
-                unsafe { _mm256_storeu_si256(so.as_mut_ptr().cast(), packed) };
                 for bg in &mut bits {
                     *bg &= flagged;
                 }
@@ -582,18 +549,6 @@ mod neon {
         vmvnq_u32(vorrq_u32(bad, hue_bad))
     }
 
-    /// Saturation in 1/255, rounded down, of four lanes (see the AVX2 form for why
-    /// the f32 division is exact); black gives 0.
-    #[inline]
-    #[target_feature(enable = "neon")]
-    fn saturation4(r: int32x4_t, g: int32x4_t, b: int32x4_t) -> uint32x4_t {
-        let max = vmaxq_s32(vmaxq_s32(r, g), b);
-        let min = vminq_s32(vminq_s32(r, g), b);
-        let num = vmulq_n_s32(vsubq_s32(max, min), 255);
-        let q = vdivq_f32(vcvtq_f32_s32(num), vcvtq_f32_s32(max));
-        vbicq_u32(vcvtq_u32_f32(q), vceqq_s32(max, vdupq_n_s32(0)))
-    }
-
     /// Whole 16-pixel blocks of `row`; returns the pixels done.
     #[target_feature(enable = "neon")]
     pub(super) fn rows<const BPP: usize, const R: usize>(
@@ -601,7 +556,6 @@ mod neon {
         t: &Thresholds,
         tests: &[ChromaTest],
         v: &mut [u8],
-        sat: &mut [u8],
         exact: &mut [ChunkBits],
     ) -> usize {
         let params = exact_params(tests);
@@ -614,10 +568,9 @@ mod neon {
         // SAFETY: `lane_bits` is 4 readable u32.
         let lane_bits = unsafe { vld1q_u32(lane_bits.as_ptr()) };
         let mut done = 0;
-        for (((px, vo), so), eo) in row
+        for ((px, vo), eo) in row
             .chunks_exact(CHUNK * BPP)
             .zip(v.chunks_exact_mut(CHUNK))
-            .zip(sat.chunks_exact_mut(CHUNK))
             .zip(exact.iter_mut())
         {
             let (x0, x1, x2) = if BPP == 3 {
@@ -658,20 +611,16 @@ mod neon {
             *eo = [0; super::MAX_GAMUTS];
             if flagged != 0 {
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
-                let mut s32 = [vdupq_n_u32(0); 4];
-                for (j, sj) in s32.iter_mut().enumerate() {
+                for j in 0..4 {
+                    if (flagged >> (4 * j)) & 0xF == 0 {
+                        continue;
+                    }
                     let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
                     for (e, p) in eo.iter_mut().zip(params) {
                         let m = vaddvq_u32(vandq_u32(exact4(r, g, b, p), lane_bits)) as u16;
                         *e |= m << (4 * j);
                     }
-                    *sj = saturation4(r, g, b);
                 }
-                let s16a = vcombine_u16(vmovn_u32(s32[0]), vmovn_u32(s32[1]));
-                let s16b = vcombine_u16(vmovn_u32(s32[2]), vmovn_u32(s32[3]));
-                let s8 = vcombine_u8(vmovn_u16(s16a), vmovn_u16(s16b));
-                // SAFETY: `so` is exactly 16 writable bytes.
-                unsafe { vst1q_u8(so.as_mut_ptr(), s8) };
                 for e in eo.iter_mut() {
                     *e &= flagged;
                 }
@@ -706,10 +655,9 @@ mod tests {
             .collect()
     }
 
-    type Out = (Vec<u8>, Vec<ChunkBits>, Vec<Option<u8>>);
+    type Out = (Vec<u8>, Vec<ChunkBits>);
 
-    /// The scalar reference of a whole row: values, exact bits, and the
-    /// saturation of each pixel some gamut accepts.
+    /// The scalar reference of a whole row: values and exact bits.
     fn reference<const BPP: usize, const R: usize>(
         row: &[u8],
         t: &Thresholds,
@@ -719,21 +667,17 @@ mod tests {
         let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
         let mut v = vec![0; n];
         let mut e = vec![[0u16; MAX_GAMUTS]; n.div_ceil(CHUNK)];
-        let mut s = vec![None; n];
         for (i, px) in row.chunks_exact(BPP).enumerate() {
             let (hi, pass) = pixel(px[0], px[1], px[2], t);
             v[i] = hi;
             if pass {
-                let (bits, sv) = exact_pixel(px[ri], px[1], px[bi], tests);
+                let bits = exact_pixel(px[ri], px[1], px[bi], tests);
                 for (g, eg) in e[i / CHUNK].iter_mut().enumerate() {
                     *eg |= u16::from(bits >> g & 1) << (i % CHUNK);
                 }
-                if bits != 0 {
-                    s[i] = Some(sv);
-                }
             }
         }
-        (v, e, s)
+        (v, e)
     }
 
     fn run<const BPP: usize, const R: usize>(
@@ -744,18 +688,11 @@ mod tests {
     ) -> Out {
         let n = row.len() / BPP;
         let mut v = vec![0xAA; n];
-        let mut sat = vec![0xAA; n];
         let mut e = vec![[0xAAAA; MAX_GAMUTS]; n.div_ceil(CHUNK)];
         assert!(classify_row::<BPP, R>(
-            kernel, row, t, tests, &mut v, &mut sat, &mut e
+            kernel, row, t, tests, &mut v, &mut e
         ));
-        let s = (0..n)
-            .map(|i| {
-                let any = e[i / CHUNK].iter().any(|&m| m >> (i % CHUNK) & 1 == 1);
-                any.then_some(sat[i])
-            })
-            .collect();
-        (v, e, s)
+        (v, e)
     }
 
     fn gamut_tests() -> Vec<ChromaTest> {
@@ -875,7 +812,6 @@ mod tests {
             &t,
             &[],
             &mut [0; 16],
-            &mut [0; 16],
             &mut e
         ));
         assert!(!classify_row::<3, 0>(
@@ -884,7 +820,6 @@ mod tests {
             &t,
             &[],
             &mut [0; 15],
-            &mut [0; 16],
             &mut e
         ));
     }
