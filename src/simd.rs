@@ -297,6 +297,9 @@ mod avx2 {
         t
     };
 
+    /// How far ahead of the block being classified the AVX2 loop prefetches.
+    const PREFETCH_BYTES: usize = 768;
+
     /// 16 bytes from `b[at..at + 16]`.
     #[inline(always)]
     fn load16(b: &[u8], at: usize) -> __m128i {
@@ -415,6 +418,13 @@ mod avx2 {
             .zip(v.chunks_exact_mut(BLOCK))
             .zip(exact.chunks_exact_mut(2))
         {
+            // Frames come from memory, not cache: ask for the bytes a few blocks
+            // ahead, as the loop's compute between loads leaves the hardware
+            // prefetcher too few misses in flight.
+            let ahead = px.as_ptr().wrapping_add(PREFETCH_BYTES).cast::<i8>();
+            // A prefetch is a hint: it never faults, whatever the address.
+            _mm_prefetch::<_MM_HINT_T0>(ahead);
+            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(64));
             // Register s holds bytes 16s.. of pixels 0..16 (low half) and of
             // pixels 16..32 (high half).
             let half = CHUNK * BPP;
