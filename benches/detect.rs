@@ -101,6 +101,20 @@ fn benches(c: &mut Criterion) {
         &busy,
         &spec.pose,
     );
+    // The same frame from memory rather than cache, as a camera delivers it: twelve
+    // copies (33 MB, more than this machine's L3) detected in turn.
+    let copies: Vec<image::RgbImage> = (0..12).map(|_| img.clone()).collect();
+    let frames: Vec<Frame> = copies
+        .iter()
+        .map(|c| Frame::from_rgb_image(c).expect("frame"))
+        .collect();
+    let mut next = 0usize;
+    g.bench_function("detect-from-memory/1-thread", |b| {
+        b.iter(|| {
+            next = (next + 1) % frames.len();
+            black_box(one.detect(black_box(&frames[next]), &spec.pose))
+        })
+    });
     one.detect(&frame, &spec.pose).expect("detect");
     assert!(
         one.track(&frame, &spec.pose).expect("track").is_some() && one.window_hit(),

@@ -1,5 +1,7 @@
 //! `detect` allocates nothing after the detector is built: every buffer is sized
-//! for the worst case of the camera's frame when the `Detector` is made.
+//! for the worst case of the camera's frame when the `Detector` is made. With
+//! `threads` ≥ 2 the only allocation is the job rayon boxes for each helper thread,
+//! one per helper per frame, whatever the frame holds.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -10,21 +12,27 @@ use colormark::{Detector, DetectorConfig, Frame, Pattern};
 struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+/// Bytes currently allocated by the whole test binary.
+static LIVE: AtomicUsize = AtomicUsize::new(0);
 
 // SAFETY: forwards to the system allocator unchanged; only counts calls.
 #[allow(unsafe_code)]
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         ALLOCS.fetch_add(1, Ordering::SeqCst);
+        LIVE.fetch_add(layout.size(), Ordering::SeqCst);
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        LIVE.fetch_sub(layout.size(), Ordering::SeqCst);
         // SAFETY: same contract as the caller's.
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         ALLOCS.fetch_add(1, Ordering::SeqCst);
+        LIVE.fetch_add(new_size, Ordering::SeqCst);
+        LIVE.fetch_sub(layout.size(), Ordering::SeqCst);
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -35,6 +43,9 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn detect_does_not_allocate() {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     // Scenes of different content: found, hidden RCM, heavy clutter, no pattern.
     let mut frames = Vec::new();
     for (k, (hide_rcm, clutter, visible)) in [
@@ -64,25 +75,68 @@ fn detect_does_not_allocate() {
         frames.push((spec.pose, render(&spec).unwrap().image));
     }
     let spec = SceneSpec::flight(12.0, [600.0, 350.0], 0.0, 0.0, 0.0).unwrap();
-    let mut det = Detector::new(DetectorConfig::new(
-        spec.intrinsics,
-        Pattern::grid3x3(2.0, 4.0).unwrap(),
-    ))
-    .unwrap();
-    let mut outcomes = Vec::new();
-    for (pose, img) in &frames {
-        let frame = Frame::from_rgb_image(img).unwrap();
-        let before = ALLOCS.load(Ordering::SeqCst);
-        let d = det.detect(&frame, pose).unwrap();
-        let after = ALLOCS.load(Ordering::SeqCst);
-        assert_eq!(
-            after - before,
-            0,
-            "detect allocated {} times",
-            after - before
-        );
-        outcomes.push(d.is_some());
+    for threads in [1usize, 2] {
+        let mut cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());
+        cfg.threads = threads;
+        let mut det = Detector::new(cfg).unwrap();
+        let mut outcomes = Vec::new();
+        for (pose, img) in &frames {
+            let frame = Frame::from_rgb_image(img).unwrap();
+            let before = ALLOCS.load(Ordering::SeqCst);
+            let d = det.detect(&frame, pose).unwrap();
+            let after = ALLOCS.load(Ordering::SeqCst);
+            // One pass over the pixels a frame; each hands one job to each helper.
+            assert!(
+                after - before < threads,
+                "detect allocated {} times with {threads} threads",
+                after - before
+            );
+            outcomes.push(d.is_some());
+        }
+        // The frames exercise the found and not-found paths both.
+        assert_eq!(outcomes, vec![true, true, true, false]);
     }
-    // The frames exercise the found and not-found paths both.
-    assert_eq!(outcomes, vec![true, true, true, false]);
+}
+
+/// The memory bound the README states for what `Detector::new` holds with the
+/// default one gamut and 100,000 `max_blobs`: a part per pixel of the camera's frame
+/// (worst-case runs, labels, candidate saturations)...
+const BYTES_PER_PIXEL_BOUND: f64 = 16.0;
+/// ...and a fixed part (the blob and moment lists for `max_blobs`, grids, tables).
+const FIXED_BYTES_BOUND: f64 = 12.0e6;
+
+/// The tests share the counters: one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+#[test]
+fn detector_memory_is_bounded_as_documented() {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    for (w, h) in [(1280u32, 720u32), (3840, 2160)] {
+        let k = colormark::Intrinsics::new(
+            w,
+            h,
+            14493.0,
+            14493.0,
+            f64::from(w) / 2.0,
+            f64::from(h) / 2.0,
+        )
+        .unwrap();
+        let cfg = DetectorConfig::new(k, Pattern::grid3x3(2.0, 4.0).unwrap());
+        let before = LIVE.load(Ordering::SeqCst);
+        let det = Detector::new(cfg).unwrap();
+        let held = LIVE.load(Ordering::SeqCst).saturating_sub(before);
+        drop(det);
+        let px = f64::from(w) * f64::from(h);
+        eprintln!(
+            "{w}x{h}: Detector::new holds {:.1} MB ({:.1} bytes a pixel)",
+            held as f64 / 1e6,
+            held as f64 / px
+        );
+        assert!(
+            (held as f64) <= BYTES_PER_PIXEL_BOUND * px + FIXED_BYTES_BOUND,
+            "{w}x{h}: {held} bytes"
+        );
+    }
 }
