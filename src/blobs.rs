@@ -93,29 +93,45 @@ impl Labeller {
             let cur = runs.row(y);
             let cur_base = prev_base + prev.len();
             let (mut i, mut j) = (0usize, 0usize);
+            // Root of the current run `j`, once it has touched the previous row (a
+            // run's root can only change through its own unions, made here).
+            let mut root_j: Option<(usize, u32)> = None;
             while i < prev.len() && j < cur.len() {
                 let (a, b) = (prev[i], cur[j]);
                 if a.x0 <= b.x1 && b.x0 <= a.x1 {
                     let ra = find(&mut self.parent, (prev_base + i) as u32);
-                    let rb = find(&mut self.parent, (cur_base + j) as u32);
+                    let rb = match root_j {
+                        Some((k, r)) if k == j => find(&mut self.parent, r),
+                        // Untouched so far: a singleton, its own root.
+                        _ => (cur_base + j) as u32,
+                    };
+                    let root = ra.min(rb);
                     if ra != rb {
-                        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-                        if let Some(s) = self.parent.get_mut(hi as usize) {
-                            *s = lo;
+                        if let Some(s) = self.parent.get_mut(ra.max(rb) as usize) {
+                            *s = root;
                         }
                     }
+                    root_j = Some((j, root));
                 }
                 // Advance whichever run ends first; on a tie both may still touch
                 // the other row's next run, so advance the previous-row one.
-                if a.x1 <= b.x1 {
-                    i += 1;
-                } else {
-                    j += 1;
-                }
+                // Without a branch: on clutter the outcome is a coin toss.
+                let step_i = usize::from(a.x1 <= b.x1);
+                i += step_i;
+                j += 1 - step_i;
             }
             prev_base = cur_base;
         }
-        // Flatten and accumulate exact integer moments per component.
+        // Every parent has a smaller index, so one forward sweep leaves each run
+        // pointing straight at its root.
+        for i in 0..n {
+            let p = self.parent.get(i).copied().unwrap_or(i as u32) as usize;
+            let root = self.parent.get(p).copied().unwrap_or(p as u32);
+            if let Some(s) = self.parent.get_mut(i) {
+                *s = root;
+            }
+        }
+        // Accumulate exact integer moments per component.
         self.blob_of.clear();
         self.blob_of.resize(n, u32::MAX);
         self.moments.clear();
@@ -126,7 +142,7 @@ impl Labeller {
             let row = runs.row(y);
             for (k, run) in row.iter().enumerate() {
                 let idx = base + k;
-                let root = find(&mut self.parent, idx as u32) as usize;
+                let root = self.parent.get(idx).copied().unwrap_or(idx as u32) as usize;
                 let blob = match self.blob_of.get(root).copied() {
                     Some(OVERFLOW) => continue,
                     Some(b) if b != u32::MAX => b as usize,
@@ -254,5 +270,84 @@ mod tests {
         let mut blobs = Vec::new();
         assert_eq!(Labeller::default().label(&runs, 3, 5, 0, &mut blobs), 8);
         assert!(blobs.is_empty());
+    }
+
+    /// On random masks the components equal an 8-connected flood fill's: count,
+    /// areas, boxes and centroids.
+    #[test]
+    fn matches_flood_fill_on_random_masks() {
+        let (w, h) = (61usize, 37usize);
+        let mut seed = 7u64;
+        for density in [10u64, 30, 50, 70] {
+            let mut mask = vec![false; w * h];
+            for m in mask.iter_mut() {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                *m = (seed >> 33) % 100 < density;
+            }
+            let rows: Vec<String> = (0..h)
+                .map(|y| {
+                    (0..w)
+                        .map(|x| if mask[y * w + x] { '#' } else { '.' })
+                        .collect()
+                })
+                .collect();
+            let refs: Vec<&str> = rows.iter().map(String::as_str).collect();
+            let runs = runs_of(&refs);
+            let mut blobs = Vec::new();
+            let n = Labeller::default().label(&runs, h as u32, 100_000, 0, &mut blobs);
+            // Flood fill reference, components in raster order of first pixel.
+            let mut seen = vec![false; w * h];
+            let mut want = Vec::new();
+            for start in 0..w * h {
+                if !mask[start] || seen[start] {
+                    continue;
+                }
+                let (mut area, mut sx, mut sy) = (0u64, 0u64, 0u64);
+                let mut bbox = [u32::MAX, u32::MAX, 0, 0];
+                let mut stack = vec![start];
+                seen[start] = true;
+                while let Some(i) = stack.pop() {
+                    let (x, y) = (i % w, i / w);
+                    area += 1;
+                    sx += x as u64;
+                    sy += y as u64;
+                    bbox = [
+                        bbox[0].min(x as u32),
+                        bbox[1].min(y as u32),
+                        bbox[2].max(x as u32),
+                        bbox[3].max(y as u32),
+                    ];
+                    for dy in -1i64..=1 {
+                        for dx in -1i64..=1 {
+                            let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                            if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                                continue;
+                            }
+                            let j = ny as usize * w + nx as usize;
+                            if mask[j] && !seen[j] {
+                                seen[j] = true;
+                                stack.push(j);
+                            }
+                        }
+                    }
+                }
+                want.push((
+                    area as u32,
+                    bbox,
+                    [sx as f64 / area as f64, sy as f64 / area as f64],
+                ));
+            }
+            assert_eq!(n, want.len(), "density {density}");
+            let mut got: Vec<_> = blobs.iter().map(|b| (b.area, b.bbox, b.centroid)).collect();
+            let key = |t: &(u32, [u32; 4], [f64; 2])| (t.1[1], t.1[0], t.1[3], t.1[2], t.0);
+            got.sort_by_key(key);
+            want.sort_by_key(key);
+            for (g, e) in got.iter().zip(&want) {
+                assert_eq!((g.0, g.1), (e.0, e.1), "density {density}");
+                assert!((g.2[0] - e.2[0]).abs() < 1e-9 && (g.2[1] - e.2[1]).abs() < 1e-9);
+            }
+        }
     }
 }
