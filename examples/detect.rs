@@ -81,7 +81,7 @@ fn jn(x: f64) -> String {
 
 fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
     format!(
-        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}, \"rcm_inferred\": {}, \"residual_px\": {}, \"ambiguity\": {}}}",
+        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}, \"rcm_inferred\": {}, \"residual_px\": {}, \"ambiguity\": {}, \"blur_merged\": {}}}",
         js(image),
         jn(d.rcm_px[0]),
         jn(d.rcm_px[1]),
@@ -92,7 +92,8 @@ fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
         jn(elapsed_ms),
         d.rcm_inferred,
         jn(d.residual_px),
-        jn(d.ambiguity)
+        jn(d.ambiguity),
+        d.blur_merged
     )
 }
 

@@ -20,6 +20,9 @@ pub struct Blob {
     pub bbox: [u32; 4],
     /// Eq. (2)-(3): centre of gravity, pixel-centre coordinates.
     pub centroid: [f64; 2],
+    /// Central second moments `[σxx, σyy, σxy]` of the blob's pixels, px²: its
+    /// spread, which tells a blur streak (and markers merged by one) from a marker.
+    pub spread: [f64; 3],
     /// Index of the gamut whose pixels make up the blob (0 unless markers carry
     /// their own colours).
     pub gamut: u8,
@@ -31,7 +34,19 @@ struct Moments {
     area: u64,
     sum_x: u64,
     sum_y: u64,
+    sum_xx: u64,
+    sum_yy: u64,
+    sum_xy: u64,
     bbox: [u32; 4],
+}
+
+/// `Σ_{x < n} x²`, exact (n below 2^15).
+fn sum_squares_below(n: u64) -> u64 {
+    if n == 0 {
+        0
+    } else {
+        (n - 1) * n * (2 * n - 1) / 6
+    }
 }
 
 /// Connected-component labelling on runs with union-find. Owns its buffers.
@@ -161,6 +176,9 @@ impl Labeller {
                             area: 0,
                             sum_x: 0,
                             sum_y: 0,
+                            sum_xx: 0,
+                            sum_yy: 0,
+                            sum_xy: 0,
                             bbox: [u32::MAX, u32::MAX, 0, 0],
                         });
                         if let Some(s) = self.blob_of.get_mut(root) {
@@ -176,9 +194,14 @@ impl Labeller {
                     let len = u64::from(run.x1 - run.x0);
                     // Σx over [x0, x1) = len·(x0 + x1 − 1)/2, exact in integers.
                     let sx = len * (u64::from(run.x0) + u64::from(run.x1) - 1) / 2;
+                    let yy = y as u64;
                     m.area += len;
                     m.sum_x += sx;
-                    m.sum_y += len * y as u64;
+                    m.sum_y += len * yy;
+                    m.sum_xx +=
+                        sum_squares_below(u64::from(run.x1)) - sum_squares_below(u64::from(run.x0));
+                    m.sum_yy += len * yy * yy;
+                    m.sum_xy += sx * yy;
                     m.bbox[0] = m.bbox[0].min(run.x0);
                     m.bbox[1] = m.bbox[1].min(y as u32);
                     m.bbox[2] = m.bbox[2].max(run.x1 - 1);
@@ -192,10 +215,16 @@ impl Labeller {
         }
         blobs.extend(self.moments.iter().map(|m| {
             let a = m.area as f64;
+            let (cx, cy) = (m.sum_x as f64 / a, m.sum_y as f64 / a);
             Blob {
                 area: u32::try_from(m.area).unwrap_or(u32::MAX),
                 bbox: m.bbox,
-                centroid: [m.sum_x as f64 / a, m.sum_y as f64 / a],
+                centroid: [cx, cy],
+                spread: [
+                    m.sum_xx as f64 / a - cx * cx,
+                    m.sum_yy as f64 / a - cy * cy,
+                    m.sum_xy as f64 / a - cx * cy,
+                ],
                 gamut,
             }
         }));
@@ -305,6 +334,7 @@ mod tests {
                     continue;
                 }
                 let (mut area, mut sx, mut sy) = (0u64, 0u64, 0u64);
+                let mut pts = Vec::new();
                 let mut bbox = [u32::MAX, u32::MAX, 0, 0];
                 let mut stack = vec![start];
                 seen[start] = true;
@@ -313,6 +343,7 @@ mod tests {
                     area += 1;
                     sx += x as u64;
                     sy += y as u64;
+                    pts.push((x as f64, y as f64));
                     bbox = [
                         bbox[0].min(x as u32),
                         bbox[1].min(y as u32),
@@ -333,20 +364,28 @@ mod tests {
                         }
                     }
                 }
-                want.push((
-                    area as u32,
-                    bbox,
-                    [sx as f64 / area as f64, sy as f64 / area as f64],
-                ));
+                let (mx, my) = (sx as f64 / area as f64, sy as f64 / area as f64);
+                let n = pts.len() as f64;
+                let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>() / n;
+                let syy = pts.iter().map(|p| (p.1 - my).powi(2)).sum::<f64>() / n;
+                let sxy = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / n;
+                want.push((area as u32, bbox, [mx, my], [sxx, syy, sxy]));
             }
             assert_eq!(n, want.len(), "density {density}");
-            let mut got: Vec<_> = blobs.iter().map(|b| (b.area, b.bbox, b.centroid)).collect();
-            let key = |t: &(u32, [u32; 4], [f64; 2])| (t.1[1], t.1[0], t.1[3], t.1[2], t.0);
+            let mut got: Vec<_> = blobs
+                .iter()
+                .map(|b| (b.area, b.bbox, b.centroid, b.spread))
+                .collect();
+            type Row = (u32, [u32; 4], [f64; 2], [f64; 3]);
+            let key = |t: &Row| (t.1[1], t.1[0], t.1[3], t.1[2], t.0);
             got.sort_by_key(key);
             want.sort_by_key(key);
             for (g, e) in got.iter().zip(&want) {
                 assert_eq!((g.0, g.1), (e.0, e.1), "density {density}");
                 assert!((g.2[0] - e.2[0]).abs() < 1e-9 && (g.2[1] - e.2[1]).abs() < 1e-9);
+                for k in 0..3 {
+                    assert!((g.3[k] - e.3[k]).abs() < 1e-6, "spread {k}: {g:?} {e:?}");
+                }
             }
         }
     }

@@ -159,6 +159,10 @@ pub struct Detection {
     pub residual_px: f64,
     /// Best match's cost over the best separate rival's: 0 = no rival, 1 = a tie.
     pub ambiguity: f64,
+    /// Whether motion blur had merged the markers into streaks, so that no marker
+    /// could be matched on its own and the RCM is the pattern's centre of mass less
+    /// its predicted offset (then `rcm_inferred` is set and `markers_matched` is 0).
+    pub blur_merged: bool,
     markers: [Option<[f64; 2]>; MAX_MARKERS],
     n_markers: usize,
 }
@@ -358,9 +362,75 @@ impl Detector {
                 return Ok(Some(d));
             }
         }
+        if let Some(d) = self.merged_by_blur(frame, side_px, first_reason) {
+            self.remember(Some(d));
+            return Ok(Some(d));
+        }
         self.reason = first_reason;
         self.last = None;
         Ok(None)
+    }
+
+    /// The last resort of [`Detector::detect`]: when too few marker-sized blobs (or
+    /// no match) were left, motion blur may have merged the markers into streaks;
+    /// look for the whole pattern as one blur-merged group (see `streaks`). Only
+    /// for patterns of one colour.
+    fn merged_by_blur(
+        &mut self,
+        frame: &Frame,
+        side_px: f64,
+        reason: Option<NotFound>,
+    ) -> Option<Detection> {
+        if self.gamuts.len() != 1
+            || !matches!(
+                reason,
+                Some(NotFound::TooFewBlobs { .. } | NotFound::NoMatch { .. })
+            )
+        {
+            return None;
+        }
+        self.recut(frame, 0);
+        if !self.label() {
+            return None;
+        }
+        let n = self.config.pattern.len();
+        let fit = crate::streaks::find(
+            &self.blobs,
+            0,
+            self.predicted.get(..n).unwrap_or(&[]),
+            side_px,
+        )?;
+        // The binary centre of mass shifts with the threshold under the streaks'
+        // faint ends; weigh the group's pixels by colour strength instead, as for
+        // a marker (the group stands in for one blob).
+        let group = Blob {
+            area: 0,
+            bbox: fit.bbox,
+            centroid: fit.centre_px,
+            spread: [0.0; 3],
+            gamut: 0,
+        };
+        let runs = self.runs.first()?;
+        let weighted = self.refiner.refine(frame, runs, &group, side_px);
+        let rcm_px = [
+            fit.rcm_px[0] + weighted[0] - fit.centre_px[0],
+            fit.rcm_px[1] + weighted[1] - fit.centre_px[1],
+        ];
+        let k = self.config.intrinsics;
+        let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
+        Some(Detection {
+            rcm_px,
+            azimuth_deg,
+            elevation_deg,
+            markers_matched: 0,
+            match_error_px: 0.0,
+            rcm_inferred: true,
+            residual_px: fit.residual_px,
+            ambiguity: 0.0,
+            blur_merged: true,
+            markers: [None; MAX_MARKERS],
+            n_markers: n,
+        })
     }
 
     fn remember(&mut self, d: Option<Detection>) {
@@ -605,6 +675,7 @@ impl Detector {
             rcm_inferred,
             residual_px: fit.rms_px,
             ambiguity: m.ambiguity(),
+            blur_merged: false,
             markers,
             n_markers: n,
         }))

@@ -27,6 +27,7 @@ pub mod matching;
 pub mod pattern;
 mod refine;
 mod simd;
+mod streaks;
 pub mod synth;
 
 pub use blobs::Blob;

@@ -103,7 +103,7 @@ fn detect_does_not_allocate() {
 /// (worst-case runs, labels, candidate saturations)...
 const BYTES_PER_PIXEL_BOUND: f64 = 16.0;
 /// ...and a fixed part (the blob and moment lists for `max_blobs`, grids, tables).
-const FIXED_BYTES_BOUND: f64 = 12.0e6;
+const FIXED_BYTES_BOUND: f64 = 17.0e6;
 
 /// The tests share the counters: one at a time.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());

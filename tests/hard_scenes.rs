@@ -140,3 +140,57 @@ fn pose_error_of_half_a_degree_and_three_metres_is_tolerated() {
     let d = d.unwrap_or_else(|| panic!("{:?}", det.not_found_reason()));
     assert!(err(d.rcm_px, truth.rcm_px) <= SEEN_TOLERANCE_PX);
 }
+
+/// Accuracy required of a blur-merged detection: the centre of mass of thresholded
+/// streaks shifts with the terrain under their faint ends; the evaluation's
+/// "correct" is 3 px, and 1.5 px keeps a margin inside it.
+const MERGED_TOLERANCE_PX: f64 = 1.5;
+
+/// Motion blur of R = 0.025 (32 px, longer than the 30 px marker pitch) merges the
+/// markers into streaks; the pattern is still found, from its centre of mass, and
+/// flagged. A 384×288 window of the flight camera keeps the rendering fast.
+#[test]
+fn markers_merged_by_motion_blur_are_found_and_flagged() {
+    let mut found = 0;
+    let angles = [0.0, 30.0, 90.0, 135.0];
+    for (k, &angle) in angles.iter().enumerate() {
+        let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 10.0 * k as f64, 10.0, 0.0).unwrap();
+        let full = spec.intrinsics;
+        spec.intrinsics = colormark::Intrinsics::new(
+            384,
+            288,
+            full.fx(),
+            full.fy(),
+            full.cx() - (640.0 - 192.0),
+            full.cy() - (360.0 - 144.0),
+        )
+        .unwrap();
+        spec.background = Background::Terrain {
+            seed: 40 + k as u64,
+        };
+        spec.noise_sigma = 2.0;
+        spec.lens_blur_sigma_px = 0.6;
+        spec.seed = 40 + k as u64;
+        spec.motion_blur = Some(colormark::synth::MotionBlur {
+            length_px: 0.025 * 1280.0,
+            angle_deg: angle,
+        });
+        let cfg = DetectorConfig::new(spec.intrinsics, grid());
+        let (d, truth, det) = run(&spec, cfg, &spec.pose.clone());
+        let Some(d) = d else {
+            eprintln!("blur at {angle}°: not found ({:?})", det.not_found_reason());
+            continue;
+        };
+        let e = err(d.rcm_px, truth.rcm_px);
+        assert!(
+            e <= MERGED_TOLERANCE_PX,
+            "blur at {angle}°: {e} px off ({d:?})"
+        );
+        if d.blur_merged {
+            assert!(d.rcm_inferred && d.markers_matched == 0);
+        }
+        found += 1;
+    }
+    // The evaluation measures the rate over many scenes; here most must succeed.
+    assert!(found >= 3, "found {found} of {}", angles.len());
+}
