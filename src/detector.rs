@@ -394,11 +394,13 @@ impl Detector {
             return None;
         }
         let n = self.config.pattern.len();
+        let k = self.config.intrinsics;
         let fit = crate::streaks::find(
             &self.blobs,
             0,
             self.predicted.get(..n).unwrap_or(&[]),
             side_px,
+            (k.width(), k.height()),
         )?;
         // The binary centre of mass shifts with the threshold under the streaks'
         // faint ends; weigh the group's pixels by colour strength instead, as for
@@ -416,7 +418,6 @@ impl Detector {
             fit.rcm_px[0] + weighted[0] - fit.centre_px[0],
             fit.rcm_px[1] + weighted[1] - fit.centre_px[1],
         ];
-        let k = self.config.intrinsics;
         let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
         Some(Detection {
             rcm_px,

@@ -185,13 +185,16 @@ fn orientation(
 }
 
 /// Looks for the pattern (predicted marker pixels `predicted`, RCM first, all of
-/// one gamut `gamut`; marker side `side_px`) as one blur-merged group of `blobs`.
-/// `None` when no group qualifies or two separate ones do.
+/// one gamut `gamut`; marker side `side_px`) as one blur-merged group of `blobs`
+/// in a `width × height` frame. `None` when no group qualifies or two separate
+/// ones do. A group that touches the frame's edge is not taken: part of it may lie
+/// outside, and its centre of mass with it.
 pub(crate) fn find(
     blobs: &[Blob],
     gamut: u8,
     predicted: &[Point2<f64>],
     side_px: f64,
+    (width, height): (u32, u32),
 ) -> Option<StreakFit> {
     let n = predicted.len();
     let rcm = *predicted.first()?;
@@ -253,6 +256,10 @@ pub(crate) fn find(
         }
         let g = gather(blobs, gamut, c, radius, outer);
         if g.count == 0 || g.count > 2 * n || g.surrounding > MAX_SURROUNDING * g.area {
+            continue;
+        }
+        let [x0, y0, x1, y1] = g.bbox;
+        if x0 == 0 || y0 == 0 || x1.saturating_add(1) >= width || y1.saturating_add(1) >= height {
             continue;
         }
         // The blur's direction, from the blobs' own elongation.
@@ -360,7 +367,7 @@ mod tests {
         let blobs = merged_rows(truth, 30.0, 15.0, 32.0);
         // The prediction is off by 40 px (pose error); the shape is right.
         let pred = grid([440.0, 280.0], 30.0);
-        let f = find(&blobs, 0, &pred, 15.0).expect("found");
+        let f = find(&blobs, 0, &pred, 15.0, (1280, 720)).expect("found");
         assert!((f.rcm_px[0] - truth[0]).abs() < 1e-9 && (f.rcm_px[1] - truth[1]).abs() < 1e-9);
         assert!(f.blur_deg < 1e-6 || f.blur_deg > 180.0 - 1e-6, "{f:?}");
     }
@@ -370,13 +377,19 @@ mod tests {
         let pred = grid([400.0, 300.0], 30.0);
         // One solid red square as large as the pattern.
         assert_eq!(
-            find(&[rect(400.0, 300.0, 75.0, 75.0)], 0, &pred, 15.0),
+            find(
+                &[rect(400.0, 300.0, 75.0, 75.0)],
+                0,
+                &pred,
+                15.0,
+                (1280, 720)
+            ),
             None
         );
         // Merged rows touching a larger red area just below them.
         let mut blobs = merged_rows([400.0, 300.0], 30.0, 15.0, 32.0);
         blobs.push(rect(400.0, 380.0, 200.0, 30.0));
-        assert_eq!(find(&blobs, 0, &pred, 15.0), None);
+        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720)), None);
     }
 
     #[test]
@@ -384,6 +397,6 @@ mod tests {
         let pred = grid([400.0, 300.0], 30.0);
         let mut blobs = merged_rows([300.0, 300.0], 30.0, 15.0, 32.0);
         blobs.extend(merged_rows([700.0, 300.0], 30.0, 15.0, 32.0));
-        assert_eq!(find(&blobs, 0, &pred, 15.0), None);
+        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720)), None);
     }
 }
