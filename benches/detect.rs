@@ -1,8 +1,9 @@
 //! Criterion benches of the whole `detect` and of each stage, on frames rendered by
 //! the crate's own renderer: the flight camera, 14.5 px markers, terrain with red
 //! clutter, sensor noise. The 1280×720 frames are also written to
-//! `target/bench-frames/<name>/` so that `../shared/tools/opencv_pipeline_speed.py`
-//! (or any OpenCV pipeline) can be timed on the very same pixels.
+//! `target/bench-frames/<name>/` (eight copies each) so that
+//! `../shared/tools/opencv_pipeline_speed.py` (or any OpenCV pipeline) can be timed
+//! on the very same pixels.
 
 use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
@@ -64,7 +65,14 @@ fn benches(c: &mut Criterion) {
     ] {
         let dir = std::path::Path::new("target/bench-frames").join(name);
         if std::fs::create_dir_all(&dir).is_ok() {
-            let _ = im.save(dir.join(format!("{name}.png")));
+            let first = dir.join(format!("{name}.png"));
+            if im.save(&first).is_ok() {
+                // The OpenCV script times each frame five times; eight copies give
+                // its median forty timings.
+                for i in 1..8 {
+                    let _ = std::fs::copy(&first, dir.join(format!("{name}_{i}.png")));
+                }
+            }
         }
     }
     let k = spec.intrinsics;
