@@ -2,10 +2,11 @@
 //!
 //! Equalisation (Section 3.1.1) only moves the value threshold, and the hue and
 //! saturation test does not depend on it. So one pass computes, per pixel, the value
-//! `max(r, g, b)` into the histogram and the hue/saturation test; pixels that pass
-//! the latter are kept as runs with their values. Once the histogram is complete
-//! the value interval is known and those few runs are cut to it. No HSV or
-//! equalised image is ever written.
+//! `max(r, g, b)` into the histogram and, for the pixels a cheap prefilter lets
+//! through, the exact hue and saturation test, noting per 16-pixel chunk which
+//! pixels pass and their value range. Once the histogram is complete the value
+//! interval is known and the noted chunks become runs; only chunks the interval
+//! cuts are read again. No HSV or equalised image is ever written.
 
 // Bounds: Bytes per row are at most 2^14·4, pixel and chunk counts below 2^28 (u32);
 // histogram bins are indexed by u8 values into 256-entry arrays and chunk lanes by
@@ -147,7 +148,7 @@ impl GamutCand {
     }
 
     /// Appends the runs of one chunk of `n` pixels at `x0` whose passing pixels
-    /// are the set bits of `pass` (their saturations already pushed).
+    /// are the set bits of `pass`.
     fn push_bits(&mut self, x0: u32, n: u32, pass: u16) {
         let mut i = 0u32;
         while i < n {
@@ -191,8 +192,9 @@ impl GamutCand {
 }
 
 /// A chunk with pixels that pass some gamut's hue and saturation test: its row,
-/// first pixel, and the largest value among those pixels, so that chunks whose
-/// candidates are all too dark for the equalised value range are skipped at once.
+/// first pixel, which pixels pass which gamut, and the least and largest value
+/// among them, so that the value interval is applied without reading the chunk
+/// again unless it cuts the chunk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Pending {
     y: u32,
@@ -581,7 +583,8 @@ impl Classifier {
 
     /// The pass over the pixels: fills `hist` with the value histogram of the whole
     /// frame and notes the chunks whose pixels may pass one of `tests` (at most
-    /// [`MAX_GAMUTS`]). [`Classifier::resolve`] then tests those exactly.
+    /// [`MAX_GAMUTS`]), with the exact test already run on them.
+    /// [`Classifier::resolve`] then applies the value interval.
     pub(crate) fn scan(
         &mut self,
         frame: &Frame,
@@ -655,7 +658,13 @@ impl Classifier {
         }
         self.n_blocks = n_blocks;
         let n_bands = threads.clamp(1, MAX_THREADS).min(n_blocks).max(1);
-        self.bands.resize_with(n_bands, Band::default);
+        if self.bands.len() < n_bands {
+            // Only when `reserve` was not called for this thread count.
+            self.bands.resize_with(n_bands, Band::default);
+        }
+        // Never shrunk: a one-thread window scan between two-thread frames keeps
+        // the other band's buffers.
+        let bands = self.bands.get_mut(..n_bands).unwrap_or(&mut []);
         let next = AtomicUsize::new(0);
         let blocks = self.blocks.get(..n_blocks).unwrap_or(&[]);
         let work = |band: &mut Band| {
@@ -678,7 +687,7 @@ impl Classifier {
                 }
             }
         };
-        match self.bands.split_first_mut() {
+        match bands.split_first_mut() {
             Some((own, helpers)) if !helpers.is_empty() => {
                 rayon::in_place_scope(|s| {
                     for helper in helpers {
@@ -691,7 +700,7 @@ impl Classifier {
             None => {}
         }
         *hist = [0; 256];
-        for band in &self.bands {
+        for band in self.bands.iter().take(n_bands) {
             for sub in &band.sub {
                 for (h, &c) in hist.iter_mut().zip(sub.iter()) {
                     *h += c;

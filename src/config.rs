@@ -31,6 +31,7 @@
 //! infer_rcm = true
 //! max_residual_fraction = 0.15
 //! max_ambiguity = 0.7
+//! blur_merged = true   # find markers merged by motion blur as one group
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
@@ -132,6 +133,7 @@ struct RawMatching {
     infer_rcm: Option<bool>,
     max_residual_fraction: Option<f64>,
     max_ambiguity: Option<f64>,
+    blur_merged: Option<bool>,
 }
 
 fn in_section(section: &str, e: Error) -> Error {
@@ -241,6 +243,7 @@ fn matching(m: Option<&RawMatching>, markers: usize) -> MatchParams {
         infer_rcm: m.infer_rcm.unwrap_or(d.infer_rcm),
         max_residual_fraction: m.max_residual_fraction.unwrap_or(d.max_residual_fraction),
         max_ambiguity: m.max_ambiguity.unwrap_or(d.max_ambiguity),
+        blur_merged: m.blur_merged.unwrap_or(d.blur_merged),
     }
 }
 

@@ -155,7 +155,8 @@ pub struct Detection {
     /// similarity fit of the other markers to the predicted pattern.
     pub rcm_inferred: bool,
     /// RMS residual of that fit over the matched markers, pixels: how well the
-    /// markers found have the predicted shape.
+    /// markers found have the predicted shape (for a [`Detection::blur_merged`]
+    /// one, the root of the spread across the blur beyond the predicted layout's).
     pub residual_px: f64,
     /// Best match's cost over the best separate rival's: 0 = no rival, 1 = a tie.
     pub ambiguity: f64,
@@ -363,6 +364,7 @@ impl Detector {
             }
         }
         if let Some(d) = self.merged_by_blur(frame, side_px, first_reason) {
+            self.reason = None;
             self.remember(Some(d));
             return Ok(Some(d));
         }
@@ -381,7 +383,8 @@ impl Detector {
         side_px: f64,
         reason: Option<NotFound>,
     ) -> Option<Detection> {
-        if self.gamuts.len() != 1
+        if !self.config.matching.blur_merged
+            || self.gamuts.len() != 1
             || !matches!(
                 reason,
                 Some(NotFound::TooFewBlobs { .. } | NotFound::NoMatch { .. })
@@ -418,6 +421,12 @@ impl Detector {
             fit.rcm_px[0] + weighted[0] - fit.centre_px[0],
             fit.rcm_px[1] + weighted[1] - fit.centre_px[1],
         ];
+        // The offset is the prediction's; an RCM it puts off the frame (or a
+        // non-finite one) is no detection.
+        let inside = |v: f64, n: u32| v.is_finite() && v >= -0.5 && v <= f64::from(n) - 0.5;
+        if !(inside(rcm_px[0], k.width()) && inside(rcm_px[1], k.height())) {
+            return None;
+        }
         let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
         Some(Detection {
             rcm_px,

@@ -42,6 +42,9 @@ pub struct MatchParams {
     /// Largest accepted ratio of the best match's cost to the best competing
     /// match's cost elsewhere (1 = a tie); above it the frame is ambiguous.
     pub max_ambiguity: f64,
+    /// Whether, when no marker-by-marker match is found, the pattern may be found
+    /// as one group of streaks that motion blur merged (single-colour patterns).
+    pub blur_merged: bool,
 }
 
 impl Default for MatchParams {
@@ -54,6 +57,7 @@ impl Default for MatchParams {
             infer_rcm: true,
             max_residual_fraction: 0.15,
             max_ambiguity: 0.7,
+            blur_merged: true,
         }
     }
 }

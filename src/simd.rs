@@ -55,7 +55,7 @@ pub(crate) enum Kernel {
     #[cfg(target_arch = "x86_64")]
     Avx2,
     /// 16 pixels at a time with NEON structure loads.
-    #[cfg(target_arch = "aarch64")]
+    #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
     Neon,
 }
 
@@ -66,7 +66,7 @@ impl Kernel {
         if std::arch::is_x86_feature_detected!("avx2") {
             return Kernel::Avx2;
         }
-        #[cfg(target_arch = "aarch64")]
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
         return Kernel::Neon;
         #[allow(unreachable_code)]
         Kernel::Portable
@@ -169,9 +169,9 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
             // is compiled for.
             unsafe { avx2::rows::<BPP, R>(row, t, tests, v, exact) }
         }
-        // SAFETY: NEON is part of the aarch64 baseline every aarch64 target
-        // (and the Pi 4B's Cortex-A72) has.
-        #[cfg(target_arch = "aarch64")]
+        // SAFETY: this variant exists only when the target enables NEON (every
+        // aarch64 Linux target does, and the Pi 4B's Cortex-A72 has it).
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
         Kernel::Neon => unsafe { neon::rows::<BPP, R>(row, t, tests, v, exact) },
     };
     // The pixels after the last whole block, one at a time.
@@ -492,7 +492,7 @@ mod avx2 {
     }
 }
 
-#[cfg(target_arch = "aarch64")]
+#[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
 mod neon {
     use super::{exact_params, ChunkBits, ExactParams, Thresholds, CHUNK, K60};
     use crate::gamut::ChromaTest;

@@ -7,9 +7,11 @@
 //! line only: the pixels of the blurred pattern keep the markers' centre of mass,
 //! and across the blur their spread stays the layout's (along it, merging fills
 //! the gaps and the streak ends add length, so the spread there may go either
-//! way). So this finds a group of blobs, isolated from other colour, whose centre
-//! of mass and spread differ from the predicted pattern's along one direction only,
-//! and reports the RCM at that centre less the predicted offset between the two.
+//! way). So this finds a group of blobs, isolated from other colour and drawn out
+//! along one common direction, whose spread across that direction is the predicted
+//! layout's, and reports the RCM at the group's centre of mass less the predicted
+//! offset between the two. Where the group lies is not compared with the
+//! prediction (the ordinary match does not gate position either).
 
 // Bounds: loops run over the blob list and a fixed number of seeds; all arithmetic is
 // f64.
@@ -21,6 +23,9 @@ use crate::blobs::Blob;
 
 /// Largest blobs tried as a starting point.
 const MAX_SEEDS: usize = 32;
+/// Blob visits the search may make in all (each seed's steps visit every blob):
+/// fewer seeds on frames with many blobs keep a failing search to a few ms.
+const MAX_VISITS: usize = 4_000_000;
 /// Centre-of-mass steps from a seed; the window is the pattern's size, so a seed
 /// inside the pattern settles in two or three.
 const STEPS: usize = 6;
@@ -38,7 +43,8 @@ const MAX_SHRINK: f64 = 0.4;
 /// Colour area just outside the group, as a fraction of the group's: more means the
 /// group is part of something larger.
 const MAX_SURROUNDING: f64 = 0.05;
-/// The group's area against a marker side s and estimated blur L: at least this
+/// The group's area against a marker side s and the longest blur considered L
+/// (`MAX_BLUR_SIDES` sides): at least this
 /// fraction of n·s² (a streak's faint ends fall below the threshold)...
 const MIN_AREA: f64 = 0.3;
 /// ...and at most this multiple of n·s·(s + L).
@@ -68,6 +74,12 @@ pub(crate) struct StreakFit {
     /// Root of the spread across the blur beyond the layout's, pixels: how far
     /// from pattern-shaped the group is.
     pub residual_px: f64,
+}
+
+/// Whether `v` lies in `[lo, hi]`; false for NaN, so every test written with it
+/// rejects a non-finite quantity.
+fn within(v: f64, lo: f64, hi: f64) -> bool {
+    v >= lo && v <= hi
 }
 
 /// Symmetric 2×2 `[xx, yy, xy]`.
@@ -243,7 +255,10 @@ pub(crate) fn find(
 
     let mut best: Option<StreakFit> = None;
     let mut rival = false;
-    for &(_, i) in seeds.iter().filter(|s| s.1 != usize::MAX) {
+    // Each seed costs up to STEPS + 2 gathers of two passes over the blobs.
+    let per_seed = blobs.len().saturating_mul(2 * (STEPS + 2)).max(1);
+    let n_seeds = (MAX_VISITS / per_seed).clamp(1, MAX_SEEDS);
+    for &(_, i) in seeds.iter().filter(|s| s.1 != usize::MAX).take(n_seeds) {
         let Some(seed) = blobs.get(i) else { continue };
         let mut c = seed.centroid;
         for _ in 0..STEPS {
@@ -255,7 +270,8 @@ pub(crate) fn find(
             }
         }
         let g = gather(blobs, gamut, c, radius, outer);
-        if g.count == 0 || g.count > 2 * n || g.surrounding > MAX_SURROUNDING * g.area {
+        // Written as "keep only if", so that a NaN fails every test.
+        if !(g.count > 0 && g.count <= 2 * n && g.surrounding <= MAX_SURROUNDING * g.area) {
             continue;
         }
         let [x0, y0, x1, y1] = g.bbox;
@@ -266,7 +282,7 @@ pub(crate) fn find(
         let Some((blur_deg, coherence)) = orientation(blobs, gamut, c, radius, side_px) else {
             continue;
         };
-        if coherence < MIN_COHERENCE {
+        if !within(coherence, MIN_COHERENCE, f64::INFINITY) {
             continue;
         }
         // Across the blur the spread is the layout's; along it, anywhere from a
@@ -278,19 +294,21 @@ pub(crate) fn find(
         let across = var(g.spread, ux, uy) - var(expected, ux, uy);
         let along = var(g.spread, vx, vy) - var(expected, vx, vy);
         let axis_var = 0.5 * (layout[0] + layout[1]);
-        if across.abs() > tolerance
-            || along < -MAX_SHRINK * axis_var
-            || along > max_blur * max_blur / 12.0 + tolerance
+        if !(across.abs() <= tolerance
+            && along >= -MAX_SHRINK * axis_var
+            && along <= max_blur * max_blur / 12.0 + tolerance)
         {
             continue;
         }
         let s2 = side_px * side_px;
-        if g.area < MIN_AREA * nf * s2 || g.area > MAX_AREA * nf * side_px * (side_px + max_blur) {
+        if !(g.area >= MIN_AREA * nf * s2
+            && g.area <= MAX_AREA * nf * side_px * (side_px + max_blur))
+        {
             continue;
         }
         let (s1, s2e) = eigen(g.spread);
         let ellipse = 4.0 * core::f64::consts::PI * (s1.max(0.0) * s2e.max(0.0)).sqrt();
-        if g.area > MAX_FILL * ellipse {
+        if !within(g.area, 0.0, MAX_FILL * ellipse) {
             continue;
         }
         let small = across;

@@ -82,6 +82,9 @@ fn detect_does_not_allocate() {
         let mut outcomes = Vec::new();
         for (pose, img) in &frames {
             let frame = Frame::from_rgb_image(img).unwrap();
+            // A tracking call first: its one-thread window scan must not leave
+            // the next two-thread pass short of buffers.
+            let _ = det.track(&frame, pose).unwrap();
             let before = ALLOCS.load(Ordering::SeqCst);
             let d = det.detect(&frame, pose).unwrap();
             let after = ALLOCS.load(Ordering::SeqCst);
