@@ -3,23 +3,24 @@
 //! `fuzz/` target `detect`, adversarial frames, and cases the fuzzers found.
 
 mod common;
+#[path = "common/sane.rs"]
+mod sane;
 
 use colormark::camera::centre;
 use colormark::matching::MAX_BLOBS_LIMIT;
 use colormark::synth::MARKER_RED;
 use colormark::{
-    Detection, Detector, DetectorConfig, Frame, Gamut, Intrinsics, MatchParams, NotFound, Pattern,
+    Detector, DetectorConfig, Frame, Gamut, Intrinsics, MatchParams, NotFound, Pattern,
     PixelFormat, Pose, Preset,
 };
 use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
+use sane::check;
 
 /// Largest generated side: small frames keep the property cheap (see CASES).
 const MAX_PROP_SIDE: u32 = 320;
 /// Cases of the property: about a second in release (the budget for this file is 20 s).
 const CASES: u32 = 512;
-/// The property's allowance around the pixel-centre grid [0, w − 1] × [0, h − 1].
-const BOUND_SLACK_PX: f64 = 1.0;
 /// Painted marker squares are clamped to this side so painting stays cheap.
 const MAX_PAINT_SIDE_PX: f64 = 64.0;
 /// Bytes a buffer may have beyond stride × height, or miss when negative.
@@ -540,41 +541,6 @@ fn paint_markers(
             colour.unwrap_or(MARKER_RED),
         );
     }
-}
-
-/// The sanity property of one detection.
-fn check(d: &Detection, w: u32, h: u32, n_markers: usize, params: &MatchParams) {
-    let in_range = |v: f64, n: u32| {
-        v.is_finite() && v >= -BOUND_SLACK_PX && v <= f64::from(n) - 1.0 + BOUND_SLACK_PX
-    };
-    assert!(
-        in_range(d.rcm_px[0], w) && in_range(d.rcm_px[1], h),
-        "RCM {:?} outside the {w}x{h} frame: {d:?}",
-        d.rcm_px
-    );
-    assert!(
-        d.azimuth_deg.is_finite() && d.azimuth_deg.abs() < 90.0,
-        "{d:?}"
-    );
-    assert!(
-        d.elevation_deg.is_finite() && d.elevation_deg.abs() < 90.0,
-        "{d:?}"
-    );
-    assert!(d.markers_matched <= n_markers, "{d:?}");
-    assert_eq!(d.markers_px().len(), n_markers, "{d:?}");
-    for p in d.markers_px().iter().flatten() {
-        assert!(p[0].is_finite() && p[1].is_finite(), "{d:?}");
-    }
-    assert!(
-        d.match_error_px.is_finite() && d.match_error_px >= 0.0,
-        "{d:?}"
-    );
-    assert!(d.residual_px.is_finite() && d.residual_px >= 0.0, "{d:?}");
-    // Accepted detections are at most as ambiguous as configured (0 = no rival).
-    assert!(
-        d.ambiguity >= 0.0 && d.ambiguity <= params.max_ambiguity,
-        "{d:?}"
-    );
 }
 
 /// Runs `detect` twice and checks the property; returns whether it found the

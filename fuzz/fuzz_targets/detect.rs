@@ -15,16 +15,19 @@
 use arbitrary::{Result, Unstructured};
 use colormark::matching::MAX_BLOBS_LIMIT;
 use colormark::{
-    Detection, Detector, DetectorConfig, Frame, Gamut, Intrinsics, MatchParams, Pattern,
-    PixelFormat, Pose, Preset,
+    Detector, DetectorConfig, Frame, Gamut, Intrinsics, MatchParams, Pattern, PixelFormat, Pose,
+    Preset,
 };
 use libfuzzer_sys::fuzz_target;
 use nalgebra::{Matrix3, Vector3};
+use sane::check;
+
+// The property itself, shared with `tests/no_panic.rs`.
+#[path = "../../tests/common/sane.rs"]
+mod sane;
 
 /// Largest fuzzed side: keeps an execution around a millisecond.
 const MAX_FUZZ_SIDE: u32 = 512;
-/// The property's allowance around the pixel-centre grid [0, w − 1] × [0, h − 1].
-const BOUND_SLACK_PX: f64 = 1.0;
 /// Painted marker squares are clamped to this side so painting stays cheap.
 const MAX_PAINT_SIDE_PX: f64 = 64.0;
 /// Extra bytes a buffer may have beyond stride × height (or miss, when negative).
@@ -333,41 +336,6 @@ fn paint(
         at.fill_rect(buf, x, y, x + s, y + s, rgb);
     }
     Ok(())
-}
-
-/// The sanity property of one detection.
-fn check(d: &Detection, w: u32, h: u32, n_markers: usize, params: &MatchParams) {
-    let in_range = |v: f64, n: u32| {
-        v.is_finite() && v >= -BOUND_SLACK_PX && v <= f64::from(n) - 1.0 + BOUND_SLACK_PX
-    };
-    assert!(
-        in_range(d.rcm_px[0], w) && in_range(d.rcm_px[1], h),
-        "RCM {:?} outside the {w}x{h} frame: {d:?}",
-        d.rcm_px
-    );
-    assert!(
-        d.azimuth_deg.is_finite() && d.azimuth_deg.abs() < 90.0,
-        "{d:?}"
-    );
-    assert!(
-        d.elevation_deg.is_finite() && d.elevation_deg.abs() < 90.0,
-        "{d:?}"
-    );
-    assert!(d.markers_matched <= n_markers, "{d:?}");
-    assert_eq!(d.markers_px().len(), n_markers, "{d:?}");
-    for p in d.markers_px().iter().flatten() {
-        assert!(p[0].is_finite() && p[1].is_finite(), "{d:?}");
-    }
-    assert!(
-        d.match_error_px.is_finite() && d.match_error_px >= 0.0,
-        "{d:?}"
-    );
-    assert!(d.residual_px.is_finite() && d.residual_px >= 0.0, "{d:?}");
-    // Accepted detections are at most as ambiguous as configured (0 = no rival).
-    assert!(
-        d.ambiguity >= 0.0 && d.ambiguity <= params.max_ambiguity,
-        "{d:?}"
-    );
 }
 
 fn run(u: &mut Unstructured) -> Result<()> {
