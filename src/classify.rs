@@ -479,9 +479,7 @@ fn note<const BPP: usize, const R: usize>(
         let (r, g, b) = (p[ri], p[1], p[bi]);
         let pass = simd::exact_pixel(r, g, b, tests);
         if pass != 0 {
-            for (k, e) in exact.iter_mut().enumerate() {
-                *e |= u16::from(pass >> k & 1) << i;
-            }
+            simd::mark(&mut exact, pass, i as usize);
             let v = r.max(g).max(b);
             vmin = vmin.min(v);
             vmax = vmax.max(v);
@@ -494,33 +492,6 @@ fn note<const BPP: usize, const R: usize>(
             vmin,
             vmax,
             exact,
-        });
-    }
-}
-
-/// The colours of pixels `x0 .. x0 + out.len()` of row `y`, in r, g, b order
-/// (black past the frame's edge).
-fn read_rgb(frame: &Frame, y: u32, x0: u32, out: &mut [[u8; 3]]) {
-    let fmt = frame.format();
-    if fmt.is_yuv() {
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = frame.rgb_at(x0 + i as u32, y).unwrap_or([0; 3]);
-        }
-        return;
-    }
-    let bpp = fmt.bytes_per_pixel();
-    let [ro, go, bo] = fmt.rgb_offsets();
-    let row = frame.row(y);
-    let start = x0 as usize * bpp;
-    let span = row.get(start..).unwrap_or(&[]);
-    let mut px = span.chunks_exact(bpp);
-    for o in out.iter_mut() {
-        *o = px.next().map_or([0; 3], |p| {
-            [
-                p.get(ro).copied().unwrap_or(0),
-                p.get(go).copied().unwrap_or(0),
-                p.get(bo).copied().unwrap_or(0),
-            ]
         });
     }
 }
@@ -750,7 +721,7 @@ impl Classifier {
                     } else {
                         // The interval cuts this chunk: read its values again.
                         let mut rgb = [[0u8; 3]; CHUNK];
-                        read_rgb(frame, p.y, p.x0, &mut rgb);
+                        frame.rgb_span(p.y, p.x0, &mut rgb);
                         let mut pass = 0u16;
                         for (i, c) in rgb.iter().enumerate() {
                             let v = c[0].max(c[1]).max(c[2]);
@@ -791,7 +762,7 @@ impl Classifier {
                     while x < run.x1 {
                         let n = ((run.x1 - x) as usize).min(CHUNK);
                         let part = rgb.get_mut(..n).unwrap_or(&mut []);
-                        read_rgb(frame, y as u32, x, part);
+                        frame.rgb_span(y as u32, x, part);
                         cand.s.extend(part.iter().map(|c| {
                             simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
                         }));
@@ -851,19 +822,7 @@ mod tests {
     use super::*;
     use crate::gamut::{Gamut, Preset};
 
-    /// Deterministic pseudo-random bytes (SplitMix64).
-    fn bytes(n: usize, seed: u64) -> Vec<u8> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| {
-                s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let mut z = s;
-                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                (z ^ (z >> 31)) as u8
-            })
-            .collect()
-    }
+    use crate::simd::test_bytes as bytes;
 
     /// Grey with red rectangles: runs that cross chunk boundaries, end at chunk
     /// ends, touch the row ends, and rows whose chunks are skipped.

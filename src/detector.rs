@@ -327,7 +327,7 @@ impl Detector {
         self.reason = None;
         self.blobs.clear();
         // Check the pose before touching pixels: a bad pose is an error, not a miss.
-        self.predict(pose)?;
+        let side_px = self.predict(pose)?;
         if !self.classify(frame)? || !self.label() {
             return Ok(None);
         }
@@ -342,7 +342,6 @@ impl Detector {
         // (markers bridged together), and a floor that removes no pixel is not
         // labelled and matched again. Both keep adversarial frames (all red,
         // colour noise) from paying for every retry.
-        let side_px = self.predict(pose)?;
         let amax = side_px * side_px * self.config.matching.area_ratio.1;
         let mut pixels = self.runs.iter().map(Runs::pixels).sum::<u64>();
         for &s_min in RETRY_SATURATIONS.iter().filter(|&&s| s > base) {

@@ -294,6 +294,31 @@ impl<'a> Frame<'a> {
         self.data.get(start..start + len).unwrap_or(&[])
     }
 
+    /// The colours of pixels `x0 .. x0 + out.len()` of row `y`, in r, g, b order
+    /// (black past the frame's edge): packed rows are sliced once rather than
+    /// looked up pixel by pixel.
+    pub(crate) fn rgb_span(&self, y: u32, x0: u32, out: &mut [[u8; 3]]) {
+        if self.format.is_yuv() {
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = self.rgb_at(x0 + i as u32, y).unwrap_or([0; 3]);
+            }
+            return;
+        }
+        let bpp = self.format.bytes_per_pixel();
+        let [ro, go, bo] = self.format.rgb_offsets();
+        let start = x0 as usize * bpp;
+        let mut px = self.row(y).get(start..).unwrap_or(&[]).chunks_exact(bpp);
+        for o in out.iter_mut() {
+            *o = px.next().map_or([0; 3], |p| {
+                [
+                    p.get(ro).copied().unwrap_or(0),
+                    p.get(go).copied().unwrap_or(0),
+                    p.get(bo).copied().unwrap_or(0),
+                ]
+            });
+        }
+    }
+
     /// The RGB value at (x, y), `None` outside the frame.
     pub fn rgb_at(&self, x: u32, y: u32) -> Option<[u8; 3]> {
         if x >= self.width || y >= self.height {

@@ -161,34 +161,19 @@ impl Refiner {
         chebyshev_distance(&mut self.dist, &mut self.row_dist, w, h);
         // The window's colours, read once.
         self.rgb.clear();
-        let to_f = |p: [u8; 3]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
-        let fmt = frame.format();
-        if fmt.is_yuv() {
-            for yy in 0..h as u32 {
-                for xx in 0..w as u32 {
-                    let p = frame.rgb_at(x0 + xx, y0 + yy).unwrap_or([0; 3]);
-                    self.rgb.push(to_f(p));
-                }
-            }
-        } else {
-            // Packed rows: slice each row once rather than look up every pixel.
-            let bpp = fmt.bytes_per_pixel();
-            let [ro, go, bo] = fmt.rgb_offsets();
-            for yy in 0..h as u32 {
-                let row = frame.row(y0 + yy);
-                let span = row
-                    .get(x0 as usize * bpp..(x0 as usize + w) * bpp)
-                    .unwrap_or(&[]);
-                let before = self.rgb.len();
-                self.rgb.extend(span.chunks_exact(bpp).map(|p| {
-                    to_f([
-                        p.get(ro).copied().unwrap_or(0),
-                        p.get(go).copied().unwrap_or(0),
-                        p.get(bo).copied().unwrap_or(0),
-                    ])
-                }));
-                // A short row (never, for a valid frame) still fills its pixels.
-                self.rgb.resize(before + w, [0.0; 3]);
+        let mut part = [[0u8; 3]; 64];
+        for yy in 0..h as u32 {
+            let mut xx = 0usize;
+            while xx < w {
+                let n = (w - xx).min(part.len());
+                let chunk = part.get_mut(..n).unwrap_or(&mut []);
+                frame.rgb_span(y0 + yy, x0 + xx as u32, chunk);
+                self.rgb.extend(
+                    chunk
+                        .iter()
+                        .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]),
+                );
+                xx += n;
             }
         }
         // Band statistics (INNER < d ≤ OUTER) and the blob's mean colour (d = 0).

@@ -190,13 +190,35 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
         if pass {
             let bits = exact_pixel(px[ri], px[1], px[bi], tests);
             if let Some(c) = exact.get_mut(i / CHUNK) {
-                for (g, e) in c.iter_mut().enumerate() {
-                    *e |= u16::from(bits >> g & 1) << (i % CHUNK);
-                }
+                mark(c, bits, i % CHUNK);
             }
         }
     }
     true
+}
+
+/// Marks pixel `lane` of a chunk as passing each gamut g whose bit g is set in
+/// `gamut_bits` (as [`exact_pixel`] gives them).
+#[inline(always)]
+pub(crate) fn mark(chunk: &mut ChunkBits, gamut_bits: u8, lane: usize) {
+    for (g, e) in chunk.iter_mut().enumerate() {
+        *e |= u16::from(gamut_bits >> g & 1) << lane;
+    }
+}
+
+/// Deterministic pseudo-random bytes (SplitMix64), for tests.
+#[cfg(test)]
+pub(crate) fn test_bytes(n: usize, seed: u64) -> Vec<u8> {
+    let mut s = seed;
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            (z ^ (z >> 31)) as u8
+        })
+        .collect()
 }
 
 /// One gamut's exact test in the form the vector kernels take it.
@@ -269,33 +291,23 @@ mod avx2 {
     use crate::gamut::ChromaTest;
     use core::arch::x86_64::*;
 
-    /// Shuffles for channel c from register s, for 3- and 4-byte pixels.
-    const G3: [[[u8; 16]; 3]; 3] = {
-        let mut t = [[[0u8; 16]; 3]; 3];
+    /// Shuffles for channel c from register s of `BPP`-byte pixels (`BPP`
+    /// registers hold 16 pixels).
+    const fn gathers<const BPP: usize>() -> [[[u8; 16]; BPP]; 3] {
+        let mut t = [[[0u8; 16]; BPP]; 3];
         let mut c = 0;
         while c < 3 {
             let mut s = 0;
-            while s < 3 {
-                t[c][s] = gather(3, c, s);
+            while s < BPP {
+                t[c][s] = gather(BPP, c, s);
                 s += 1;
             }
             c += 1;
         }
         t
-    };
-    const G4: [[[u8; 16]; 4]; 3] = {
-        let mut t = [[[0u8; 16]; 4]; 3];
-        let mut c = 0;
-        while c < 3 {
-            let mut s = 0;
-            while s < 4 {
-                t[c][s] = gather(4, c, s);
-                s += 1;
-            }
-            c += 1;
-        }
-        t
-    };
+    }
+    const G3: [[[u8; 16]; 3]; 3] = gathers::<3>();
+    const G4: [[[u8; 16]; 4]; 3] = gathers::<4>();
 
     /// How far ahead of the block being classified the AVX2 loop prefetches.
     const PREFETCH_BYTES: usize = 768;
@@ -646,21 +658,14 @@ mod tests {
     use super::*;
 
     fn bytes(n: usize, seed: u64) -> Vec<u8> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| {
-                s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let mut z = s;
-                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                let b = (z ^ (z >> 31)) as u8;
-                // Many ties and extremes, where sector and saturation edges lie.
-                match b % 8 {
-                    0 => 0,
-                    1 => 255,
-                    2 => 128,
-                    _ => b,
-                }
+        test_bytes(n, seed)
+            .into_iter()
+            // Many ties and extremes, where sector and saturation edges lie.
+            .map(|b| match b % 8 {
+                0 => 0,
+                1 => 255,
+                2 => 128,
+                _ => b,
             })
             .collect()
     }
