@@ -128,6 +128,24 @@ fn rate(s: &Stats) -> f64 {
     pct(s.correct, s.n)
 }
 
+/// The cells the per-point tables of sets 1 and 3 share: scenes, correct with the
+/// true and the perturbed pose, wrong, missed, errors, RCM inferred, median RCM
+/// error and not-found reasons (`n` perturbed, `x` true pose).
+fn outcome_cells(n: &Stats, x: &Stats) -> String {
+    format!(
+        "{} | {} | {} | {} | {} | {} | {} | {} | {}",
+        n.n,
+        f_pct(rate(x)),
+        f_pct(rate(n)),
+        n.wrong,
+        n.missed,
+        n.errors,
+        n.inferred,
+        f_small(percentile(&n.px_err, 0.5)),
+        reasons(n)
+    )
+}
+
 fn reasons(s: &Stats) -> String {
     if s.reasons.is_empty() {
         return "-".into();
@@ -857,19 +875,7 @@ pub fn write(
         let (Some(n), Some(x)) = (size_noisy.get(i), size_exact.get(i)) else {
             continue;
         };
-        let _ = writeln!(
-            r,
-            "| {s} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            n.n,
-            f_pct(rate(x)),
-            f_pct(rate(n)),
-            n.wrong,
-            n.missed,
-            n.errors,
-            n.inferred,
-            f_small(med(&n.px_err)),
-            reasons(n)
-        );
+        let _ = writeln!(r, "| {s} | {} |", outcome_cells(n, x));
     }
     let _ = writeln!(r);
 
@@ -966,17 +972,9 @@ pub fn write(
         };
         let _ = writeln!(
             r,
-            "| {rr} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {rr} | {:.1} | {} |",
             rr * f64::from(scenes::WIDTH),
-            n.n,
-            f_pct(rate(x)),
-            f_pct(rate(n)),
-            n.wrong,
-            n.missed,
-            n.errors,
-            n.inferred,
-            f_small(med(&n.px_err)),
-            reasons(n)
+            outcome_cells(n, x)
         );
     }
     let _ = writeln!(r);
