@@ -19,7 +19,7 @@
 
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::ChromaTest;
-use crate::simd::{self, ChunkBits, Kernel, Thresholds};
+use crate::simd::{self, ChunkOut, Kernel, Thresholds};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
 
@@ -147,28 +147,40 @@ impl GamutCand {
         self.rows = 0;
     }
 
-    /// Appends the runs of one chunk of `n` pixels at `x0` whose passing pixels
-    /// are the set bits of `pass`.
+    /// Appends the runs of one chunk of `n` pixels (1 to 16) at `x0` whose passing
+    /// pixels are the set bits of `pass`; a run open at `x0` continues into it.
+    /// One step a run, from the masks of run starts and ends.
     fn push_bits(&mut self, x0: u32, n: u32, pass: u16) {
-        let mut i = 0u32;
-        while i < n {
-            let rest = u32::from(pass) >> i;
-            if rest & 1 == 1 {
-                // A run of ones from i.
-                let len = (!rest).trailing_zeros().min(n - i);
-                if self.open.is_none() {
-                    self.open = Some(x0 + i);
+        let p = u32::from(pass) & (u32::MAX >> (32 - n.clamp(1, 16)));
+        if p & 1 == 0 {
+            self.close(x0);
+        }
+        // A start: a passing pixel after a failing one (pixel 0 only when no run
+        // is open); an end: a passing pixel before a failing one, or the chunk's
+        // last pixel, where the run stays open for the next chunk.
+        let mut starts = p & !(p << 1);
+        if self.open.is_some() {
+            starts &= !1;
+        }
+        let mut ends = p & !(p >> 1);
+        while ends != 0 {
+            let e = ends.trailing_zeros();
+            ends &= ends - 1;
+            let start = match self.open.take() {
+                Some(s) => s,
+                None => {
+                    let s = starts.trailing_zeros();
+                    starts &= starts.wrapping_sub(1);
+                    x0 + s
                 }
-                i += len;
-                if i < n {
-                    self.close(x0 + i);
-                }
+            };
+            if e + 1 == n {
+                self.open = Some(start);
             } else {
-                self.close(x0 + i);
-                if rest == 0 {
-                    break;
-                }
-                i += rest.trailing_zeros();
+                self.runs.runs.push(Run {
+                    x0: start,
+                    x1: x0 + e + 1,
+                });
             }
         }
     }
@@ -191,22 +203,6 @@ impl GamutCand {
     }
 }
 
-/// A chunk with pixels that pass some gamut's hue and saturation test: its row,
-/// first pixel, which pixels pass which gamut, and the least and largest value
-/// among them, so that the value interval is applied without reading the chunk
-/// again unless it cuts the chunk.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Pending {
-    y: u32,
-    x0: u32,
-    /// Least and largest value of the passing pixels: when the value interval
-    /// holds both, the whole chunk passes without looking at its pixels again.
-    vmin: u8,
-    vmax: u8,
-    /// Bit i of `exact[g]`: pixel `x0 + i` passes gamut g's hue and saturation test.
-    exact: ChunkBits,
-}
-
 /// Interleaved value histograms a band keeps (summed at the end).
 const SUBS: usize = 8;
 
@@ -227,15 +223,33 @@ struct Prefilter<'t> {
 /// Rows in one block of the pass: the unit the threads share out.
 const BLOCK_ROWS: u32 = 8;
 
-/// What the pass notes in one block of rows.
+/// What the pass notes in one block of rows: for each row, every chunk's
+/// [`ChunkOut`] and a bit set for each chunk with a passing pixel, so that
+/// `resolve` visits those chunks alone.
 #[derive(Debug, Default)]
 struct BlockOut {
-    pending: Vec<Pending>,
+    /// Rows × chunks a row.
+    chunks: Vec<ChunkOut>,
+    /// Rows × words a row: bit c of a row's words is set when chunk c has a
+    /// passing pixel.
+    busy: Vec<u64>,
 }
 
 impl BlockOut {
-    fn clear(&mut self) {
-        self.pending.clear();
+    /// Sizes the block for `rows` rows of `chunks_per_row` chunks, within the room
+    /// `Classifier::reserve` made.
+    /// Every row's chunks and busy words are written by the pass, so a block that
+    /// keeps its size between frames is not cleared.
+    fn prepare(&mut self, rows: usize, chunks_per_row: usize) {
+        let (n, words) = (rows * chunks_per_row, rows * chunks_per_row.div_ceil(64));
+        if self.chunks.len() != n {
+            self.chunks.clear();
+            self.chunks.resize(n, ChunkOut::EMPTY);
+        }
+        if self.busy.len() != words {
+            self.busy.clear();
+            self.busy.resize(words, 0);
+        }
     }
 }
 
@@ -252,10 +266,8 @@ struct Band {
     first_byte: Vec<u8>,
     /// One YUV row converted to RGB8.
     yuv_row: Vec<u8>,
-    /// A vector kernel's output for one row: each pixel's value, each chunk's
-    /// exact bits.
+    /// A vector kernel's values for one row.
     vrow: Vec<u8>,
-    exact_row: Vec<ChunkBits>,
 }
 
 impl Default for Band {
@@ -267,7 +279,6 @@ impl Default for Band {
             first_byte: Vec::new(),
             yuv_row: Vec::new(),
             vrow: Vec::new(),
-            exact_row: Vec::new(),
         }
     }
 }
@@ -277,7 +288,7 @@ impl Band {
         self.sub = [[0; 256]; SUBS];
     }
 
-    /// Scans `rows × cols` into the histogram and `out`.
+    /// Scans `rows × cols` into the histogram and `out` (prepared for these rows).
     fn scan<const BPP: usize, const R: usize>(
         &mut self,
         frame: &Frame,
@@ -287,6 +298,8 @@ impl Band {
         out: &mut BlockOut,
     ) {
         let (c0, c1) = (cols.start as usize * BPP, cols.end as usize * BPP);
+        let cpr = (cols.end - cols.start).div_ceil(CHUNK as u32) as usize;
+        let wpr = cpr.div_ceil(64);
         let s_lo_256 = pre.s_lo_256;
         let [allow_r, allow_g, allow_b] = pre.allow;
         // The same thresholds by byte position within a pixel.
@@ -299,119 +312,127 @@ impl Band {
             },
         };
         let mut yuv_row = core::mem::take(&mut self.yuv_row);
-        for y in rows {
+        let rows_of_chunks = out.chunks.chunks_mut(cpr.max(1));
+        let rows_of_busy = out.busy.chunks_mut(wpr.max(1));
+        for ((y, chunks), busy) in rows.zip(rows_of_chunks).zip(rows_of_busy) {
             let full = frame.row_packed(y, &mut yuv_row);
             let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
-            if pre.kernel != Kernel::Portable
-                && self.scan_row_vector::<BPP, R>(row, y, cols.start, &thr, pre, out)
-            {
-                continue;
+            let vector = pre.kernel != Kernel::Portable
+                && self.scan_row_vector::<BPP, R>(row, &thr, pre, chunks);
+            if !vector {
+                self.scan_row_portable::<BPP, R>(row, &thr, pre, chunks);
             }
-            let n_bytes = row.len();
-            self.win_max.resize(n_bytes, 0);
-            self.flag.resize(n_bytes, 0);
-            // The last two positions are no pixel's first byte; the chunk maxima
-            // read them, so keep them 0.
-            for f in self.flag.iter_mut().rev().take(2) {
-                *f = 0;
-            }
-            if self.first_byte.len() != n_bytes {
-                self.first_byte.clear();
-                self.first_byte
-                    .extend((0..n_bytes).map(|i| if i % BPP == 0 { 0xFF } else { 0 }));
-            }
-            // Max and min over every window of 3 bytes: at a pixel's first byte the
-            // window is exactly its colour bytes (alpha is the 4th). Plain slices
-            // zipped so the loop vectorises at full byte width.
-            if n_bytes >= 3 {
-                let (a, b2, c2) = (&row[..n_bytes - 2], &row[1..n_bytes - 1], &row[2..]);
-                for ((((mx, f), (&x0, &x1)), &x2), &first) in self
-                    .win_max
-                    .iter_mut()
-                    .zip(self.flag.iter_mut())
-                    .zip(a.iter().zip(b2.iter()))
-                    .zip(c2.iter())
-                    .zip(self.first_byte.iter())
-                {
-                    let hi = x0.max(x1).max(x2);
-                    let lo = x0.min(x1).min(x2);
-                    *mx = hi;
-                    let d = u16::from(hi - lo);
-                    let pass = if d * 256 >= s_lo_256 * u16::from(hi) {
-                        0xFF
-                    } else {
-                        0
-                    };
-                    let (r, b) = if R == 0 { (x0, x2) } else { (x2, x0) };
-                    let sector = (if r == hi { allow_r } else { 0 })
-                        | (if x1 == hi { allow_g } else { 0 })
-                        | (if b == hi { allow_b } else { 0 });
-                    *f = hi.max(1) & pass & sector & first;
+            for (word, group) in busy.iter_mut().zip(chunks.chunks(64)) {
+                let mut bits = 0u64;
+                for (c, ch) in group.iter().enumerate() {
+                    bits |= u64::from(ch.union() != 0) << c;
                 }
+                *word = bits;
             }
-            let mut x0 = cols.start;
-            // Out of `self` while `note` writes to it.
-            let (win_max, flag) = (
-                core::mem::take(&mut self.win_max),
-                core::mem::take(&mut self.flag),
-            );
-            for (mxc, fc) in win_max.chunks(CHUNK * BPP).zip(flag.chunks(CHUNK * BPP)) {
-                let n = (mxc.len() / BPP) as u32;
-                // Histogram with four interleaved counters, so repeated values do not
-                // serialise on one counter.
-                let mut quads_v = mxc.chunks_exact(4 * BPP);
-                for qv in &mut quads_v {
-                    self.sub[0][usize::from(qv[0])] += 1;
-                    self.sub[1][usize::from(qv[BPP])] += 1;
-                    self.sub[2][usize::from(qv[2 * BPP])] += 1;
-                    self.sub[3][usize::from(qv[3 * BPP])] += 1;
-                }
-                for pv in quads_v.remainder().chunks(BPP) {
-                    self.sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
-                }
-                if max_byte(fc) > 0 {
-                    let mut mask = 0u16;
-                    for (i, px) in fc.chunks(BPP).enumerate().take(CHUNK) {
-                        if px.first().is_some_and(|&f| f != 0) {
-                            mask |= 1 << i;
-                        }
-                    }
-                    let at = (x0 - cols.start) as usize * BPP;
-                    let px = row.get(at..(at + CHUNK * BPP).min(n_bytes)).unwrap_or(&[]);
-                    note::<BPP, R>(px, y, x0, mask, pre.tests, out);
-                }
-                x0 += n;
-            }
-            self.win_max = win_max;
-            self.flag = flag;
         }
         self.yuv_row = yuv_row;
     }
 
-    /// One row by a vector kernel: the value histogram from the kernel's values and
-    /// the chunks from its prefilter bits, exactly as the portable loops note them.
-    /// `false` when the kernel declined the row.
+    /// One row by the portable loops: the value histogram, and each chunk's exact
+    /// bits and value range into `chunks`.
+    fn scan_row_portable<const BPP: usize, const R: usize>(
+        &mut self,
+        row: &[u8],
+        thr: &Thresholds,
+        pre: &Prefilter,
+        chunks: &mut [ChunkOut],
+    ) {
+        chunks.fill(ChunkOut::EMPTY);
+        let n_bytes = row.len();
+        let s_lo_256 = thr.s_lo_256;
+        let [allow_r, allow_g, allow_b] = pre.allow;
+        self.win_max.resize(n_bytes, 0);
+        self.flag.resize(n_bytes, 0);
+        // The last two positions are no pixel's first byte; the chunk maxima
+        // read them, so keep them 0.
+        for f in self.flag.iter_mut().rev().take(2) {
+            *f = 0;
+        }
+        if self.first_byte.len() != n_bytes {
+            self.first_byte.clear();
+            self.first_byte
+                .extend((0..n_bytes).map(|i| if i % BPP == 0 { 0xFF } else { 0 }));
+        }
+        // Max and min over every window of 3 bytes: at a pixel's first byte the
+        // window is exactly its colour bytes (alpha is the 4th). Plain slices
+        // zipped so the loop vectorises at full byte width.
+        if n_bytes >= 3 {
+            let (a, b2, c2) = (&row[..n_bytes - 2], &row[1..n_bytes - 1], &row[2..]);
+            for ((((mx, f), (&x0, &x1)), &x2), &first) in self
+                .win_max
+                .iter_mut()
+                .zip(self.flag.iter_mut())
+                .zip(a.iter().zip(b2.iter()))
+                .zip(c2.iter())
+                .zip(self.first_byte.iter())
+            {
+                let hi = x0.max(x1).max(x2);
+                let lo = x0.min(x1).min(x2);
+                *mx = hi;
+                let d = u16::from(hi - lo);
+                let pass = if d * 256 >= s_lo_256 * u16::from(hi) {
+                    0xFF
+                } else {
+                    0
+                };
+                let (r, b) = if R == 0 { (x0, x2) } else { (x2, x0) };
+                let sector = (if r == hi { allow_r } else { 0 })
+                    | (if x1 == hi { allow_g } else { 0 })
+                    | (if b == hi { allow_b } else { 0 });
+                *f = hi.max(1) & pass & sector & first;
+            }
+        }
+        for (c, ((mxc, fc), out)) in self
+            .win_max
+            .chunks(CHUNK * BPP)
+            .zip(self.flag.chunks(CHUNK * BPP))
+            .zip(chunks.iter_mut())
+            .enumerate()
+        {
+            // Histogram with four interleaved counters, so repeated values do not
+            // serialise on one counter.
+            let mut quads_v = mxc.chunks_exact(4 * BPP);
+            for qv in &mut quads_v {
+                self.sub[0][usize::from(qv[0])] += 1;
+                self.sub[1][usize::from(qv[BPP])] += 1;
+                self.sub[2][usize::from(qv[2 * BPP])] += 1;
+                self.sub[3][usize::from(qv[3 * BPP])] += 1;
+            }
+            for pv in quads_v.remainder().chunks(BPP) {
+                self.sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
+            }
+            if max_byte(fc) > 0 {
+                let mut mask = 0u16;
+                for (i, px) in fc.chunks(BPP).enumerate().take(CHUNK) {
+                    if px.first().is_some_and(|&f| f != 0) {
+                        mask |= 1 << i;
+                    }
+                }
+                let at = c * CHUNK * BPP;
+                let px = row.get(at..(at + CHUNK * BPP).min(n_bytes)).unwrap_or(&[]);
+                note::<BPP, R>(px, mask, pre.tests, out);
+            }
+        }
+    }
+
+    /// One row by a vector kernel: the value histogram from the kernel's values,
+    /// the chunks straight from the kernel. `false` when the kernel declined the
+    /// row.
     fn scan_row_vector<const BPP: usize, const R: usize>(
         &mut self,
         row: &[u8],
-        y: u32,
-        x_start: u32,
         thr: &Thresholds,
         pre: &Prefilter,
-        out: &mut BlockOut,
+        chunks: &mut [ChunkOut],
     ) -> bool {
-        let kernel = pre.kernel;
         let n = row.len() / BPP;
         self.vrow.resize(n, 0);
-        self.exact_row.resize(n.div_ceil(CHUNK), [0; MAX_GAMUTS]);
-        if !simd::classify_row::<BPP, R>(
-            kernel,
-            row,
-            thr,
-            pre.tests,
-            &mut self.vrow,
-            &mut self.exact_row,
-        ) {
+        if !simd::classify_row::<BPP, R>(pre.kernel, row, thr, pre.tests, &mut self.vrow, chunks) {
             return false;
         }
         // Eight interleaved counters: neighbouring pixels often share a value,
@@ -425,50 +446,20 @@ impl Band {
         for &v in groups.remainder() {
             self.sub[0][usize::from(v)] += 1;
         }
-        for (c, (exact, vs)) in self
-            .exact_row
-            .iter()
-            .zip(self.vrow.chunks(CHUNK))
-            .enumerate()
-        {
-            let union = exact.iter().fold(0u16, |a, &e| a | e);
-            if union == 0 {
-                continue;
-            }
-            // Least and largest value over the passing pixels, without branches.
-            let (mut vmin, mut vmax) = (u8::MAX, 0u8);
-            for (i, &v) in vs.iter().enumerate() {
-                let keep = 0u8.wrapping_sub((union >> i & 1) as u8);
-                vmin = vmin.min(v | !keep);
-                vmax = vmax.max(v & keep);
-            }
-            out.pending.push(Pending {
-                y,
-                x0: x_start + (c * CHUNK) as u32,
-                vmin,
-                vmax,
-                exact: *exact,
-            });
-        }
         true
     }
 }
 
 /// The portable path's exact stage: each gamut's hue and saturation test on the
-/// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache); notes
-/// the chunk when any pixel passes.
+/// pixels of `mask` in one chunk (`px`, its bytes, while they are in cache).
 #[inline]
 fn note<const BPP: usize, const R: usize>(
     px: &[u8],
-    y: u32,
-    x0: u32,
     mask: u16,
     tests: &[ChromaTest],
-    out: &mut BlockOut,
+    out: &mut ChunkOut,
 ) {
     let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
-    let mut exact = [0u16; MAX_GAMUTS];
-    let (mut vmin, mut vmax) = (u8::MAX, 0u8);
     let mut bits = mask;
     while bits != 0 {
         let i = bits.trailing_zeros();
@@ -477,22 +468,11 @@ fn note<const BPP: usize, const R: usize>(
             continue;
         };
         let (r, g, b) = (p[ri], p[1], p[bi]);
-        let pass = simd::exact_pixel(r, g, b, tests);
-        if pass != 0 {
-            simd::mark(&mut exact, pass, i as usize);
-            let v = r.max(g).max(b);
-            vmin = vmin.min(v);
-            vmax = vmax.max(v);
-        }
-    }
-    if exact.iter().any(|&e| e != 0) {
-        out.pending.push(Pending {
-            y,
-            x0,
-            vmin,
-            vmax,
-            exact,
-        });
+        out.mark(
+            simd::exact_pixel(r, g, b, tests),
+            i as usize,
+            r.max(g).max(b),
+        );
     }
 }
 
@@ -509,6 +489,10 @@ pub struct Classifier {
     /// One a block of rows; the first `n_blocks` hold the last pass's notes.
     blocks: Vec<Mutex<BlockOut>>,
     n_blocks: usize,
+    /// The last pass's window: first row and column, and chunks a row.
+    y_start: u32,
+    x_start: u32,
+    chunks_per_row: usize,
 }
 
 impl Classifier {
@@ -525,9 +509,11 @@ impl Classifier {
         let n_blocks = h.div_ceil(BLOCK_ROWS as usize);
         self.blocks.resize_with(n_blocks, Mutex::default);
         let rows = BLOCK_ROWS as usize;
+        let cpr = w.div_ceil(CHUNK);
         for block in &mut self.blocks {
             let out = block.get_mut().unwrap_or_else(PoisonError::into_inner);
-            out.pending.reserve(rows * w.div_ceil(CHUNK));
+            out.chunks.reserve(rows * cpr);
+            out.busy.reserve(rows * cpr.div_ceil(64));
         }
         for band in &mut self.bands {
             band.win_max.reserve(w * 4);
@@ -535,7 +521,6 @@ impl Classifier {
             band.first_byte.reserve(w * 4);
             band.yuv_row.reserve(w * 3);
             band.vrow.reserve(w);
-            band.exact_row.reserve(w.div_ceil(CHUNK));
         }
         self.cands
             .resize_with(gamuts.min(MAX_GAMUTS), GamutCand::default);
@@ -544,6 +529,29 @@ impl Classifier {
             c.runs.row_end.reserve(h);
             c.s.reserve(w * h);
         }
+    }
+
+    /// The last pass's chunks with a passing pixel, by row and first pixel, read
+    /// through the busy bits as `resolve` reads them (tests compare kernels).
+    #[cfg(test)]
+    fn noted(&self) -> Vec<(u32, u32, ChunkOut)> {
+        let cpr = self.chunks_per_row;
+        let mut out = Vec::new();
+        for (k, slot) in self.blocks.iter().take(self.n_blocks).enumerate() {
+            let block = slot.lock().unwrap();
+            for (r, chunks) in block.chunks.chunks(cpr.max(1)).enumerate() {
+                let busy = &block.busy[r * cpr.div_ceil(64)..][..cpr.div_ceil(64)];
+                for (c, ch) in chunks.iter().enumerate() {
+                    let flagged = busy[c / 64] >> (c % 64) & 1 == 1;
+                    assert_eq!(flagged, ch.union() != 0, "busy bit of chunk {c}");
+                    if flagged {
+                        let y = self.y_start + k as u32 * BLOCK_ROWS + r as u32;
+                        out.push((y, self.x_start + (c * CHUNK) as u32, *ch));
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// Uses `kernel` for the pass (tests compare kernels).
@@ -628,6 +636,10 @@ impl Classifier {
             self.blocks.resize_with(n_blocks, Mutex::default);
         }
         self.n_blocks = n_blocks;
+        self.y_start = rows.start;
+        self.x_start = cols.start;
+        let cpr = (cols.end - cols.start).div_ceil(CHUNK as u32) as usize;
+        self.chunks_per_row = cpr;
         let n_bands = threads.clamp(1, MAX_THREADS).min(n_blocks).max(1);
         if self.bands.len() < n_bands {
             // Only when `reserve` was not called for this thread count.
@@ -644,9 +656,9 @@ impl Classifier {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(slot) = blocks.get(k) else { break };
                 let mut out = slot.lock().unwrap_or_else(PoisonError::into_inner);
-                out.clear();
                 let y0 = (rows.start + k as u32 * BLOCK_ROWS).min(rows.end);
                 let y1 = (y0 + BLOCK_ROWS).min(rows.end);
+                out.prepare((y1 - y0) as usize, cpr);
                 let (c, o) = (cols.clone(), &mut *out);
                 match frame.format() {
                     PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
@@ -694,47 +706,62 @@ impl Classifier {
                 cand.end_rows_until(height, width);
                 continue;
             };
-            let mut next_x = 0u32;
-            let mut cur_row = u32::MAX;
+            let cpr = self.chunks_per_row;
+            let wpr = cpr.div_ceil(64);
             // Blocks hold consecutive rows in order.
-            for slot in self.blocks.iter_mut().take(self.n_blocks) {
+            for (k, slot) in self.blocks.iter_mut().take(self.n_blocks).enumerate() {
                 let block = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
-                for p in &block.pending {
-                    let exact = p.exact.get(g).copied().unwrap_or(0);
-                    if p.vmax < v_lo || exact == 0 {
+                let y0 = self.y_start + k as u32 * BLOCK_ROWS;
+                let rows = block
+                    .chunks
+                    .chunks(cpr.max(1))
+                    .zip(block.busy.chunks(wpr.max(1)));
+                for (r, (chunks, busy)) in rows.enumerate() {
+                    if busy.iter().all(|&w| w == 0) {
                         continue;
                     }
-                    if p.y != cur_row {
-                        // A run open at the last chunk's end stops there.
-                        cand.close(next_x);
-                        cand.end_rows_until(p.y, width);
-                        cur_row = p.y;
-                        next_x = 0;
-                    }
-                    if p.x0 != next_x {
-                        cand.close(next_x);
-                    }
-                    let n = CHUNK.min(width.saturating_sub(p.x0) as usize) as u32;
-                    let pass = if p.vmin >= v_lo && p.vmax <= v_hi {
-                        // Every passing pixel is within the value interval.
-                        exact
-                    } else {
-                        // The interval cuts this chunk: read its values again.
-                        let mut rgb = [[0u8; 3]; CHUNK];
-                        frame.rgb_span(p.y, p.x0, &mut rgb);
-                        let mut pass = 0u16;
-                        for (i, c) in rgb.iter().enumerate() {
-                            let v = c[0].max(c[1]).max(c[2]);
-                            let inside = exact >> i & 1 == 1 && v >= v_lo && v <= v_hi;
-                            pass |= u16::from(inside) << i;
+                    let y = y0 + r as u32;
+                    cand.end_rows_until(y, width);
+                    let mut next_x = u32::MAX;
+                    for (wi, &word) in busy.iter().enumerate() {
+                        let mut bits = word;
+                        while bits != 0 {
+                            let c = wi * 64 + bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            let Some(ch) = chunks.get(c) else { break };
+                            let exact = ch.exact.get(g).copied().unwrap_or(0);
+                            if ch.vmax < v_lo || exact == 0 {
+                                continue;
+                            }
+                            let x0 = self.x_start + (c * CHUNK) as u32;
+                            if x0 != next_x {
+                                // Not adjacent: a run open at the last chunk's end
+                                // stops there.
+                                cand.close(next_x);
+                            }
+                            let n = CHUNK.min(width.saturating_sub(x0) as usize) as u32;
+                            let pass = if ch.vmin >= v_lo && ch.vmax <= v_hi {
+                                // Every passing pixel is within the value interval.
+                                exact
+                            } else {
+                                // The interval cuts this chunk: read its values again.
+                                let mut rgb = [[0u8; 3]; CHUNK];
+                                frame.rgb_span(y, x0, &mut rgb);
+                                let mut pass = 0u16;
+                                for (i, c) in rgb.iter().enumerate() {
+                                    let v = c[0].max(c[1]).max(c[2]);
+                                    let inside = exact >> i & 1 == 1 && v >= v_lo && v <= v_hi;
+                                    pass |= u16::from(inside) << i;
+                                }
+                                pass
+                            };
+                            cand.push_bits(x0, n, pass);
+                            next_x = x0 + n;
                         }
-                        pass
-                    };
-                    cand.push_bits(p.x0, n, pass);
-                    next_x = p.x0 + n;
+                    }
+                    cand.close(next_x);
                 }
             }
-            cand.close(next_x);
             cand.end_rows_until(height, width);
         }
     }
@@ -988,16 +1015,7 @@ mod tests {
                         cl.set_kernel(kernel);
                         let mut hist = [0u32; 256];
                         cl.scan_window(f, &tests, 1, rows.clone(), cols.clone(), &mut hist);
-                        let pending: Vec<_> = cl
-                            .blocks
-                            .iter()
-                            .take(cl.n_blocks)
-                            .map(|m| m.lock().unwrap())
-                            .collect::<Vec<_>>()
-                            .iter()
-                            .flat_map(|b| b.pending.clone())
-                            .collect();
-                        got.push((hist, pending));
+                        got.push((hist, cl.noted()));
                     }
                     for g in &got[1..] {
                         assert_eq!(g, &got[0], "{:?} {rows:?} {cols:?}", f.format());

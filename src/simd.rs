@@ -36,6 +36,44 @@ pub(crate) const MAX_GAMUTS: usize = 4;
 /// Per chunk and gamut: bit j set when pixel j of the chunk passes that gamut.
 pub(crate) type ChunkBits = [u16; MAX_GAMUTS];
 
+/// What the pass keeps of one chunk: which pixels pass each gamut's hue and
+/// saturation test, and the least and largest value among the pixels that pass
+/// any of them (255 and 0 when none does), so that the value interval, known only
+/// once the histogram is complete, is applied without reading the chunk again
+/// unless it cuts the chunk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct ChunkOut {
+    pub exact: ChunkBits,
+    pub vmin: u8,
+    pub vmax: u8,
+}
+
+impl ChunkOut {
+    /// No pixel passes.
+    pub(crate) const EMPTY: Self = Self {
+        exact: [0; MAX_GAMUTS],
+        vmin: u8::MAX,
+        vmax: 0,
+    };
+
+    /// Notes that pixel `lane`, of value `v`, passes the gamuts whose bits are set
+    /// in `gamut_bits` (as [`exact_pixel`] gives them; nothing when 0).
+    #[inline(always)]
+    pub(crate) fn mark(&mut self, gamut_bits: u8, lane: usize, v: u8) {
+        if gamut_bits != 0 {
+            mark(&mut self.exact, gamut_bits, lane);
+            self.vmin = self.vmin.min(v);
+            self.vmax = self.vmax.max(v);
+        }
+    }
+
+    /// The pixels that pass some gamut.
+    #[inline(always)]
+    pub(crate) fn union(&self) -> u16 {
+        self.exact.iter().fold(0, |a, &e| a | e)
+    }
+}
+
 /// The prefilter's thresholds, as the pass applies them to the colour bytes of a
 /// pixel in memory order (`x0, x1, x2`).
 #[derive(Debug, Clone, Copy)]
@@ -138,16 +176,16 @@ pub(crate) fn exact_pixel(r: u8, g: u8, b: u8, tests: &[ChromaTest]) -> u8 {
 /// Classifies the packed row `row` of `BPP`-byte pixels (`BPP` is 3 or 4, colour in
 /// the first three bytes, red at byte `R`, 0 or 2) with a vector kernel: `v[i]`
 /// gets pixel i's value; `exact[c]` the pixels of chunk c that pass the prefilter
-/// and each of `tests` (at most [`MAX_GAMUTS`]). `v` must hold one byte a pixel and
-/// `exact` one entry per started chunk. Returns `false`, touching nothing, for
-/// [`Kernel::Portable`] or a size mismatch.
+/// and each of `tests` (at most [`MAX_GAMUTS`]), with their value range. `v` must
+/// hold one byte a pixel and `exact` one entry per started chunk. Returns `false`,
+/// touching nothing, for [`Kernel::Portable`] or a size mismatch.
 pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     kernel: Kernel,
     row: &[u8],
     t: &Thresholds,
     tests: &[ChromaTest],
     v: &mut [u8],
-    exact: &mut [ChunkBits],
+    exact: &mut [ChunkOut],
 ) -> bool {
     let n = row.len() / BPP;
     if !(BPP == 3 || BPP == 4)
@@ -176,7 +214,7 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     };
     // The pixels after the last whole block, one at a time.
     for c in exact.iter_mut().skip(done / CHUNK) {
-        *c = [0; MAX_GAMUTS];
+        *c = ChunkOut::EMPTY;
     }
     let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
     for (i, (px, vo)) in row
@@ -190,7 +228,7 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
         if pass {
             let bits = exact_pixel(px[ri], px[1], px[bi], tests);
             if let Some(c) = exact.get_mut(i / CHUNK) {
-                mark(c, bits, i % CHUNK);
+                c.mark(bits, i % CHUNK, hi);
             }
         }
     }
@@ -287,7 +325,7 @@ const fn gather(bpp: usize, c: usize, s: usize) -> [u8; 16] {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{exact_params, gather, ChunkBits, ExactParams, Thresholds, CHUNK, K60};
+    use super::{exact_params, gather, ChunkOut, ExactParams, Thresholds, CHUNK, K60};
     use crate::gamut::ChromaTest;
     use core::arch::x86_64::*;
 
@@ -396,6 +434,58 @@ mod avx2 {
         _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi32(-1))
     }
 
+    /// Least and largest of the values `v` whose bit is set in `mask` (bit i: byte
+    /// i), for bytes 0..16 and 16..32 apart: `[min_lo, min_hi, max_lo, max_hi]`,
+    /// with 255 and 0 for a half without set bits.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn value_range(v: __m256i, mask: u32) -> [u8; 4] {
+        // Byte i of the mask register: byte i / 8 of `mask`, then bit i % 8 alone.
+        const SPREAD: [u8; 32] = {
+            let mut t = [0u8; 32];
+            let mut i = 0;
+            while i < 32 {
+                t[i] = (i / 8) as u8;
+                i += 1;
+            }
+            t
+        };
+        const BIT: [u8; 32] = {
+            let mut t = [0u8; 32];
+            let mut i = 0;
+            while i < 32 {
+                t[i] = 1 << (i % 8);
+                i += 1;
+            }
+            t
+        };
+        let bit = pair(load16(&BIT, 0), load16(&BIT, 16));
+        let spread = pair(load16(&SPREAD, 0), load16(&SPREAD, 16));
+        // The shuffle picks within each 128-bit half; both halves hold all four
+        // bytes of `mask`, so indices 2 and 3 in the high half reach them.
+        let m = _mm256_shuffle_epi8(_mm256_set1_epi32(mask as i32), spread);
+        let sel = _mm256_cmpeq_epi8(_mm256_and_si256(m, bit), bit);
+        let mut lo = _mm256_or_si256(v, _mm256_xor_si256(sel, _mm256_set1_epi8(-1)));
+        let mut hi = _mm256_and_si256(v, sel);
+        // Halving folds within each half: byte 0 and byte 16 end up holding the
+        // fold of their half (bytes shifted in from outside are never folded into
+        // byte 0 or 16).
+        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<8>(lo));
+        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<8>(hi));
+        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<4>(lo));
+        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<4>(hi));
+        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<2>(lo));
+        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<2>(hi));
+        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<1>(lo));
+        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<1>(hi));
+        [
+            _mm256_extract_epi8::<0>(lo) as u8,
+            _mm256_extract_epi8::<16>(lo) as u8,
+            _mm256_extract_epi8::<0>(hi) as u8,
+            _mm256_extract_epi8::<16>(hi) as u8,
+        ]
+    }
+
     /// Whole 32-pixel blocks of `row`; returns the pixels done. Callers must know
     /// that the CPU has AVX2.
     #[target_feature(enable = "avx2")]
@@ -404,7 +494,7 @@ mod avx2 {
         t: &Thresholds,
         tests: &[ChromaTest],
         v: &mut [u8],
-        exact: &mut [ChunkBits],
+        exact: &mut [ChunkOut],
     ) -> usize {
         const BLOCK: usize = 2 * CHUNK;
         // Shuffle tables for this pixel size: [channel][source register].
@@ -476,28 +566,34 @@ mod avx2 {
             // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
             unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
             let mut bits = [0u32; super::MAX_GAMUTS];
+            let (mut lo_half, mut hi_half) = (ChunkOut::EMPTY, ChunkOut::EMPTY);
             if flagged != 0 {
-                // The exact stage, in groups of eight 32-bit lanes, for the groups
-                // with a flagged pixel only (clutter flags one or two of four).
+                // The exact stage, in all four groups of eight 32-bit lanes: on
+                // clutter whether a group holds a flagged pixel is a coin toss, and
+                // skipping groups cost more in mispredicted branches than it saved.
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
                 for j in 0..4 {
-                    if (flagged >> (8 * j)) & 0xFF == 0 {
-                        continue;
-                    }
                     let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
                     for (bg, p) in bits.iter_mut().zip(params) {
                         let m = _mm256_movemask_ps(_mm256_castsi256_ps(exact8(r, g, b, p)));
                         *bg |= (m as u32 & 0xFF) << (8 * j);
                     }
                 }
+                let mut union = 0u32;
                 for bg in &mut bits {
                     *bg &= flagged;
+                    union |= *bg;
                 }
+                let [vmin_lo, vmin_hi, vmax_lo, vmax_hi] = value_range(hi, union);
+                for (g, &bg) in bits.iter().enumerate() {
+                    lo_half.exact[g] = bg as u16;
+                    hi_half.exact[g] = (bg >> 16) as u16;
+                }
+                (lo_half.vmin, lo_half.vmax) = (vmin_lo, vmax_lo);
+                (hi_half.vmin, hi_half.vmax) = (vmin_hi, vmax_hi);
             }
-            for (g, &bg) in bits.iter().enumerate() {
-                eo[0][g] = bg as u16;
-                eo[1][g] = (bg >> 16) as u16;
-            }
+            eo[0] = lo_half;
+            eo[1] = hi_half;
             done += BLOCK;
         }
         done
@@ -506,7 +602,7 @@ mod avx2 {
 
 #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
 mod neon {
-    use super::{exact_params, ChunkBits, ExactParams, Thresholds, CHUNK, K60};
+    use super::{exact_params, ChunkOut, ExactParams, Thresholds, CHUNK, K60};
     use crate::gamut::ChromaTest;
     use core::arch::aarch64::*;
 
@@ -578,7 +674,7 @@ mod neon {
         t: &Thresholds,
         tests: &[ChromaTest],
         v: &mut [u8],
-        exact: &mut [ChunkBits],
+        exact: &mut [ChunkOut],
     ) -> usize {
         let params = exact_params(tests);
         let params = params.get(..tests.len()).unwrap_or(&[]);
@@ -630,7 +726,7 @@ mod neon {
                 u16::from(vaddv_u8(vget_low_u8(fb))) | (u16::from(vaddv_u8(vget_high_u8(fb))) << 8);
             // SAFETY: `vo` is exactly 16 writable bytes.
             unsafe { vst1q_u8(vo.as_mut_ptr(), hi) };
-            *eo = [0; super::MAX_GAMUTS];
+            *eo = ChunkOut::EMPTY;
             if flagged != 0 {
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
                 for j in 0..4 {
@@ -638,13 +734,22 @@ mod neon {
                         continue;
                     }
                     let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
-                    for (e, p) in eo.iter_mut().zip(params) {
+                    for (e, p) in eo.exact.iter_mut().zip(params) {
                         let m = vaddvq_u32(vandq_u32(exact4(r, g, b, p), lane_bits)) as u16;
                         *e |= m << (4 * j);
                     }
                 }
-                for e in eo.iter_mut() {
+                for e in eo.exact.iter_mut() {
                     *e &= flagged;
+                }
+                let union = eo.union();
+                if union != 0 {
+                    // The value range of the passing pixels: their lanes by the
+                    // same bit weights the flags were summed with.
+                    let bytes = vcombine_u8(vdup_n_u8(union as u8), vdup_n_u8((union >> 8) as u8));
+                    let sel = vtstq_u8(bytes, weights);
+                    eo.vmin = vminvq_u8(vorrq_u8(hi, vmvnq_u8(sel)));
+                    eo.vmax = vmaxvq_u8(vandq_u8(hi, sel));
                 }
             }
             done += CHUNK;
@@ -670,7 +775,7 @@ mod tests {
             .collect()
     }
 
-    type Out = (Vec<u8>, Vec<ChunkBits>);
+    type Out = (Vec<u8>, Vec<ChunkOut>);
 
     /// The scalar reference of a whole row: values and exact bits.
     fn reference<const BPP: usize, const R: usize>(
@@ -681,14 +786,19 @@ mod tests {
         let n = row.len() / BPP;
         let (ri, bi) = if R == 0 { (0, 2) } else { (2, 0) };
         let mut v = vec![0; n];
-        let mut e = vec![[0u16; MAX_GAMUTS]; n.div_ceil(CHUNK)];
+        let mut e = vec![ChunkOut::EMPTY; n.div_ceil(CHUNK)];
         for (i, px) in row.chunks_exact(BPP).enumerate() {
             let (hi, pass) = pixel(px[0], px[1], px[2], t);
             v[i] = hi;
             if pass {
                 let bits = exact_pixel(px[ri], px[1], px[bi], tests);
-                for (g, eg) in e[i / CHUNK].iter_mut().enumerate() {
+                let c = &mut e[i / CHUNK];
+                for (g, eg) in c.exact.iter_mut().enumerate() {
                     *eg |= u16::from(bits >> g & 1) << (i % CHUNK);
+                }
+                if bits != 0 {
+                    c.vmin = c.vmin.min(hi);
+                    c.vmax = c.vmax.max(hi);
                 }
             }
         }
@@ -703,7 +813,12 @@ mod tests {
     ) -> Out {
         let n = row.len() / BPP;
         let mut v = vec![0xAA; n];
-        let mut e = vec![[0xAAAA; MAX_GAMUTS]; n.div_ceil(CHUNK)];
+        let junk = ChunkOut {
+            exact: [0xAAAA; MAX_GAMUTS],
+            vmin: 0x55,
+            vmax: 0xAA,
+        };
+        let mut e = vec![junk; n.div_ceil(CHUNK)];
         assert!(classify_row::<BPP, R>(
             kernel, row, t, tests, &mut v, &mut e
         ));
@@ -820,7 +935,7 @@ mod tests {
             allow: [0xFF; 3],
         };
         let row = [0u8; 48];
-        let mut e = [[0u16; MAX_GAMUTS]; 1];
+        let mut e = [ChunkOut::EMPTY; 1];
         assert!(!classify_row::<3, 0>(
             Kernel::Portable,
             &row,
