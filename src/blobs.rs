@@ -9,7 +9,7 @@
     allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
 )]
 
-use crate::classify::Runs;
+use crate::classify::{Run, Runs};
 
 /// One connected region of in-gamut pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,7 +30,7 @@ pub struct Blob {
 
 /// Integer moments of one component, summed exactly.
 #[derive(Debug, Clone, Copy)]
-struct Moments {
+pub(crate) struct Moments {
     area: u64,
     sum_x: u64,
     sum_y: u64,
@@ -38,6 +38,67 @@ struct Moments {
     sum_yy: u64,
     sum_xy: u64,
     bbox: [u32; 4],
+}
+
+impl Moments {
+    const ZERO: Self = Self {
+        area: 0,
+        sum_x: 0,
+        sum_y: 0,
+        sum_xx: 0,
+        sum_yy: 0,
+        sum_xy: 0,
+        bbox: [u32::MAX, u32::MAX, 0, 0],
+    };
+
+    /// Adds run `[x0, x1)` of row `y`.
+    #[inline(always)]
+    fn add_run(&mut self, run: Run, y: u32) {
+        let len = u64::from(run.x1 - run.x0);
+        // Σx over [x0, x1) = len·(x0 + x1 − 1)/2, exact in integers.
+        let sx = len * (u64::from(run.x0) + u64::from(run.x1) - 1) / 2;
+        let yy = u64::from(y);
+        self.area += len;
+        self.sum_x += sx;
+        self.sum_y += len * yy;
+        self.sum_xx += sum_squares_below(u64::from(run.x1)) - sum_squares_below(u64::from(run.x0));
+        self.sum_yy += len * yy * yy;
+        self.sum_xy += sx * yy;
+        self.bbox[0] = self.bbox[0].min(run.x0);
+        self.bbox[1] = self.bbox[1].min(y);
+        self.bbox[2] = self.bbox[2].max(run.x1 - 1);
+        self.bbox[3] = self.bbox[3].max(y);
+    }
+
+    /// Adds another component's moments (two parts found to touch).
+    fn merge(&mut self, o: &Self) {
+        self.area += o.area;
+        self.sum_x += o.sum_x;
+        self.sum_y += o.sum_y;
+        self.sum_xx += o.sum_xx;
+        self.sum_yy += o.sum_yy;
+        self.sum_xy += o.sum_xy;
+        self.bbox[0] = self.bbox[0].min(o.bbox[0]);
+        self.bbox[1] = self.bbox[1].min(o.bbox[1]);
+        self.bbox[2] = self.bbox[2].max(o.bbox[2]);
+        self.bbox[3] = self.bbox[3].max(o.bbox[3]);
+    }
+
+    fn blob(&self, gamut: u8) -> Blob {
+        let a = self.area as f64;
+        let (cx, cy) = (self.sum_x as f64 / a, self.sum_y as f64 / a);
+        Blob {
+            area: u32::try_from(self.area).unwrap_or(u32::MAX),
+            bbox: self.bbox,
+            centroid: [cx, cy],
+            spread: [
+                self.sum_xx as f64 / a - cx * cx,
+                self.sum_yy as f64 / a - cy * cy,
+                self.sum_xy as f64 / a - cx * cy,
+            ],
+            gamut,
+        }
+    }
 }
 
 /// `Σ_{x < n} x²`, exact (n below 2^15).
@@ -86,10 +147,121 @@ impl Labeller {
         self.moments.reserve(blobs.saturating_add(1));
     }
 
-    /// Labels `runs` into `blobs` (cleared first). Returns the number of components
-    /// found; when it exceeds `max_blobs`, `blobs` is left empty so no caller can
-    /// mistake a truncated list for the whole.
+    /// Labels `runs` into `blobs` (appended to). Returns the number of components
+    /// found; when `blobs` would then hold more than `max_blobs`, nothing is added,
+    /// so no caller can mistake a truncated list for the whole.
     pub(crate) fn label(
+        &mut self,
+        runs: &Runs,
+        height: u32,
+        max_blobs: usize,
+        gamut: u8,
+        blobs: &mut Vec<Blob>,
+    ) -> usize {
+        match self.label_one_pass(runs, height, max_blobs, gamut, blobs) {
+            Some(count) => count,
+            None => self.label_by_runs(runs, height, max_blobs, gamut, blobs),
+        }
+    }
+
+    /// One sweep over the runs: each run takes the component of the previous
+    /// row's runs it touches (merging them when it touches several) or starts a
+    /// new one, and adds its moments to it at once. Components are numbered as
+    /// they start, so the smallest number of a merged component is that of its
+    /// first run in raster order, and blobs come out in the order
+    /// [`Labeller::label_by_runs`] gives. `None`, with `blobs` untouched, when
+    /// more components start than the moments reserved room for (frames with
+    /// more blobs than the limit, mostly): the run-wise labelling then decides.
+    fn label_one_pass(
+        &mut self,
+        runs: &Runs,
+        height: u32,
+        max_blobs: usize,
+        gamut: u8,
+        blobs: &mut Vec<Blob>,
+    ) -> Option<usize> {
+        let n = runs.runs.len();
+        // Room reserved by `reserve`, so that this path never allocates.
+        let cap = self.moments.capacity().min(self.parent.capacity());
+        if self.blob_of.capacity() < n {
+            return None;
+        }
+        self.parent.clear();
+        self.moments.clear();
+        // blob_of[run]: the component the run joined (maybe merged away since).
+        self.blob_of.clear();
+        let mut merges = 0usize;
+        let mut prev_base = 0usize;
+        let mut prev: &[Run] = &[];
+        for y in 0..height as usize {
+            let cur = runs.row(y);
+            let cur_base = prev_base + prev.len();
+            let mut i = 0usize;
+            for b in cur {
+                // Previous-row runs ending left of b (not even diagonally
+                // touching) cannot touch later runs of this row either.
+                while prev.get(i).is_some_and(|a| a.x1 < b.x0) {
+                    i += 1;
+                }
+                let mut id = u32::MAX;
+                let mut k = i;
+                while let Some(a) = prev.get(k) {
+                    if a.x0 > b.x1 {
+                        break;
+                    }
+                    let c = self.blob_of.get(prev_base + k).copied().unwrap_or(0);
+                    let r = find(&mut self.parent, c);
+                    if id == u32::MAX {
+                        id = r;
+                    } else if r != id {
+                        // Two components meet: the later-started one joins the
+                        // earlier, moments and all.
+                        let (keep, gone) = (id.min(r), id.max(r));
+                        if let Some(p) = self.parent.get_mut(gone as usize) {
+                            *p = keep;
+                        }
+                        let m = self.moments.get(gone as usize).copied();
+                        if let (Some(m), Some(dst)) = (m, self.moments.get_mut(keep as usize)) {
+                            dst.merge(&m);
+                        }
+                        merges += 1;
+                        id = keep;
+                    }
+                    k += 1;
+                }
+                if id == u32::MAX {
+                    if self.moments.len() >= cap {
+                        return None;
+                    }
+                    id = self.moments.len() as u32;
+                    self.moments.push(Moments::ZERO);
+                    self.parent.push(id);
+                }
+                self.blob_of.push(id);
+                if let Some(m) = self.moments.get_mut(id as usize) {
+                    m.add_run(*b, y as u32);
+                }
+            }
+            prev_base = cur_base;
+            prev = cur;
+        }
+        let count = self.moments.len() - merges;
+        if blobs.len().saturating_add(count) > max_blobs {
+            return Some(count);
+        }
+        blobs.extend(
+            self.moments
+                .iter()
+                .zip(self.parent.iter().enumerate())
+                .filter(|(_, (i, &p))| p as usize == *i)
+                .map(|(m, _)| m.blob(gamut)),
+        );
+        Some(count)
+    }
+
+    /// Union-find over the runs themselves, then moments in a second sweep: the
+    /// labelling for any number of components (memory bounded by `max_blobs`).
+    fn label_by_runs(
         &mut self,
         runs: &Runs,
         height: u32,
@@ -172,15 +344,7 @@ impl Labeller {
                             continue;
                         }
                         let b = self.moments.len();
-                        self.moments.push(Moments {
-                            area: 0,
-                            sum_x: 0,
-                            sum_y: 0,
-                            sum_xx: 0,
-                            sum_yy: 0,
-                            sum_xy: 0,
-                            bbox: [u32::MAX, u32::MAX, 0, 0],
-                        });
+                        self.moments.push(Moments::ZERO);
                         if let Some(s) = self.blob_of.get_mut(root) {
                             *s = b as u32;
                         }
@@ -191,21 +355,7 @@ impl Labeller {
                     *s = blob as u32;
                 }
                 if let Some(m) = self.moments.get_mut(blob) {
-                    let len = u64::from(run.x1 - run.x0);
-                    // Σx over [x0, x1) = len·(x0 + x1 − 1)/2, exact in integers.
-                    let sx = len * (u64::from(run.x0) + u64::from(run.x1) - 1) / 2;
-                    let yy = y as u64;
-                    m.area += len;
-                    m.sum_x += sx;
-                    m.sum_y += len * yy;
-                    m.sum_xx +=
-                        sum_squares_below(u64::from(run.x1)) - sum_squares_below(u64::from(run.x0));
-                    m.sum_yy += len * yy * yy;
-                    m.sum_xy += sx * yy;
-                    m.bbox[0] = m.bbox[0].min(run.x0);
-                    m.bbox[1] = m.bbox[1].min(y as u32);
-                    m.bbox[2] = m.bbox[2].max(run.x1 - 1);
-                    m.bbox[3] = m.bbox[3].max(y as u32);
+                    m.add_run(*run, y as u32);
                 }
             }
             base += row.len();
@@ -213,21 +363,7 @@ impl Labeller {
         if blobs.len().saturating_add(count) > max_blobs {
             return count;
         }
-        blobs.extend(self.moments.iter().map(|m| {
-            let a = m.area as f64;
-            let (cx, cy) = (m.sum_x as f64 / a, m.sum_y as f64 / a);
-            Blob {
-                area: u32::try_from(m.area).unwrap_or(u32::MAX),
-                bbox: m.bbox,
-                centroid: [cx, cy],
-                spread: [
-                    m.sum_xx as f64 / a - cx * cx,
-                    m.sum_yy as f64 / a - cy * cy,
-                    m.sum_xy as f64 / a - cx * cy,
-                ],
-                gamut,
-            }
-        }));
+        blobs.extend(self.moments.iter().map(|m| m.blob(gamut)));
         count
     }
 }
@@ -296,9 +432,36 @@ mod tests {
     fn too_many_blobs_leaves_list_empty() {
         let rows = ["#.#.#.#", ".......", "#.#.#.#"];
         let runs = runs_of(&rows);
+        for room in [0, 5, 100] {
+            let mut l = Labeller::default();
+            l.reserve(runs.len(), room);
+            let mut blobs = Vec::new();
+            assert_eq!(l.label(&runs, 3, 5, 0, &mut blobs), 8, "room {room}");
+            assert!(blobs.is_empty());
+        }
+    }
+
+    /// Components that start apart and meet further down (a comb, a U, a W) merge
+    /// in the one-pass labelling with their moments.
+    #[test]
+    fn one_pass_merges_components_that_meet_later() {
+        let rows = [
+            "#.#.#...#.#",
+            "#.#.#...#.#",
+            "#####....#.",
+            "....#...#..",
+            "....######.",
+        ];
+        let runs = runs_of(&rows);
+        let mut reference = Vec::new();
+        let n = Labeller::default().label(&runs, 5, 100, 0, &mut reference);
+        let mut l = Labeller::default();
+        l.reserve(runs.len(), 100);
         let mut blobs = Vec::new();
-        assert_eq!(Labeller::default().label(&runs, 3, 5, 0, &mut blobs), 8);
-        assert!(blobs.is_empty());
+        assert_eq!(l.label_one_pass(&runs, 5, 100, 0, &mut blobs), Some(n));
+        assert_eq!(n, 1);
+        assert_eq!(blobs, reference);
+        assert_eq!(blobs[0].area, 24);
     }
 
     /// On random masks the components equal an 8-connected flood fill's: count,
@@ -325,7 +488,31 @@ mod tests {
             let refs: Vec<&str> = rows.iter().map(String::as_str).collect();
             let runs = runs_of(&refs);
             let mut blobs = Vec::new();
+            // Without reserved room the run-wise labelling runs; with it, the
+            // one-pass labelling; with room for too few components, the one-pass
+            // labelling gives up midway. All three give the same blobs, in the
+            // same order, bit for bit.
             let n = Labeller::default().label(&runs, h as u32, 100_000, 0, &mut blobs);
+            for blob_room in [100_000, 3] {
+                let mut l = Labeller::default();
+                l.reserve(runs.len(), blob_room);
+                let mut again = Vec::new();
+                assert_eq!(l.label(&runs, h as u32, 100_000, 0, &mut again), n);
+                assert_eq!(again, blobs, "density {density}, room {blob_room}");
+                // (On a fresh labeller: the run-wise labelling may grow the room.)
+                let mut fresh = Labeller::default();
+                fresh.reserve(runs.len(), blob_room);
+                let one_pass = fresh.label_one_pass(&runs, h as u32, 100_000, 0, &mut Vec::new());
+                // Components may start apart and merge, so room for fewer starts
+                // than components is certain to give up, room for more may not.
+                match one_pass {
+                    Some(count) => assert_eq!(count, n),
+                    None => assert!(blob_room < 100_000, "gave up with room to spare"),
+                }
+                if blob_room < n {
+                    assert_eq!(one_pass, None, "density {density}");
+                }
+            }
             // Flood fill reference, components in raster order of first pixel.
             let mut seen = vec![false; w * h];
             let mut want = Vec::new();
