@@ -132,7 +132,6 @@ struct GamutCand {
     /// empty until [`Classifier::finish`] first needs it.
     s: Vec<u8>,
     s_ready: bool,
-    open: Option<u32>,
     /// Rows completed so far.
     rows: u32,
 }
@@ -143,59 +142,12 @@ impl GamutCand {
         self.runs.row_end.clear();
         self.s.clear();
         self.s_ready = false;
-        self.open = None;
         self.rows = 0;
     }
 
-    /// Appends the runs of one chunk of `n` pixels (1 to 16) at `x0` whose passing
-    /// pixels are the set bits of `pass`; a run open at `x0` continues into it.
-    /// One step a run, from the masks of run starts and ends.
-    fn push_bits(&mut self, x0: u32, n: u32, pass: u16) {
-        let p = u32::from(pass) & (u32::MAX >> (32 - n.clamp(1, 16)));
-        if p & 1 == 0 {
-            self.close(x0);
-        }
-        // A start: a passing pixel after a failing one (pixel 0 only when no run
-        // is open); an end: a passing pixel before a failing one, or the chunk's
-        // last pixel, where the run stays open for the next chunk.
-        let mut starts = p & !(p << 1);
-        if self.open.is_some() {
-            starts &= !1;
-        }
-        let mut ends = p & !(p >> 1);
-        while ends != 0 {
-            let e = ends.trailing_zeros();
-            ends &= ends - 1;
-            let start = match self.open.take() {
-                Some(s) => s,
-                None => {
-                    let s = starts.trailing_zeros();
-                    starts &= starts.wrapping_sub(1);
-                    x0 + s
-                }
-            };
-            if e + 1 == n {
-                self.open = Some(start);
-            } else {
-                self.runs.runs.push(Run {
-                    x0: start,
-                    x1: x0 + e + 1,
-                });
-            }
-        }
-    }
-
-    /// Closes an open run at `x` (a gap between chunks, or the row end).
-    fn close(&mut self, x: u32) {
-        if let Some(start) = self.open.take() {
-            self.runs.runs.push(Run { x0: start, x1: x });
-        }
-    }
-
-    /// Completes every row before `y`.
-    fn end_rows_until(&mut self, y: u32, width: u32) {
+    /// Completes every row before `y` (no run is open between rows).
+    fn end_rows_until(&mut self, y: u32) {
         while self.rows < y {
-            self.close(width);
             // At most width/2 + 1 runs a row and 2^14 rows: the count fits in u32.
             self.runs.row_end.push(self.runs.runs.len() as u32);
             self.rows += 1;
@@ -493,6 +445,41 @@ pub struct Classifier {
     y_start: u32,
     x_start: u32,
     chunks_per_row: usize,
+    /// `resolve`'s row scratch: one row's passing pixels as bits, and its runs'
+    /// first pixels and ends, with room for [`FLATTEN_SPARE`] more.
+    row_bits: Vec<u64>,
+    starts: Vec<u32>,
+    ends: Vec<u32>,
+}
+
+/// Entries past the count that [`flatten`] may write.
+const FLATTEN_SPARE: usize = 8;
+
+/// Appends `base + i` for each set bit i of `mask` to `out` at `*n`, and adds
+/// their number to `*n`. Eight positions are written unconditionally, so a mask
+/// with few bits takes no branch on their number; `out` must have room for
+/// [`FLATTEN_SPARE`] entries past the count's final value.
+#[inline(always)]
+fn flatten(mask: u64, base: u32, out: &mut [u32], n: &mut usize) {
+    let count = mask.count_ones() as usize;
+    let mut m = mask;
+    if let Some(slots) = out.get_mut(*n..*n + FLATTEN_SPARE) {
+        for slot in slots {
+            *slot = base + m.trailing_zeros();
+            m &= m.wrapping_sub(1);
+        }
+    }
+    if count > FLATTEN_SPARE {
+        for slot in out
+            .iter_mut()
+            .skip(*n + FLATTEN_SPARE)
+            .take(count - FLATTEN_SPARE)
+        {
+            *slot = base + m.trailing_zeros();
+            m &= m.wrapping_sub(1);
+        }
+    }
+    *n += count;
 }
 
 impl Classifier {
@@ -510,6 +497,9 @@ impl Classifier {
         self.blocks.resize_with(n_blocks, Mutex::default);
         let rows = BLOCK_ROWS as usize;
         let cpr = w.div_ceil(CHUNK);
+        self.row_bits.reserve(cpr.div_ceil(4));
+        self.starts.reserve(cpr * CHUNK / 2 + 1 + FLATTEN_SPARE);
+        self.ends.reserve(cpr * CHUNK / 2 + 1 + FLATTEN_SPARE);
         for block in &mut self.blocks {
             let out = block.get_mut().unwrap_or_else(PoisonError::into_inner);
             out.chunks.reserve(rows * cpr);
@@ -700,14 +690,19 @@ impl Classifier {
         self.cands
             .resize_with(self.chroma.len(), GamutCand::default);
         self.cands.iter_mut().for_each(GamutCand::clear);
-        let (width, height) = (frame.width(), frame.height());
+        let height = frame.height();
         for (g, cand) in self.cands.iter_mut().enumerate() {
             let Some((v_lo, v_hi)) = v_ranges.get(g).copied().flatten() else {
-                cand.end_rows_until(height, width);
+                cand.end_rows_until(height);
                 continue;
             };
             let cpr = self.chunks_per_row;
             let wpr = cpr.div_ceil(64);
+            // At most one run every two pixels; the row's pixels in 64-bit words.
+            let most_runs = cpr * CHUNK / 2 + 1 + FLATTEN_SPARE;
+            self.starts.resize(most_runs, 0);
+            self.ends.resize(most_runs, 0);
+            self.row_bits.resize(cpr.div_ceil(4), 0);
             // Blocks hold consecutive rows in order.
             for (k, slot) in self.blocks.iter_mut().take(self.n_blocks).enumerate() {
                 let block = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
@@ -721,30 +716,31 @@ impl Classifier {
                         continue;
                     }
                     let y = y0 + r as u32;
-                    cand.end_rows_until(y, width);
-                    let mut next_x = u32::MAX;
+                    cand.end_rows_until(y);
+                    // The row's passing pixels as one bit string, then its runs
+                    // from the string's start and end bits, without a branch a
+                    // run: on clutter-heavy rows whether the next pixel starts or
+                    // ends a run is a coin toss.
+                    let bits = &mut self.row_bits;
+                    bits.fill(0);
+                    // Bit i: word i of `bits` has a passing pixel (up to 2^14
+                    // pixels a row: 256 words).
+                    let mut words = [0u64; 4];
                     for (wi, &word) in busy.iter().enumerate() {
-                        let mut bits = word;
-                        while bits != 0 {
-                            let c = wi * 64 + bits.trailing_zeros() as usize;
-                            bits &= bits - 1;
+                        let mut busy_bits = word;
+                        while busy_bits != 0 {
+                            let c = wi * 64 + busy_bits.trailing_zeros() as usize;
+                            busy_bits &= busy_bits - 1;
                             let Some(ch) = chunks.get(c) else { break };
                             let exact = ch.exact.get(g).copied().unwrap_or(0);
-                            if ch.vmax < v_lo || exact == 0 {
-                                continue;
-                            }
-                            let x0 = self.x_start + (c * CHUNK) as u32;
-                            if x0 != next_x {
-                                // Not adjacent: a run open at the last chunk's end
-                                // stops there.
-                                cand.close(next_x);
-                            }
-                            let n = CHUNK.min(width.saturating_sub(x0) as usize) as u32;
                             let pass = if ch.vmin >= v_lo && ch.vmax <= v_hi {
                                 // Every passing pixel is within the value interval.
                                 exact
+                            } else if exact == 0 || ch.vmax < v_lo || ch.vmin > v_hi {
+                                0
                             } else {
                                 // The interval cuts this chunk: read its values again.
+                                let x0 = self.x_start + (c * CHUNK) as u32;
                                 let mut rgb = [[0u8; 3]; CHUNK];
                                 frame.rgb_span(y, x0, &mut rgb);
                                 let mut pass = 0u16;
@@ -755,14 +751,40 @@ impl Classifier {
                                 }
                                 pass
                             };
-                            cand.push_bits(x0, n, pass);
-                            next_x = x0 + n;
+                            if let Some(w) = bits.get_mut(c / 4) {
+                                *w |= u64::from(pass) << (16 * (c % 4));
+                            }
+                            if let Some(m) = words.get_mut(c / 256) {
+                                *m |= u64::from(pass != 0) << (c / 4 % 64);
+                            }
                         }
                     }
-                    cand.close(next_x);
+                    let (mut n_starts, mut n_ends) = (0usize, 0usize);
+                    // Only the words with a passing pixel: on most rows of most
+                    // frames that is a few of the row's twenty.
+                    for (mi, m) in words.iter_mut().enumerate() {
+                        while *m != 0 {
+                            let i = mi * 64 + m.trailing_zeros() as usize;
+                            *m &= *m - 1;
+                            let w = bits.get(i).copied().unwrap_or(0);
+                            let prev = i.checked_sub(1).and_then(|j| bits.get(j)).copied();
+                            let next = bits.get(i + 1).copied().unwrap_or(0);
+                            // First pixels of runs, and last ones.
+                            let starts = w & !((w << 1) | (prev.unwrap_or(0) >> 63));
+                            let ends = w & !((w >> 1) | (next << 63));
+                            let base = self.x_start + 64 * i as u32;
+                            flatten(starts, base, &mut self.starts, &mut n_starts);
+                            flatten(ends, base + 1, &mut self.ends, &mut n_ends);
+                        }
+                    }
+                    let starts = self.starts.get(..n_starts).unwrap_or(&[]);
+                    let ends = self.ends.get(..n_ends).unwrap_or(&[]);
+                    cand.runs
+                        .runs
+                        .extend(starts.iter().zip(ends).map(|(&x0, &x1)| Run { x0, x1 }));
                 }
             }
-            cand.end_rows_until(height, width);
+            cand.end_rows_until(height);
         }
     }
 
