@@ -372,66 +372,142 @@ mod avx2 {
         pair(x, x)
     }
 
-    /// Bytes `8j .. 8j + 8` of `x` as eight 32-bit lanes.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn widen(x: __m256i, j: usize) -> __m256i {
-        let half = if j < 2 {
-            _mm256_castsi256_si128(x)
-        } else {
-            _mm256_extracti128_si256::<1>(x)
-        };
-        let q = if j.is_multiple_of(2) {
-            half
-        } else {
-            _mm_srli_si128::<8>(half)
-        };
-        _mm256_cvtepu8_epi32(q)
+    /// One gamut's exact test in 16-bit lanes, as broadcast constants: the form
+    /// of `ChromaTest::accepts_fast` that needs no 32-bit lane but for the hue's
+    /// two products.
+    #[derive(Clone, Copy)]
+    struct Gamut16 {
+        /// `min(s_lo, 2^16 − 1)`, `min(s_hi, 2^16 − 1)`.
+        s_lo: __m256i,
+        s_hi: __m256i,
+        /// The lower saturation bound is 1 (the pixel's least channel must be 0),
+        /// the upper one is 1 (no bound), the lower one is above 0 (black fails).
+        s_lo_full: bool,
+        s_hi_full: bool,
+        s_lo_pos: bool,
+        h_lo: __m256i,
+        h_hi: __m256i,
+        wraps: bool,
     }
 
-    /// One gamut's exact test, the lane form of `ChromaTest::accepts_fast`: all
-    /// ones in the lanes that pass.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn exact8(r: __m256i, g: __m256i, b: __m256i, p: &ExactParams) -> __m256i {
-        let zero = _mm256_setzero_si256();
-        let max = _mm256_max_epi32(_mm256_max_epi32(r, g), b);
-        let min = _mm256_min_epi32(_mm256_min_epi32(r, g), b);
-        let d = _mm256_sub_epi32(max, min);
-        let ds = _mm256_slli_epi32::<16>(d);
-        let lo_s = _mm256_mullo_epi32(_mm256_set1_epi32(p.s_lo), max);
-        let hi_s = _mm256_mullo_epi32(_mm256_set1_epi32(p.s_hi), max);
-        let mut bad = _mm256_or_si256(_mm256_cmpgt_epi32(lo_s, ds), _mm256_cmpgt_epi32(ds, hi_s));
-        if p.s_lo > 0 {
-            bad = _mm256_or_si256(bad, _mm256_cmpeq_epi32(max, zero));
+    fn gamut16(p: &ExactParams) -> Gamut16 {
+        let narrow = |v: i32| _mm256_set1_epi16(v.clamp(0, 0xFFFF) as u16 as i16);
+        Gamut16 {
+            s_lo: narrow(p.s_lo),
+            s_hi: narrow(p.s_hi),
+            s_lo_full: p.s_lo >= 1 << 16,
+            s_hi_full: p.s_hi >= 1 << 16,
+            s_lo_pos: p.s_lo > 0,
+            // Hue bounds are within 0..=360·16 (checked when the gamut is made).
+            h_lo: _mm256_set1_epi16(p.h_lo.clamp(0, K60 * 6) as i16),
+            h_hi: _mm256_set1_epi16(p.h_hi.clamp(0, K60 * 6) as i16),
+            wraps: p.wraps,
         }
-        let is_r = _mm256_cmpeq_epi32(max, r);
-        let is_g = _mm256_andnot_si256(is_r, _mm256_cmpeq_epi32(max, g));
+    }
+
+    /// What every gamut's test shares for sixteen pixels in 16-bit lanes.
+    #[derive(Clone, Copy)]
+    struct Pixels16 {
+        max: __m256i,
+        min: __m256i,
+        d: __m256i,
+        /// The hue's base in units of d: 0, 2·60°, 4·60° by the largest channel,
+        /// plus 6·60° where the r sector's hue is negative (it wraps).
+        base: __m256i,
+        /// `(o, d)` pairs, o the hue's offset within its sector, for `madd`:
+        /// pixels 0..4 and 8..12 (`lo`) and 4..8 and 12..16 (`hi`) of each half.
+        od_lo: __m256i,
+        od_hi: __m256i,
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn pixels16(r: __m256i, g: __m256i, b: __m256i, max: __m256i, min: __m256i) -> Pixels16 {
+        let zero = _mm256_setzero_si256();
+        let d = _mm256_sub_epi16(max, min);
+        let is_r = _mm256_cmpeq_epi16(max, r);
+        let is_g = _mm256_andnot_si256(is_r, _mm256_cmpeq_epi16(max, g));
         let o = _mm256_blendv_epi8(
-            _mm256_blendv_epi8(_mm256_sub_epi32(r, g), _mm256_sub_epi32(b, r), is_g),
-            _mm256_sub_epi32(g, b),
+            _mm256_blendv_epi8(_mm256_sub_epi16(r, g), _mm256_sub_epi16(b, r), is_g),
+            _mm256_sub_epi16(g, b),
             is_r,
         );
-        let k = _mm256_set1_epi32(K60);
-        let kd = _mm256_mullo_epi32(d, k);
-        let kd2 = _mm256_slli_epi32::<1>(kd);
-        let kd4 = _mm256_slli_epi32::<2>(kd);
-        let base = _mm256_andnot_si256(is_r, _mm256_blendv_epi8(kd4, kd2, is_g));
-        let h = _mm256_add_epi32(base, _mm256_mullo_epi32(o, k));
-        let hd = _mm256_add_epi32(
-            h,
-            _mm256_and_si256(_mm256_cmpgt_epi32(zero, h), _mm256_add_epi32(kd2, kd4)),
+        let sector = _mm256_blendv_epi8(
+            _mm256_blendv_epi8(
+                _mm256_set1_epi16((4 * K60) as i16),
+                _mm256_set1_epi16((2 * K60) as i16),
+                is_g,
+            ),
+            zero,
+            is_r,
         );
-        let lo = _mm256_mullo_epi32(_mm256_set1_epi32(p.h_lo), d);
-        let hi = _mm256_mullo_epi32(_mm256_set1_epi32(p.h_hi), d);
-        let not_above = _mm256_cmpgt_epi32(lo, hd);
-        let not_below = _mm256_cmpgt_epi32(hd, hi);
+        let wrap = _mm256_and_si256(
+            _mm256_and_si256(is_r, _mm256_cmpgt_epi16(zero, o)),
+            _mm256_set1_epi16((6 * K60) as i16),
+        );
+        Pixels16 {
+            max,
+            min,
+            d,
+            base: _mm256_add_epi16(sector, wrap),
+            od_lo: _mm256_unpacklo_epi16(o, d),
+            od_hi: _mm256_unpackhi_epi16(o, d),
+        }
+    }
+
+    /// One gamut's exact test on sixteen pixels: all ones in the 16-bit lanes that
+    /// pass. The same integers as `ChromaTest::accepts_fast`:
+    /// - saturation: `d·2^16 ≥ s_lo·max` is `d ≥ ⌈s_lo·max / 2^16⌉`, the high half
+    ///   of a 16-bit product plus one when its low half is not 0; `d·2^16 ≤
+    ///   s_hi·max` is `d ≤ ⌊s_hi·max / 2^16⌋`;
+    /// - hue: `hd ≥ h_lo·d` is `60°·o + (base − h_lo)·d ≥ 0`, with 60° = 960 and
+    ///   `|base − h_lo| ≤ 5760`, one `madd` of 16-bit pairs into 32 bits; the
+    ///   same for `h_hi`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn exact16(px: &Pixels16, p: &Gamut16) -> __m256i {
+        let zero = _mm256_setzero_si256();
+        let mut bad = if p.s_lo_full {
+            // d ≥ max: the least channel is 0.
+            _mm256_cmpgt_epi16(px.min, zero)
+        } else {
+            let q = _mm256_mulhi_epu16(p.s_lo, px.max);
+            let exact = _mm256_cmpeq_epi16(_mm256_mullo_epi16(p.s_lo, px.max), zero);
+            // ⌈s_lo·max / 2^16⌉ = q + 1 − (remainder is 0).
+            let ceil = _mm256_add_epi16(_mm256_sub_epi16(q, _mm256_set1_epi16(-1)), exact);
+            _mm256_cmpgt_epi16(ceil, px.d)
+        };
+        if p.s_lo_pos {
+            bad = _mm256_or_si256(bad, _mm256_cmpeq_epi16(px.max, zero));
+        }
+        if !p.s_hi_full {
+            let floor = _mm256_mulhi_epu16(p.s_hi, px.max);
+            bad = _mm256_or_si256(bad, _mm256_cmpgt_epi16(px.d, floor));
+        }
+        let k = _mm256_set1_epi16(K60 as i16);
+        let c_lo = _mm256_sub_epi16(px.base, p.h_lo);
+        let c_hi = _mm256_sub_epi16(px.base, p.h_hi);
+        let above_lo = _mm256_madd_epi16(px.od_lo, _mm256_unpacklo_epi16(k, c_lo));
+        let above_hi = _mm256_madd_epi16(px.od_hi, _mm256_unpackhi_epi16(k, c_lo));
+        let below_lo = _mm256_madd_epi16(px.od_lo, _mm256_unpacklo_epi16(k, c_hi));
+        let below_hi = _mm256_madd_epi16(px.od_hi, _mm256_unpackhi_epi16(k, c_hi));
+        // Packing the two halves back undoes the unpacking's interleave.
+        let not_above = _mm256_packs_epi32(
+            _mm256_cmpgt_epi32(_mm256_setzero_si256(), above_lo),
+            _mm256_cmpgt_epi32(_mm256_setzero_si256(), above_hi),
+        );
+        let not_below = _mm256_packs_epi32(
+            _mm256_cmpgt_epi32(below_lo, zero),
+            _mm256_cmpgt_epi32(below_hi, zero),
+        );
         let hue_bad = if p.wraps {
             _mm256_and_si256(not_above, not_below)
         } else {
             _mm256_or_si256(not_above, not_below)
         };
-        _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi32(-1))
+        _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi16(-1))
     }
 
     /// Least and largest of the values `v` whose bit is set in `mask` (bit i: byte
@@ -510,7 +586,11 @@ mod avx2 {
             }
         }
         let params = exact_params(tests);
-        let params = params.get(..tests.len()).unwrap_or(&[]);
+        let mut g16 = [gamut16(&params[0]); super::MAX_GAMUTS];
+        for (slot, p) in g16.iter_mut().zip(&params) {
+            *slot = gamut16(p);
+        }
+        let g16 = g16.get(..tests.len()).unwrap_or(&[]);
         let s_lo = _mm256_set1_epi16(t.s_lo_256 as i16);
         let allow = t.allow.map(|a| _mm256_set1_epi8(a as i8));
         let zero = _mm256_setzero_si256();
@@ -568,20 +648,20 @@ mod avx2 {
             let mut bits = [0u32; super::MAX_GAMUTS];
             let (mut lo_half, mut hi_half) = (ChunkOut::EMPTY, ChunkOut::EMPTY);
             if flagged != 0 {
-                // The exact stage, in all four groups of eight 32-bit lanes: on
-                // clutter whether a group holds a flagged pixel is a coin toss, and
-                // skipping groups cost more in mispredicted branches than it saved.
+                // The exact stage on all 32 pixels, in two sets of sixteen 16-bit
+                // lanes (bytes 0..8 of each 128-bit half, then bytes 8..16; packing
+                // the results back to bytes restores the pixel order). On clutter
+                // whether part of a block holds a flagged pixel is a coin toss, and
+                // skipping parts cost more in mispredicted branches than it saved.
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
-                for j in 0..4 {
-                    let (r, g, b) = (widen(r8, j), widen(x1, j), widen(b8, j));
-                    for (bg, p) in bits.iter_mut().zip(params) {
-                        let m = _mm256_movemask_ps(_mm256_castsi256_ps(exact8(r, g, b, p)));
-                        *bg |= (m as u32 & 0xFF) << (8 * j);
-                    }
-                }
+                let lo16 = |x| _mm256_unpacklo_epi8(x, zero);
+                let hi16 = |x| _mm256_unpackhi_epi8(x, zero);
+                let px_lo = pixels16(lo16(r8), lo16(x1), lo16(b8), lo16(hi), lo16(lo));
+                let px_hi = pixels16(hi16(r8), hi16(x1), hi16(b8), hi16(hi), hi16(lo));
                 let mut union = 0u32;
-                for bg in &mut bits {
-                    *bg &= flagged;
+                for (bg, p) in bits.iter_mut().zip(g16) {
+                    let pass = _mm256_packs_epi16(exact16(&px_lo, p), exact16(&px_hi, p));
+                    *bg = _mm256_movemask_epi8(pass) as u32 & flagged;
                     union |= *bg;
                 }
                 let [vmin_lo, vmin_hi, vmax_lo, vmax_hi] = value_range(hi, union);
@@ -880,11 +960,39 @@ mod tests {
         check::<4, 2>();
     }
 
+    /// Gamuts at the edges of the lane forms: a saturation floor that rounds to
+    /// 1 (only pixels whose least channel is 0 pass), hue bounds just inside
+    /// sector boundaries and at 0° and 360°, and a band of saturation alone.
+    fn edge_gamut_tests() -> Vec<ChromaTest> {
+        use crate::gamut::Gamut;
+        vec![
+            Gamut::new((10.0, 350.0), (1.0 - 1e-9, 1.0), (0.0, 1.0))
+                .unwrap()
+                .chroma_test(),
+            Gamut::new((59.9375, 180.0625), (0.0, 0.5), (0.0, 1.0))
+                .unwrap()
+                .chroma_test(),
+            Gamut::new((0.0, 360.0), (0.25, 0.75), (0.0, 1.0))
+                .unwrap()
+                .chroma_test(),
+            Gamut::new((239.0, 0.0), (1e-9, 0.999), (0.0, 1.0))
+                .unwrap()
+                .chroma_test(),
+        ]
+    }
+
     /// The exact stage agrees with the reference on every colour: all 2^24 RGB
     /// triples pass through the kernels with the prefilter open.
     #[test]
     fn kernels_exact_stage_on_every_colour() {
-        let tests = gamut_tests();
+        let first = edge_gamut_tests()[0].parts();
+        assert_eq!(first.3, 1 << 16, "the first edge gamut's floor rounds to 1");
+        for tests in [gamut_tests(), edge_gamut_tests()] {
+            every_colour(&tests);
+        }
+    }
+
+    fn every_colour(tests: &[ChromaTest]) {
         let t = Thresholds {
             s_lo_256: 0,
             allow: [0xFF; 3],
@@ -902,8 +1010,8 @@ mod tests {
                     }
                 }
                 assert_eq!(
-                    run::<3, 0>(kernel, &row, &t, &tests),
-                    reference::<3, 0>(&row, &t, &tests),
+                    run::<3, 0>(kernel, &row, &t, tests),
+                    reference::<3, 0>(&row, &t, tests),
                     "{kernel:?} r={r}"
                 );
             }
