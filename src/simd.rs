@@ -510,37 +510,12 @@ mod avx2 {
         _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi16(-1))
     }
 
-    /// Least and largest of the values `v` whose bit is set in `mask` (bit i: byte
-    /// i), for bytes 0..16 and 16..32 apart: `[min_lo, min_hi, max_lo, max_hi]`,
-    /// with 255 and 0 for a half without set bits.
+    /// Least and largest of the values `v` where `sel` is all ones, for bytes 0..16
+    /// and 16..32 apart: `[min_lo, min_hi, max_lo, max_hi]`, with 255 and 0 for a
+    /// half without selected bytes.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn value_range(v: __m256i, mask: u32) -> [u8; 4] {
-        // Byte i of the mask register: byte i / 8 of `mask`, then bit i % 8 alone.
-        const SPREAD: [u8; 32] = {
-            let mut t = [0u8; 32];
-            let mut i = 0;
-            while i < 32 {
-                t[i] = (i / 8) as u8;
-                i += 1;
-            }
-            t
-        };
-        const BIT: [u8; 32] = {
-            let mut t = [0u8; 32];
-            let mut i = 0;
-            while i < 32 {
-                t[i] = 1 << (i % 8);
-                i += 1;
-            }
-            t
-        };
-        let bit = pair(load16(&BIT, 0), load16(&BIT, 16));
-        let spread = pair(load16(&SPREAD, 0), load16(&SPREAD, 16));
-        // The shuffle picks within each 128-bit half; both halves hold all four
-        // bytes of `mask`, so indices 2 and 3 in the high half reach them.
-        let m = _mm256_shuffle_epi8(_mm256_set1_epi32(mask as i32), spread);
-        let sel = _mm256_cmpeq_epi8(_mm256_and_si256(m, bit), bit);
+    fn value_range(v: __m256i, sel: __m256i) -> [u8; 4] {
         let mut lo = _mm256_or_si256(v, _mm256_xor_si256(sel, _mm256_set1_epi8(-1)));
         let mut hi = _mm256_and_si256(v, sel);
         // Halving folds within each half: byte 0 and byte 16 end up holding the
@@ -658,11 +633,13 @@ mod avx2 {
                 let hi16 = |x| _mm256_unpackhi_epi8(x, zero);
                 let px_lo = pixels16(lo16(r8), lo16(x1), lo16(b8), lo16(hi), lo16(lo));
                 let px_hi = pixels16(hi16(r8), hi16(x1), hi16(b8), hi16(hi), hi16(lo));
-                let mut union = 0u32;
+                let flags = _mm256_and_si256(sat_ok, sector);
+                let mut union = zero;
                 for (bg, p) in bits.iter_mut().zip(g16) {
                     let pass = _mm256_packs_epi16(exact16(&px_lo, p), exact16(&px_hi, p));
-                    *bg = _mm256_movemask_epi8(pass) as u32 & flagged;
-                    union |= *bg;
+                    let pass = _mm256_and_si256(pass, flags);
+                    *bg = _mm256_movemask_epi8(pass) as u32;
+                    union = _mm256_or_si256(union, pass);
                 }
                 let [vmin_lo, vmin_hi, vmax_lo, vmax_hi] = value_range(hi, union);
                 for (g, &bg) in bits.iter().enumerate() {
