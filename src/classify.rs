@@ -453,10 +453,10 @@ pub struct Classifier {
 }
 
 /// Entries past the count that [`flatten`] may write.
-const FLATTEN_SPARE: usize = 8;
+const FLATTEN_SPARE: usize = 4;
 
 /// Appends `base + i` for each set bit i of `mask` to `out` at `*n`, and adds
-/// their number to `*n`. Eight positions are written unconditionally, so a mask
+/// their number to `*n`. [`FLATTEN_SPARE`] positions are written unconditionally, so a mask
 /// with few bits takes no branch on their number; `out` must have room for
 /// [`FLATTEN_SPARE`] entries past the count's final value.
 #[inline(always)]
