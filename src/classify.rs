@@ -446,40 +446,10 @@ pub struct Classifier {
     x_start: u32,
     chunks_per_row: usize,
     /// `resolve`'s row scratch: one row's passing pixels as bits, and its runs'
-    /// first pixels and ends, with room for [`FLATTEN_SPARE`] more.
+    /// first pixels and ends, with room for [`simd::FLATTEN_SPARE`] more.
     row_bits: Vec<u64>,
     starts: Vec<u32>,
     ends: Vec<u32>,
-}
-
-/// Entries past the count that [`flatten`] may write.
-const FLATTEN_SPARE: usize = 4;
-
-/// Appends `base + i` for each set bit i of `mask` to `out` at `*n`, and adds
-/// their number to `*n`. [`FLATTEN_SPARE`] positions are written unconditionally, so a mask
-/// with few bits takes no branch on their number; `out` must have room for
-/// [`FLATTEN_SPARE`] entries past the count's final value.
-#[inline(always)]
-fn flatten(mask: u64, base: u32, out: &mut [u32], n: &mut usize) {
-    let count = mask.count_ones() as usize;
-    let mut m = mask;
-    if let Some(slots) = out.get_mut(*n..*n + FLATTEN_SPARE) {
-        for slot in slots {
-            *slot = base + m.trailing_zeros();
-            m &= m.wrapping_sub(1);
-        }
-    }
-    if count > FLATTEN_SPARE {
-        for slot in out
-            .iter_mut()
-            .skip(*n + FLATTEN_SPARE)
-            .take(count - FLATTEN_SPARE)
-        {
-            *slot = base + m.trailing_zeros();
-            m &= m.wrapping_sub(1);
-        }
-    }
-    *n += count;
 }
 
 impl Classifier {
@@ -498,8 +468,9 @@ impl Classifier {
         let rows = BLOCK_ROWS as usize;
         let cpr = w.div_ceil(CHUNK);
         self.row_bits.reserve(cpr.div_ceil(4));
-        self.starts.reserve(cpr * CHUNK / 2 + 1 + FLATTEN_SPARE);
-        self.ends.reserve(cpr * CHUNK / 2 + 1 + FLATTEN_SPARE);
+        self.starts
+            .reserve(cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE);
+        self.ends.reserve(cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE);
         for block in &mut self.blocks {
             let out = block.get_mut().unwrap_or_else(PoisonError::into_inner);
             out.chunks.reserve(rows * cpr);
@@ -699,7 +670,7 @@ impl Classifier {
             let cpr = self.chunks_per_row;
             let wpr = cpr.div_ceil(64);
             // At most one run every two pixels; the row's pixels in 64-bit words.
-            let most_runs = cpr * CHUNK / 2 + 1 + FLATTEN_SPARE;
+            let most_runs = cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE;
             self.starts.resize(most_runs, 0);
             self.ends.resize(most_runs, 0);
             self.row_bits.resize(cpr.div_ceil(4), 0);
@@ -759,24 +730,14 @@ impl Classifier {
                             }
                         }
                     }
-                    let (mut n_starts, mut n_ends) = (0usize, 0usize);
-                    // Only the words with a passing pixel: on most rows of most
-                    // frames that is a few of the row's twenty.
-                    for (mi, m) in words.iter_mut().enumerate() {
-                        while *m != 0 {
-                            let i = mi * 64 + m.trailing_zeros() as usize;
-                            *m &= *m - 1;
-                            let w = bits.get(i).copied().unwrap_or(0);
-                            let prev = i.checked_sub(1).and_then(|j| bits.get(j)).copied();
-                            let next = bits.get(i + 1).copied().unwrap_or(0);
-                            // First pixels of runs, and last ones.
-                            let starts = w & !((w << 1) | (prev.unwrap_or(0) >> 63));
-                            let ends = w & !((w >> 1) | (next << 63));
-                            let base = self.x_start + 64 * i as u32;
-                            flatten(starts, base, &mut self.starts, &mut n_starts);
-                            flatten(ends, base + 1, &mut self.ends, &mut n_ends);
-                        }
-                    }
+                    let n = simd::row_runs(
+                        bits,
+                        &mut words,
+                        self.x_start,
+                        &mut self.starts,
+                        &mut self.ends,
+                    );
+                    let (n_starts, n_ends) = (n, n);
                     let starts = self.starts.get(..n_starts).unwrap_or(&[]);
                     let ends = self.ends.get(..n_ends).unwrap_or(&[]);
                     cand.runs

@@ -244,6 +244,107 @@ pub(crate) fn mark(chunk: &mut ChunkBits, gamut_bits: u8, lane: usize) {
     }
 }
 
+/// Entries past the count that [`row_runs`] may write.
+pub(crate) const FLATTEN_SPARE: usize = 4;
+
+/// The runs of one row given as a bit string (`bits`, bit i of word k: pixel
+/// `x_start + 64k + i` passes), visiting only the words whose bit is set in
+/// `words` (cleared on return): their first pixels into `starts` and their ends
+/// into `ends`, in order. Returns the number of runs. Both outputs need room for
+/// [`FLATTEN_SPARE`] entries past it (the caller sizes them for one run every
+/// two pixels; with less room the runs are wrong, though nothing is written out of
+/// bounds).
+///
+/// On x86-64 with POPCNT and BMI1 (every AVX2 CPU has both) the same code is
+/// compiled with them: without, counting and finding bits take a dozen
+/// instructions each.
+pub(crate) fn row_runs(
+    bits: &[u64],
+    words: &mut [u64; 4],
+    x_start: u32,
+    starts: &mut [u32],
+    ends: &mut [u32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("popcnt")
+            && std::arch::is_x86_feature_detected!("bmi1")
+        {
+            // SAFETY: the CPU has just reported both features the function is
+            // compiled for.
+            return unsafe { bit_ops::row_runs(bits, words, x_start, starts, ends) };
+        }
+    }
+    row_runs_body(bits, words, x_start, starts, ends)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod bit_ops {
+    #[target_feature(enable = "popcnt,bmi1")]
+    pub(super) fn row_runs(
+        bits: &[u64],
+        words: &mut [u64; 4],
+        x_start: u32,
+        starts: &mut [u32],
+        ends: &mut [u32],
+    ) -> usize {
+        super::row_runs_body(bits, words, x_start, starts, ends)
+    }
+}
+
+#[inline(always)]
+fn row_runs_body(
+    bits: &[u64],
+    words: &mut [u64; 4],
+    x_start: u32,
+    starts: &mut [u32],
+    ends: &mut [u32],
+) -> usize {
+    let (mut n_starts, mut n_ends) = (0usize, 0usize);
+    for (mi, m) in words.iter_mut().enumerate() {
+        while *m != 0 {
+            let i = mi * 64 + m.trailing_zeros() as usize;
+            *m &= *m - 1;
+            let w = bits.get(i).copied().unwrap_or(0);
+            let prev = i.checked_sub(1).and_then(|j| bits.get(j)).copied();
+            let next = bits.get(i + 1).copied().unwrap_or(0);
+            // First pixels of runs, and last ones.
+            let first = w & !((w << 1) | (prev.unwrap_or(0) >> 63));
+            let last = w & !((w >> 1) | (next << 63));
+            let base = x_start + 64 * i as u32;
+            flatten(first, base, starts, &mut n_starts);
+            flatten(last, base + 1, ends, &mut n_ends);
+        }
+    }
+    n_starts.min(n_ends).min(starts.len()).min(ends.len())
+}
+
+/// Writes `base + i` for each set bit i of `mask` to `out` from `*n` on, and adds
+/// their number to `*n`. [`FLATTEN_SPARE`] positions are written unconditionally,
+/// so a mask with few bits takes no branch on their number.
+#[inline(always)]
+fn flatten(mask: u64, base: u32, out: &mut [u32], n: &mut usize) {
+    let count = mask.count_ones() as usize;
+    let mut m = mask;
+    if let Some(slots) = out.get_mut(*n..*n + FLATTEN_SPARE) {
+        for slot in slots {
+            *slot = base + m.trailing_zeros();
+            m &= m.wrapping_sub(1);
+        }
+    }
+    if count > FLATTEN_SPARE {
+        for slot in out
+            .iter_mut()
+            .skip(*n + FLATTEN_SPARE)
+            .take(count - FLATTEN_SPARE)
+        {
+            *slot = base + m.trailing_zeros();
+            m &= m.wrapping_sub(1);
+        }
+    }
+    *n += count;
+}
+
 /// Deterministic pseudo-random bytes (SplitMix64), for tests.
 #[cfg(test)]
 pub(crate) fn test_bytes(n: usize, seed: u64) -> Vec<u8> {
@@ -991,6 +1092,55 @@ mod tests {
                     reference::<3, 0>(&row, &t, tests),
                     "{kernel:?} r={r}"
                 );
+            }
+        }
+    }
+
+    /// Runs from bit strings equal the runs read pixel by pixel, with and without
+    /// the bit instructions, on random rows of every density, runs crossing
+    /// words and rows that end on a set bit.
+    #[test]
+    fn row_runs_equal_pixel_by_pixel_runs() {
+        for (k, density) in [3u8, 50, 128, 200, 250, 255].iter().enumerate() {
+            let n_words = 1 + k * 3;
+            let bytes = test_bytes(n_words * 64, k as u64 + 40);
+            let mut bits = vec![0u64; n_words];
+            for (i, &b) in bytes.iter().enumerate() {
+                bits[i / 64] |= u64::from(b < *density) << (i % 64);
+            }
+            let mut want = Vec::new();
+            let mut open = None;
+            for x in 0..=n_words * 64 {
+                let on = x < n_words * 64 && bits[x / 64] >> (x % 64) & 1 == 1;
+                match (on, open) {
+                    (true, None) => open = Some(x as u32 + 7),
+                    (false, Some(s)) => {
+                        want.push((s, x as u32 + 7));
+                        open = None;
+                    }
+                    _ => {}
+                }
+            }
+            let mut mask = [0u64; 4];
+            for (i, w) in bits.iter().enumerate() {
+                mask[i / 64] |= u64::from(*w != 0) << (i % 64);
+            }
+            let room = n_words * 32 + 1 + FLATTEN_SPARE;
+            for dispatched in [true, false] {
+                let (mut starts, mut ends) = (vec![0; room], vec![0; room]);
+                let mut words = mask;
+                let n = if dispatched {
+                    row_runs(&bits, &mut words, 7, &mut starts, &mut ends)
+                } else {
+                    row_runs_body(&bits, &mut words, 7, &mut starts, &mut ends)
+                };
+                let got: Vec<_> = starts[..n]
+                    .iter()
+                    .copied()
+                    .zip(ends[..n].iter().copied())
+                    .collect();
+                assert_eq!(got, want, "density {density}, dispatched {dispatched}");
+                assert_eq!(words, [0; 4]);
             }
         }
     }
