@@ -447,7 +447,7 @@ pub struct Classifier {
     chunks_per_row: usize,
     /// `resolve`'s row scratch: one row's passing pixels as bits, and its runs'
     /// first pixels and ends, with room for [`simd::FLATTEN_SPARE`] more.
-    row_bits: Vec<u64>,
+    row_bits: Vec<u16>,
     starts: Vec<u32>,
     ends: Vec<u32>,
 }
@@ -467,7 +467,7 @@ impl Classifier {
         self.blocks.resize_with(n_blocks, Mutex::default);
         let rows = BLOCK_ROWS as usize;
         let cpr = w.div_ceil(CHUNK);
-        self.row_bits.reserve(cpr.div_ceil(4));
+        self.row_bits.reserve(cpr);
         self.starts
             .reserve(cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE);
         self.ends.reserve(cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE);
@@ -673,7 +673,7 @@ impl Classifier {
             let most_runs = cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE;
             self.starts.resize(most_runs, 0);
             self.ends.resize(most_runs, 0);
-            self.row_bits.resize(cpr.div_ceil(4), 0);
+            self.row_bits.resize(cpr, 0);
             // Blocks hold consecutive rows in order.
             for (k, slot) in self.blocks.iter_mut().take(self.n_blocks).enumerate() {
                 let block = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
@@ -692,11 +692,11 @@ impl Classifier {
                     // from the string's start and end bits, without a branch a
                     // run: on clutter-heavy rows whether the next pixel starts or
                     // ends a run is a coin toss.
+                    // Each chunk's passing pixels, stored apart (no chunk waits on
+                    // another's store), and the 64-pixel words that may hold any.
                     let bits = &mut self.row_bits;
                     bits.fill(0);
-                    // Bit i: word i of `bits` has a passing pixel (up to 2^14
-                    // pixels a row: 256 words).
-                    let mut words = [0u64; 4];
+                    let words = simd::busy_words(busy);
                     for (wi, &word) in busy.iter().enumerate() {
                         let mut busy_bits = word;
                         while busy_bits != 0 {
@@ -722,21 +722,13 @@ impl Classifier {
                                 }
                                 pass
                             };
-                            if let Some(w) = bits.get_mut(c / 4) {
-                                *w |= u64::from(pass) << (16 * (c % 4));
-                            }
-                            if let Some(m) = words.get_mut(c / 256) {
-                                *m |= u64::from(pass != 0) << (c / 4 % 64);
+                            if let Some(w) = bits.get_mut(c) {
+                                *w = pass;
                             }
                         }
                     }
-                    let n = simd::row_runs(
-                        bits,
-                        &mut words,
-                        self.x_start,
-                        &mut self.starts,
-                        &mut self.ends,
-                    );
+                    let n =
+                        simd::row_runs(bits, words, self.x_start, &mut self.starts, &mut self.ends);
                     let (n_starts, n_ends) = (n, n);
                     let starts = self.starts.get(..n_starts).unwrap_or(&[]);
                     let ends = self.ends.get(..n_ends).unwrap_or(&[]);

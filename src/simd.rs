@@ -247,20 +247,39 @@ pub(crate) fn mark(chunk: &mut ChunkBits, gamut_bits: u8, lane: usize) {
 /// Entries past the count that [`row_runs`] may write.
 pub(crate) const FLATTEN_SPARE: usize = 4;
 
-/// The runs of one row given as a bit string (`bits`, bit i of word k: pixel
-/// `x_start + 64k + i` passes), visiting only the words whose bit is set in
-/// `words` (cleared on return): their first pixels into `starts` and their ends
-/// into `ends`, in order. Returns the number of runs. Both outputs need room for
-/// [`FLATTEN_SPARE`] entries past it (the caller sizes them for one run every
-/// two pixels; with less room the runs are wrong, though nothing is written out of
-/// bounds).
+/// Words of 64 pixels (4 chunks) that hold a busy chunk, from a row's busy bits
+/// (bit c: chunk c), as bits: bit i of word k is row word `64k + i`. A row has
+/// at most 2^14 pixels, so 256 words.
+pub(crate) fn busy_words(busy: &[u64]) -> [u64; 4] {
+    let mut words = [0u64; 4];
+    for (b, &x) in busy.iter().enumerate().take(16) {
+        // Bit k: any bit of nibble k (chunks 4k..4k + 4), gathered to 16 bits.
+        let mut y = (x | x >> 1 | x >> 2 | x >> 3) & 0x1111_1111_1111_1111;
+        y = (y | y >> 3) & 0x0303_0303_0303_0303;
+        y = (y | y >> 6) & 0x000F_000F_000F_000F;
+        y = (y | y >> 12) & 0x0000_00FF_0000_00FF;
+        y = (y | y >> 24) & 0xFFFF;
+        if let Some(w) = words.get_mut(b / 4) {
+            *w |= y << (16 * (b % 4));
+        }
+    }
+    words
+}
+
+/// The runs of one row given as each chunk's passing pixels (`bits[c]`, bit i:
+/// pixel `x_start + 16c + i` passes), visiting only the 64-pixel words whose bit
+/// is set in `words` (others must be 0): their first pixels into `starts` and
+/// their ends into `ends`, in order. Returns the number of runs. Both outputs
+/// need room for [`FLATTEN_SPARE`] entries past it (the caller sizes them for
+/// one run every two pixels; with less room the runs are wrong, though nothing
+/// is written out of bounds).
 ///
 /// On x86-64 with POPCNT and BMI1 (every AVX2 CPU has both) the same code is
 /// compiled with them: without, counting and finding bits take a dozen
 /// instructions each.
 pub(crate) fn row_runs(
-    bits: &[u64],
-    words: &mut [u64; 4],
+    bits: &[u16],
+    words: [u64; 4],
     x_start: u32,
     starts: &mut [u32],
     ends: &mut [u32],
@@ -282,8 +301,8 @@ pub(crate) fn row_runs(
 mod bit_ops {
     #[target_feature(enable = "popcnt,bmi1")]
     pub(super) fn row_runs(
-        bits: &[u64],
-        words: &mut [u64; 4],
+        bits: &[u16],
+        words: [u64; 4],
         x_start: u32,
         starts: &mut [u32],
         ends: &mut [u32],
@@ -294,23 +313,26 @@ mod bit_ops {
 
 #[inline(always)]
 fn row_runs_body(
-    bits: &[u64],
-    words: &mut [u64; 4],
+    bits: &[u16],
+    words: [u64; 4],
     x_start: u32,
     starts: &mut [u32],
     ends: &mut [u32],
 ) -> usize {
+    let chunk = |c: usize| u64::from(bits.get(c).copied().unwrap_or(0));
     let (mut n_starts, mut n_ends) = (0usize, 0usize);
-    for (mi, m) in words.iter_mut().enumerate() {
-        while *m != 0 {
+    for (mi, mut m) in words.into_iter().enumerate() {
+        while m != 0 {
             let i = mi * 64 + m.trailing_zeros() as usize;
-            *m &= *m - 1;
-            let w = bits.get(i).copied().unwrap_or(0);
-            let prev = i.checked_sub(1).and_then(|j| bits.get(j)).copied();
-            let next = bits.get(i + 1).copied().unwrap_or(0);
+            m &= m - 1;
+            let c = 4 * i;
+            let w = chunk(c) | chunk(c + 1) << 16 | chunk(c + 2) << 32 | chunk(c + 3) << 48;
+            // The pixels either side of the word.
+            let before = c.checked_sub(1).map_or(0, |p| chunk(p) >> 15);
+            let after = chunk(c + 4) & 1;
             // First pixels of runs, and last ones.
-            let first = w & !((w << 1) | (prev.unwrap_or(0) >> 63));
-            let last = w & !((w >> 1) | (next << 63));
+            let first = w & !((w << 1) | before);
+            let last = w & !((w >> 1) | (after << 63));
             let base = x_start + 64 * i as u32;
             flatten(first, base, starts, &mut n_starts);
             flatten(last, base + 1, ends, &mut n_ends);
@@ -1096,22 +1118,22 @@ mod tests {
         }
     }
 
-    /// Runs from bit strings equal the runs read pixel by pixel, with and without
+    /// Runs from chunk bits equal the runs read pixel by pixel, with and without
     /// the bit instructions, on random rows of every density, runs crossing
-    /// words and rows that end on a set bit.
+    /// chunks and words, and rows that end on a set bit.
     #[test]
     fn row_runs_equal_pixel_by_pixel_runs() {
         for (k, density) in [3u8, 50, 128, 200, 250, 255].iter().enumerate() {
-            let n_words = 1 + k * 3;
-            let bytes = test_bytes(n_words * 64, k as u64 + 40);
-            let mut bits = vec![0u64; n_words];
+            let n_chunks = 1 + k * 13;
+            let bytes = test_bytes(n_chunks * 16, k as u64 + 40);
+            let mut bits = vec![0u16; n_chunks];
             for (i, &b) in bytes.iter().enumerate() {
-                bits[i / 64] |= u64::from(b < *density) << (i % 64);
+                bits[i / 16] |= u16::from(b < *density) << (i % 16);
             }
             let mut want = Vec::new();
             let mut open = None;
-            for x in 0..=n_words * 64 {
-                let on = x < n_words * 64 && bits[x / 64] >> (x % 64) & 1 == 1;
+            for x in 0..=n_chunks * 16 {
+                let on = x < n_chunks * 16 && bits[x / 16] >> (x % 16) & 1 == 1;
                 match (on, open) {
                     (true, None) => open = Some(x as u32 + 7),
                     (false, Some(s)) => {
@@ -1121,18 +1143,22 @@ mod tests {
                     _ => {}
                 }
             }
-            let mut mask = [0u64; 4];
-            for (i, w) in bits.iter().enumerate() {
-                mask[i / 64] |= u64::from(*w != 0) << (i % 64);
+            let mut busy = vec![0u64; n_chunks.div_ceil(64)];
+            for (c, &b) in bits.iter().enumerate() {
+                busy[c / 64] |= u64::from(b != 0) << (c % 64);
             }
-            let room = n_words * 32 + 1 + FLATTEN_SPARE;
+            let words = busy_words(&busy);
+            for i in 0..n_chunks.div_ceil(4) {
+                let any = (4 * i..(4 * i + 4).min(n_chunks)).any(|c| bits[c] != 0);
+                assert_eq!(words[i / 64] >> (i % 64) & 1 == 1, any, "word {i}");
+            }
+            let room = n_chunks * 8 + 1 + FLATTEN_SPARE;
             for dispatched in [true, false] {
                 let (mut starts, mut ends) = (vec![0; room], vec![0; room]);
-                let mut words = mask;
                 let n = if dispatched {
-                    row_runs(&bits, &mut words, 7, &mut starts, &mut ends)
+                    row_runs(&bits, words, 7, &mut starts, &mut ends)
                 } else {
-                    row_runs_body(&bits, &mut words, 7, &mut starts, &mut ends)
+                    row_runs_body(&bits, words, 7, &mut starts, &mut ends)
                 };
                 let got: Vec<_> = starts[..n]
                     .iter()
@@ -1140,7 +1166,6 @@ mod tests {
                     .zip(ends[..n].iter().copied())
                     .collect();
                 assert_eq!(got, want, "density {density}, dispatched {dispatched}");
-                assert_eq!(words, [0; 4]);
             }
         }
     }
