@@ -109,6 +109,25 @@ fn benches(c: &mut Criterion) {
         &busy,
         &spec.pose,
     );
+    // The 10,000-blob frame's extra cost, measured side by side: each iteration
+    // times the busy frame and the clean frame in turn and counts the difference,
+    // so that a machine that slows down between two benches does not move it.
+    for (name, det) in [("1-thread", &mut one), ("2-threads", &mut two)] {
+        g.bench_function(format!("detect-10k-blobs-minus-clean/{name}"), |b| {
+            b.iter_custom(|iters| {
+                let mut extra = std::time::Duration::ZERO;
+                for _ in 0..iters {
+                    let t0 = std::time::Instant::now();
+                    black_box(det.detect(black_box(&busy_frame), &spec.pose)).ok();
+                    let t1 = std::time::Instant::now();
+                    black_box(det.detect(black_box(&frame), &spec.pose)).ok();
+                    let t2 = std::time::Instant::now();
+                    extra += (t1 - t0).saturating_sub(t2 - t1);
+                }
+                extra
+            })
+        });
+    }
     // The same frame from memory rather than cache, as a camera delivers it: twelve
     // copies (33 MB, more than this machine's L3) detected in turn.
     let copies: Vec<image::RgbImage> = (0..12).map(|_| img.clone()).collect();
