@@ -114,7 +114,9 @@ fn sum_squares_below(n: u64) -> u64 {
 #[derive(Debug, Default)]
 pub(crate) struct Labeller {
     parent: Vec<u32>,
-    /// Run index → blob index (after flattening).
+    /// Run index → its component: in the one-pass labelling the component the
+    /// run joined (which may since have merged into another), in the run-wise
+    /// one the blob index (after flattening).
     blob_of: Vec<u32>,
     moments: Vec<Moments>,
 }

@@ -822,6 +822,7 @@ fn max_byte(bytes: &[u8]) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::blobs::Labeller;
     use crate::gamut::{Gamut, Preset};
 
     use crate::simd::test_bytes as bytes;
@@ -994,6 +995,160 @@ mod tests {
                     }
                     for g in &got[1..] {
                         assert_eq!(g, &got[0], "{:?} {rows:?} {cols:?}", f.format());
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rows of mixed texture: colour noise, short and long coloured segments, a
+    /// red pixel every other pixel (the most runs a row can have), solid red, or
+    /// grey, by row.
+    fn mixed(w: u32, h: u32, seed: u64) -> Vec<u8> {
+        let rnd = bytes((w * h * 4) as usize + 64, seed);
+        let mut k = 0usize;
+        let mut next = |m: u32| {
+            k = (k + 1) % rnd.len();
+            u32::from(rnd[k]) % m
+        };
+        let mut buf = vec![100u8; (w * h * 3) as usize];
+        for y in 0..h {
+            let mut x = 0u32;
+            while x < w {
+                let i = ((y * w + x) * 3) as usize;
+                let mut len = 1;
+                match (u64::from(y) + seed) % 6 {
+                    0 => {
+                        for c in 0..3 {
+                            buf[i + c] = match next(256) as u8 {
+                                b if b % 8 == 0 => 0,
+                                b if b % 8 == 1 => 255,
+                                b => b,
+                            };
+                        }
+                    }
+                    style @ (1 | 2) => {
+                        len = 1 + next(if style == 1 { 8 } else { 200 });
+                        let v = 40 + next(216) as u8;
+                        let px = match next(4) {
+                            0 => [v, v / 8, v / 7],
+                            1 => [v / 9, v, v / 6],
+                            2 => [v, v / 10, v],
+                            _ => [v / 2, v / 2, v / 2],
+                        };
+                        for xx in x..(x + len).min(w) {
+                            let j = ((y * w + xx) * 3) as usize;
+                            let r = (i32::from(px[0]) + next(30) as i32 - 15).clamp(0, 255) as u8;
+                            buf[j..j + 3].copy_from_slice(&[r, px[1], px[2]]);
+                        }
+                    }
+                    3 if x % 2 == 1 => {}
+                    3 | 4 => buf[i..i + 3].copy_from_slice(&[60 + next(190) as u8, 10, 12]),
+                    _ => {}
+                }
+                x += len;
+            }
+        }
+        buf
+    }
+
+    /// The runs `resolve` and `finish` give equal a pixel-by-pixel reference,
+    /// and both labellings agree on them, for: rows up to the widest frame
+    /// (16384 px, so every word of the busy bits is used), windows whose columns
+    /// start and end inside chunks, four gamuts, value intervals that cut chunks
+    /// or select nothing, a stricter saturation floor, packed RGB and BGRA, every
+    /// kernel and one or three threads.
+    #[test]
+    fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
+        let tests: Vec<ChromaTest> = [
+            Gamut::preset(Preset::Red),
+            Gamut::preset(Preset::Green),
+            Gamut::preset(Preset::Magenta),
+            Gamut::new((0.0, 360.0), (0.2, 1.0), (0.0, 1.0)).unwrap(),
+        ]
+        .iter()
+        .map(Gamut::chroma_test)
+        .collect();
+        let intervals: [[Option<(u8, u8)>; 4]; 3] = [
+            [
+                Some((64, 250)),
+                Some((0, 255)),
+                Some((130, 140)),
+                Some((90, 180)),
+            ],
+            [None, Some((100, 101)), Some((0, 255)), Some((200, 255))],
+            [Some((0, 255)), None, None, Some((1, 254))],
+        ];
+        for (w, h) in [(16384u32, 6u32), (4097, 9), (1025, 7), (33, 3), (16, 2)] {
+            let rgb = mixed(w, h, u64::from(w));
+            let bgra: Vec<u8> = rgb
+                .chunks_exact(3)
+                .flat_map(|p| [p[2], p[1], p[0], 9])
+                .collect();
+            let frames = [
+                Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap(),
+                Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap(),
+            ];
+            let windows = [
+                (0..h, 0..w),
+                (1..h, 37.min(w - 1)..w.saturating_sub(5).max(38.min(w))),
+                (0..h, (w - 1)..w),
+                (0..h, 5.min(w - 1)..(5 + 4096 + 63).min(w)),
+            ];
+            for (f, kernel, threads) in frames.iter().flat_map(|f| {
+                Kernel::available()
+                    .into_iter()
+                    .flat_map(move |k| [1usize, 3].map(|t| (f, k, t)))
+            }) {
+                for (rows, cols) in windows.iter().cloned() {
+                    for vr in &intervals {
+                        let mut cl = Classifier::default();
+                        cl.reserve(w, h, 4, threads);
+                        cl.set_kernel(kernel);
+                        let mut hist = [0u32; 256];
+                        cl.scan_window(f, &tests, threads, rows.clone(), cols.clone(), &mut hist);
+                        cl.resolve(f, vr);
+                        for (g, s_min) in (0..4).flat_map(|g| [(g, 0u8), (g, 150)]) {
+                            let mut runs = Runs::default();
+                            cl.finish(f, g, s_min, &mut runs);
+                            assert_eq!(runs.rows(), h as usize);
+                            for y in 0..h {
+                                let mut want = vec![false; w as usize];
+                                if let (true, Some((lo, hi))) = (rows.contains(&y), vr[g]) {
+                                    for x in cols.clone() {
+                                        let [r, gg, b] = f.rgb_at(x, y).unwrap();
+                                        let v = r.max(gg).max(b);
+                                        let sat = simd::saturation_255(v, r.min(gg).min(b));
+                                        want[x as usize] = tests[g].accepts(r, gg, b)
+                                            && (lo..=hi).contains(&v)
+                                            && sat >= s_min;
+                                    }
+                                }
+                                let mut got = vec![false; w as usize];
+                                let mut end = None;
+                                for run in runs.row(y as usize) {
+                                    // Runs are non-empty, ordered and maximal.
+                                    assert!(run.x0 < run.x1 && end.is_none_or(|e| run.x0 > e));
+                                    end = Some(run.x1);
+                                    got[run.x0 as usize..run.x1 as usize].fill(true);
+                                }
+                                assert!(
+                                    got == want,
+                                    "{kernel:?} {w}x{h} {:?} threads {threads} rows {rows:?} \
+                                     cols {cols:?} {vr:?} gamut {g} s_min {s_min} y {y}",
+                                    f.format()
+                                );
+                            }
+                            let mut by_runs = Vec::new();
+                            let n = Labeller::default().label(&runs, h, 1 << 20, 0, &mut by_runs);
+                            for room in [1 << 20, 5] {
+                                let mut l = Labeller::default();
+                                l.reserve(runs.len(), room);
+                                let mut blobs = Vec::new();
+                                assert_eq!(l.label(&runs, h, 1 << 20, 0, &mut blobs), n);
+                                assert_eq!(blobs, by_runs);
+                            }
+                        }
                     }
                 }
             }

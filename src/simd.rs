@@ -1,6 +1,7 @@
 //! Vector kernels of the pixel pass: one packed row of RGB-ordered or BGR-ordered
 //! pixels in; each pixel's value `max(r, g, b)`, and for each 16-pixel chunk the
-//! pixels that pass each gamut's exact hue and saturation test, out.
+//! pixels that pass each gamut's exact hue and saturation test and their value
+//! range, out. Also the bit work of turning a row's chunk bits into runs.
 //!
 //! The portable pass in `classify` works on every byte position so that plain loops
 //! vectorise, which does three times the work a pixel needs and a second, strided
@@ -8,18 +9,20 @@
 //! x86-64, chosen at run time) or structure loads (NEON, always present on aarch64)
 //! and test 32 or 16 whole pixels at a time: first a cheap saturation and sector
 //! prefilter on bytes, then, only in blocks where some pixel passes it, the exact
-//! integer test of [`ChromaTest::accepts_fast`] in 32-bit lanes. [`pixel`] and
+//! integer test of [`ChromaTest::accepts_fast`] (AVX2: in 16-bit lanes, the hue's
+//! products summed into 32 bits by `madd`; NEON: in 32-bit lanes). [`pixel`] and
 //! [`exact_pixel`] are the scalar reference; the tests check every kernel against
 //! them, bit for bit, and `classify`'s tests check the whole pass against the
 //! portable one.
 //!
 //! This is the crate's only module with `unsafe`: the loads and stores of vector
-//! registers from slices, whose lengths are checked right before, and the call of a
-//! function compiled for AVX2, made only after the CPU reported AVX2.
+//! registers from slices, whose lengths are checked right before, and the calls of
+//! functions compiled for AVX2 (the kernel) or POPCNT and BMI1 (row runs), made
+//! only after the CPU reported those features.
 
 #![allow(unsafe_code)]
 // Bounds: indices are chunk and lane numbers below the row's pixel count, which the
-// caller sized `v` and `masks` for; u16 products are at most 255·256.
+// caller sized `v` and `exact` for; u16 products are at most 255·256.
 #![cfg_attr(
     not(test),
     allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
@@ -1123,8 +1126,18 @@ mod tests {
     /// chunks and words, and rows that end on a set bit.
     #[test]
     fn row_runs_equal_pixel_by_pixel_runs() {
-        for (k, density) in [3u8, 50, 128, 200, 250, 255].iter().enumerate() {
-            let n_chunks = 1 + k * 13;
+        // Up to 1024 chunks: the widest row (16384 px) uses every busy word.
+        let cases = [
+            (3u8, 1),
+            (50, 14),
+            (128, 27),
+            (200, 40),
+            (250, 66),
+            (255, 1024),
+            (40, 1024),
+        ];
+        for (k, &(density, n_chunks)) in cases.iter().enumerate() {
+            let density = &density;
             let bytes = test_bytes(n_chunks * 16, k as u64 + 40);
             let mut bits = vec![0u16; n_chunks];
             for (i, &b) in bytes.iter().enumerate() {
