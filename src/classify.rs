@@ -1100,7 +1100,7 @@ mod tests {
                     .into_iter()
                     .flat_map(move |k| [1usize, 3].map(|t| (f, k, t)))
             }) {
-                for (rows, cols) in windows.iter().cloned() {
+                for (rows, cols) in windows.clone() {
                     for vr in &intervals {
                         let mut cl = Classifier::default();
                         cl.reserve(w, h, 4, threads);
