@@ -190,18 +190,13 @@ struct BlockOut {
 impl BlockOut {
     /// Sizes the block for `rows` rows of `chunks_per_row` chunks, within the room
     /// `Classifier::reserve` made.
-    /// Every row's chunks and busy words are written by the pass, so a block that
-    /// keeps its size between frames is not cleared.
+    /// Every row's chunks and busy words are written by the pass, so nothing is
+    /// cleared: a block that changes size (a tracking window, then a whole frame)
+    /// only initialises the entries it gains.
     fn prepare(&mut self, rows: usize, chunks_per_row: usize) {
         let (n, words) = (rows * chunks_per_row, rows * chunks_per_row.div_ceil(64));
-        if self.chunks.len() != n {
-            self.chunks.clear();
-            self.chunks.resize(n, ChunkOut::EMPTY);
-        }
-        if self.busy.len() != words {
-            self.busy.clear();
-            self.busy.resize(words, 0);
-        }
+        self.chunks.resize(n, ChunkOut::EMPTY);
+        self.busy.resize(words, 0);
     }
 }
 
