@@ -30,7 +30,7 @@ pub struct Blob {
 
 /// Integer moments of one component, summed exactly.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Moments {
+struct Moments {
     area: u64,
     sum_x: u64,
     sum_y: u64,

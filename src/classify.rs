@@ -189,10 +189,9 @@ struct BlockOut {
 
 impl BlockOut {
     /// Sizes the block for `rows` rows of `chunks_per_row` chunks, within the room
-    /// `Classifier::reserve` made.
-    /// Every row's chunks and busy words are written by the pass, so nothing is
-    /// cleared: a block that changes size (a tracking window, then a whole frame)
-    /// only initialises the entries it gains.
+    /// `Classifier::reserve` made. Every row's chunks and busy words are written by
+    /// the pass, so nothing is cleared: a block that changes size (a tracking
+    /// window, then a whole frame) only initialises the entries it gains.
     fn prepare(&mut self, rows: usize, chunks_per_row: usize) {
         let (n, words) = (rows * chunks_per_row, rows * chunks_per_row.div_ceil(64));
         self.chunks.resize(n, ChunkOut::EMPTY);
@@ -657,18 +656,18 @@ impl Classifier {
             .resize_with(self.chroma.len(), GamutCand::default);
         self.cands.iter_mut().for_each(GamutCand::clear);
         let height = frame.height();
+        let cpr = self.chunks_per_row;
+        let wpr = cpr.div_ceil(64);
+        // At most one run every two pixels, and a row's chunks.
+        let most_runs = cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE;
+        self.starts.resize(most_runs, 0);
+        self.ends.resize(most_runs, 0);
+        self.row_bits.resize(cpr, 0);
         for (g, cand) in self.cands.iter_mut().enumerate() {
             let Some((v_lo, v_hi)) = v_ranges.get(g).copied().flatten() else {
                 cand.end_rows_until(height);
                 continue;
             };
-            let cpr = self.chunks_per_row;
-            let wpr = cpr.div_ceil(64);
-            // At most one run every two pixels; the row's pixels in 64-bit words.
-            let most_runs = cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE;
-            self.starts.resize(most_runs, 0);
-            self.ends.resize(most_runs, 0);
-            self.row_bits.resize(cpr, 0);
             // Blocks hold consecutive rows in order.
             for (k, slot) in self.blocks.iter_mut().take(self.n_blocks).enumerate() {
                 let block = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
@@ -683,12 +682,11 @@ impl Classifier {
                     }
                     let y = y0 + r as u32;
                     cand.end_rows_until(y);
-                    // The row's passing pixels as one bit string, then its runs
-                    // from the string's start and end bits, without a branch a
-                    // run: on clutter-heavy rows whether the next pixel starts or
-                    // ends a run is a coin toss.
                     // Each chunk's passing pixels, stored apart (no chunk waits on
-                    // another's store), and the 64-pixel words that may hold any.
+                    // another's store), and the 64-pixel words that may hold any;
+                    // then the runs from the row's start and end bits, without a
+                    // branch a run: on clutter-heavy rows whether the next pixel
+                    // starts or ends a run is a coin toss.
                     let bits = &mut self.row_bits;
                     bits.fill(0);
                     let words = simd::busy_words(busy);
@@ -724,9 +722,8 @@ impl Classifier {
                     }
                     let n =
                         simd::row_runs(bits, words, self.x_start, &mut self.starts, &mut self.ends);
-                    let (n_starts, n_ends) = (n, n);
-                    let starts = self.starts.get(..n_starts).unwrap_or(&[]);
-                    let ends = self.ends.get(..n_ends).unwrap_or(&[]);
+                    let starts = self.starts.get(..n).unwrap_or(&[]);
+                    let ends = self.ends.get(..n).unwrap_or(&[]);
                     cand.runs
                         .runs
                         .extend(starts.iter().zip(ends).map(|(&x0, &x1)| Run { x0, x1 }));

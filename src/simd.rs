@@ -64,7 +64,9 @@ impl ChunkOut {
     #[inline(always)]
     pub(crate) fn mark(&mut self, gamut_bits: u8, lane: usize, v: u8) {
         if gamut_bits != 0 {
-            mark(&mut self.exact, gamut_bits, lane);
+            for (g, e) in self.exact.iter_mut().enumerate() {
+                *e |= u16::from(gamut_bits >> g & 1) << lane;
+            }
             self.vmin = self.vmin.min(v);
             self.vmax = self.vmax.max(v);
         }
@@ -236,15 +238,6 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
         }
     }
     true
-}
-
-/// Marks pixel `lane` of a chunk as passing each gamut g whose bit g is set in
-/// `gamut_bits` (as [`exact_pixel`] gives them).
-#[inline(always)]
-pub(crate) fn mark(chunk: &mut ChunkBits, gamut_bits: u8, lane: usize) {
-    for (g, e) in chunk.iter_mut().enumerate() {
-        *e |= u16::from(gamut_bits >> g & 1) << lane;
-    }
 }
 
 /// Entries past the count that [`row_runs`] may write.
@@ -621,8 +614,8 @@ mod avx2 {
         let below_hi = _mm256_madd_epi16(px.od_hi, _mm256_unpackhi_epi16(k, c_hi));
         // Packing the two halves back undoes the unpacking's interleave.
         let not_above = _mm256_packs_epi32(
-            _mm256_cmpgt_epi32(_mm256_setzero_si256(), above_lo),
-            _mm256_cmpgt_epi32(_mm256_setzero_si256(), above_hi),
+            _mm256_cmpgt_epi32(zero, above_lo),
+            _mm256_cmpgt_epi32(zero, above_hi),
         );
         let not_below = _mm256_packs_epi32(
             _mm256_cmpgt_epi32(below_lo, zero),
