@@ -749,19 +749,14 @@ impl Classifier {
         if !cand.s_ready {
             // First stricter floor this frame: the candidates' saturations, once.
             cand.s.clear();
-            let mut rgb = [[0u8; 3]; CHUNK];
             for y in 0..cand.runs.rows() {
                 for run in cand.runs.row(y) {
-                    let mut x = run.x0;
-                    while x < run.x1 {
-                        let n = ((run.x1 - x) as usize).min(CHUNK);
-                        let part = rgb.get_mut(..n).unwrap_or(&mut []);
-                        frame.rgb_span(y as u32, x, part);
-                        cand.s.extend(part.iter().map(|c| {
+                    let len = (run.x1 - run.x0) as usize;
+                    frame.for_rgb_pieces(y as u32, run.x0, len, |piece| {
+                        cand.s.extend(piece.iter().map(|c| {
                             simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
                         }));
-                        x += n as u32;
-                    }
+                    });
                 }
             }
             cand.s_ready = true;

@@ -294,6 +294,28 @@ impl<'a> Frame<'a> {
         self.data.get(start..start + len).unwrap_or(&[])
     }
 
+    /// Calls `f` with the colours of pixels `x0 .. x0 + len` of row `y`, in order,
+    /// a piece of at most 64 at a time (as [`Frame::rgb_span`] reads them), so that
+    /// a span of any length is read without a buffer of its size.
+    pub(crate) fn for_rgb_pieces(
+        &self,
+        y: u32,
+        x0: u32,
+        len: usize,
+        mut f: impl FnMut(&[[u8; 3]]),
+    ) {
+        let mut part = [[0u8; 3]; 64];
+        let mut done = 0usize;
+        while done < len {
+            let n = (len - done).min(part.len());
+            let piece = part.get_mut(..n).unwrap_or(&mut []);
+            // Saturating: a coordinate past the frame's edge reads black anyway.
+            self.rgb_span(y, x0.saturating_add(done as u32), piece);
+            f(piece);
+            done += n;
+        }
+    }
+
     /// The colours of pixels `x0 .. x0 + out.len()` of row `y`, in r, g, b order
     /// (black past the frame's edge): packed rows are sliced once rather than
     /// looked up pixel by pixel.

@@ -161,20 +161,14 @@ impl Refiner {
         chebyshev_distance(&mut self.dist, &mut self.row_dist, w, h);
         // The window's colours, read once.
         self.rgb.clear();
-        let mut part = [[0u8; 3]; 64];
         for yy in 0..h as u32 {
-            let mut xx = 0usize;
-            while xx < w {
-                let n = (w - xx).min(part.len());
-                let chunk = part.get_mut(..n).unwrap_or(&mut []);
-                frame.rgb_span(y0 + yy, x0 + xx as u32, chunk);
+            frame.for_rgb_pieces(y0 + yy, x0, w, |piece| {
                 self.rgb.extend(
-                    chunk
+                    piece
                         .iter()
                         .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]),
                 );
-                xx += n;
-            }
+            });
         }
         // Band statistics (INNER < d ≤ OUTER) and the blob's mean colour (d = 0).
         let (mut n, mut sum, mut sq) = (0.0f64, Vector3::zeros(), Matrix3::zeros());
