@@ -72,6 +72,17 @@ impl ChunkOut {
         }
     }
 
+    /// Gamut g's bits from bits `16g..16g + 16` of `bits`.
+    #[inline(always)]
+    pub(crate) fn unpack(bits: u64) -> ChunkBits {
+        [
+            bits as u16,
+            (bits >> 16) as u16,
+            (bits >> 32) as u16,
+            (bits >> 48) as u16,
+        ]
+    }
+
     /// The pixels that pass some gamut.
     #[inline(always)]
     pub(crate) fn union(&self) -> u16 {
@@ -666,6 +677,26 @@ mod avx2 {
         v: &mut [u8],
         exact: &mut [ChunkOut],
     ) -> usize {
+        // One loop for each number of gamuts, so that the gamut loop unrolls and
+        // each gamut's constants stay in registers.
+        match tests.len() {
+            0 => rows_of::<BPP, R, 0>(row, t, tests, v, exact),
+            1 => rows_of::<BPP, R, 1>(row, t, tests, v, exact),
+            2 => rows_of::<BPP, R, 2>(row, t, tests, v, exact),
+            3 => rows_of::<BPP, R, 3>(row, t, tests, v, exact),
+            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }>(row, t, tests, v, exact),
+        }
+    }
+
+    /// [`rows`] for `G` gamuts (the first `G` of `tests`).
+    #[target_feature(enable = "avx2")]
+    fn rows_of<const BPP: usize, const R: usize, const G: usize>(
+        row: &[u8],
+        t: &Thresholds,
+        tests: &[ChromaTest],
+        v: &mut [u8],
+        exact: &mut [ChunkOut],
+    ) -> usize {
         const BLOCK: usize = 2 * CHUNK;
         // Shuffle tables for this pixel size: [channel][source register].
         let mut tabs = [[_mm256_setzero_si256(); 4]; 3];
@@ -680,11 +711,7 @@ mod avx2 {
             }
         }
         let params = exact_params(tests);
-        let mut g16 = [gamut16(&params[0]); super::MAX_GAMUTS];
-        for (slot, p) in g16.iter_mut().zip(&params) {
-            *slot = gamut16(p);
-        }
-        let g16 = g16.get(..tests.len()).unwrap_or(&[]);
+        let g16: [Gamut16; G] = core::array::from_fn(|g| gamut16(&params[g % super::MAX_GAMUTS]));
         let s_lo = _mm256_set1_epi16(t.s_lo_256 as i16);
         let allow = t.allow.map(|a| _mm256_set1_epi8(a as i8));
         let zero = _mm256_setzero_si256();
@@ -739,7 +766,6 @@ mod avx2 {
             let flagged = _mm256_movemask_epi8(_mm256_and_si256(sat_ok, sector)) as u32;
             // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
             unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
-            let mut bits = [0u32; super::MAX_GAMUTS];
             let (mut lo_half, mut hi_half) = (ChunkOut::EMPTY, ChunkOut::EMPTY);
             if flagged != 0 {
                 // The exact stage on all 32 pixels, in two sets of sixteen 16-bit
@@ -754,17 +780,22 @@ mod avx2 {
                 let px_hi = pixels16(hi16(r8), hi16(x1), hi16(b8), hi16(hi), hi16(lo));
                 let flags = _mm256_and_si256(sat_ok, sector);
                 let mut union = zero;
-                for (bg, p) in bits.iter_mut().zip(g16) {
+                // Each gamut's bits go into a register, 16 a gamut: written one by
+                // one into an array and read back whole, they made the read wait
+                // on a failed store-to-load forward (about 0.1 ms on a frame with
+                // 10,000 clutter blobs).
+                let (mut lo_bits, mut hi_bits) = (0u64, 0u64);
+                for (g, p) in g16.iter().enumerate() {
                     let pass = _mm256_packs_epi16(exact16(&px_lo, p), exact16(&px_hi, p));
                     let pass = _mm256_and_si256(pass, flags);
-                    *bg = _mm256_movemask_epi8(pass) as u32;
+                    let m = _mm256_movemask_epi8(pass) as u32;
+                    lo_bits |= u64::from(m & 0xFFFF) << (16 * g);
+                    hi_bits |= u64::from(m >> 16) << (16 * g);
                     union = _mm256_or_si256(union, pass);
                 }
                 let [vmin_lo, vmin_hi, vmax_lo, vmax_hi] = value_range(hi, union);
-                for (g, &bg) in bits.iter().enumerate() {
-                    lo_half.exact[g] = bg as u16;
-                    hi_half.exact[g] = (bg >> 16) as u16;
-                }
+                lo_half.exact = ChunkOut::unpack(lo_bits);
+                hi_half.exact = ChunkOut::unpack(hi_bits);
                 (lo_half.vmin, lo_half.vmax) = (vmin_lo, vmax_lo);
                 (hi_half.vmin, hi_half.vmax) = (vmin_hi, vmax_hi);
             }
@@ -1030,7 +1061,7 @@ mod tests {
                     for a in 0..8u8 {
                         let allow = [0, 1, 2].map(|b| if a >> b & 1 == 1 { 0xFF } else { 0 });
                         let t = Thresholds { s_lo_256, allow };
-                        for g in [0, 1, 4] {
+                        for g in 0..=tests.len() {
                             let ts = &tests[..g];
                             assert_eq!(
                                 run::<BPP, R>(kernel, &row, &t, ts),
