@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
-// Only `simd` (vector loads, stores and feature-checked calls) may use `unsafe`.
+// Only `simd` (vector loads, stores, feature-checked calls and one AVX2 instruction)
+// may use `unsafe`.
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 #![cfg_attr(

@@ -16,9 +16,10 @@
 //! portable one.
 //!
 //! This is the crate's only module with `unsafe`: the loads and stores of vector
-//! registers from slices, whose lengths are checked right before, and the calls of
+//! registers from slices, whose lengths are checked right before, the calls of
 //! functions compiled for AVX2 (the kernel) or POPCNT and BMI1 (row runs), made
-//! only after the CPU reported those features.
+//! only after the CPU reported those features, and one AVX2 instruction written
+//! out (`vpmulhuw`, registers only) inside the AVX2 kernel.
 
 #![allow(unsafe_code)]
 // Bounds: indices are chunk and lane numbers below the row's pixel count, which the
@@ -504,36 +505,60 @@ mod avx2 {
 
     /// One gamut's exact test in 16-bit lanes, as broadcast constants: the form
     /// of `ChromaTest::accepts_fast` that needs no 32-bit lane but for the hue's
-    /// two products.
+    /// two products. Bounds at the ends of their range are folded into the same
+    /// arithmetic as the others, so the test takes no branch: a branch on a
+    /// gamut's form made the compiler keep each partial mask as bytes and widen
+    /// it again.
     #[derive(Clone, Copy)]
     struct Gamut16 {
-        /// `min(s_lo, 2^16 − 1)`, `min(s_hi, 2^16 − 1)`.
+        /// The floor as `⌈s_lo·max / 2^16⌉ = ⌊s·max / 2^16⌋ + s_add`, one
+        /// product's high half and no remainder: see [`gamut16`].
         s_lo: __m256i,
+        s_lo_add: __m256i,
+        /// `s_hi`, or 2^16 − 1 for no upper bound (2^16), with `s_hi_add` 1:
+        /// then the bound `⌊s_hi·max / 2^16⌋ + 1` is max (or 1 for max = 0),
+        /// which no pixel exceeds.
         s_hi: __m256i,
-        /// The lower saturation bound is 1 (the pixel's least channel must be 0),
-        /// the upper one is 1 (no bound), the lower one is above 0 (black fails).
-        s_lo_full: bool,
-        s_hi_full: bool,
-        s_lo_pos: bool,
+        s_hi_add: __m256i,
         h_lo: __m256i,
         h_hi: __m256i,
-        wraps: bool,
+        /// All ones when the hue interval does not wrap through 0°.
+        no_wrap: __m256i,
+    }
+
+    /// The floor `d ≥ ⌈s_lo·max / 2^16⌉` (with black failing any floor above 0)
+    /// as `d ≥ ⌊s·max / 2^16⌋ + add`:
+    /// - `s_lo = 0`: `s = 0`, `add = 0`; every pixel passes.
+    /// - otherwise `add = 1` and `s = s_lo`, less one when `s_lo` is a multiple of
+    ///   2^9. `s` then has at most 8 factors of 2 and max ≤ 255 at most 7, so
+    ///   `s·max` is never a multiple of 2^16 for max ≥ 1 and the ceiling is the
+    ///   floor plus one; for max = 0 the bound is 1, so black fails, as it must.
+    ///   Lowering a multiple `s_lo = 2^9·j` by one lowers `s_lo·max / 2^16 =
+    ///   j·max / 2^7` by `max / 2^16 < 2^−7`, which moves no ceiling: at an
+    ///   integer it stays, and otherwise the value is at least 2^−7 above the
+    ///   integer below. `s_lo = 2^16` (a floor of 1) becomes 2^16 − 1.
+    pub(super) fn floor_form(s_lo: i32) -> (u16, i16) {
+        match s_lo {
+            ..=0 => (0, 0),
+            s if s % 512 == 0 => ((s - 1).min(0xFFFF) as u16, 1),
+            s => (s.min(0xFFFF) as u16, 1),
+        }
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
     fn gamut16(p: &ExactParams) -> Gamut16 {
         let narrow = |v: i32| _mm256_set1_epi16(v.clamp(0, 0xFFFF) as u16 as i16);
+        let (s_lo, s_lo_add) = floor_form(p.s_lo);
         Gamut16 {
-            s_lo: narrow(p.s_lo),
+            s_lo: _mm256_set1_epi16(s_lo as i16),
+            s_lo_add: _mm256_set1_epi16(s_lo_add),
             s_hi: narrow(p.s_hi),
-            s_lo_full: p.s_lo >= 1 << 16,
-            s_hi_full: p.s_hi >= 1 << 16,
-            s_lo_pos: p.s_lo > 0,
+            s_hi_add: _mm256_set1_epi16(i16::from(p.s_hi >= 1 << 16)),
             // Hue bounds are within 0..=360·16 (checked when the gamut is made).
             h_lo: _mm256_set1_epi16(p.h_lo.clamp(0, K60 * 6) as i16),
             h_hi: _mm256_set1_epi16(p.h_hi.clamp(0, K60 * 6) as i16),
-            wraps: p.wraps,
+            no_wrap: _mm256_set1_epi16(-i16::from(!p.wraps)),
         }
     }
 
@@ -541,7 +566,6 @@ mod avx2 {
     #[derive(Clone, Copy)]
     struct Pixels16 {
         max: __m256i,
-        min: __m256i,
         d: __m256i,
         /// The hue's base in units of d: 0, 2·60°, 4·60° by the largest channel,
         /// plus 6·60° where the r sector's hue is negative (it wraps).
@@ -579,7 +603,6 @@ mod avx2 {
         );
         Pixels16 {
             max,
-            min,
             d,
             base: _mm256_add_epi16(sector, wrap),
             od_lo: _mm256_unpacklo_epi16(o, d),
@@ -587,11 +610,32 @@ mod avx2 {
         }
     }
 
+    /// The high halves of the unsigned 16-bit products, as one `vpmulhuw`. The
+    /// intrinsic is written as a widened multiply that the compiler lowered here
+    /// into zero-extensions, two multiplies on 32-bit lanes and a pack.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mulhi_u16(a: __m256i, b: __m256i) -> __m256i {
+        let r: __m256i;
+        // SAFETY: one AVX2 instruction on registers alone (no memory, stack or
+        // flags), in a function compiled for AVX2.
+        unsafe {
+            core::arch::asm!(
+                "vpmulhuw {r}, {a}, {b}",
+                r = lateout(ymm_reg) r,
+                a = in(ymm_reg) a,
+                b = in(ymm_reg) b,
+                options(pure, nomem, nostack, preserves_flags),
+            );
+        }
+        r
+    }
+
     /// One gamut's exact test on sixteen pixels: all ones in the 16-bit lanes that
     /// pass. The same integers as `ChromaTest::accepts_fast`:
     /// - saturation: `d·2^16 ≥ s_lo·max` is `d ≥ ⌈s_lo·max / 2^16⌉`, the high half
-    ///   of a 16-bit product plus one when its low half is not 0; `d·2^16 ≤
-    ///   s_hi·max` is `d ≤ ⌊s_hi·max / 2^16⌋`;
+    ///   of a 16-bit product plus one (see [`floor_form`]); `d·2^16 ≤ s_hi·max`
+    ///   is `d ≤ ⌊s_hi·max / 2^16⌋` (see [`Gamut16`] for no upper bound);
     /// - hue: `hd ≥ h_lo·d` is `60°·o + (base − h_lo)·d ≥ 0`, with 60° = 960 and
     ///   `|base − h_lo| ≤ 5760`, one `madd` of 16-bit pairs into 32 bits; the
     ///   same for `h_hi`.
@@ -599,23 +643,12 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     fn exact16(px: &Pixels16, p: &Gamut16) -> __m256i {
         let zero = _mm256_setzero_si256();
-        let mut bad = if p.s_lo_full {
-            // d ≥ max: the least channel is 0.
-            _mm256_cmpgt_epi16(px.min, zero)
-        } else {
-            let q = _mm256_mulhi_epu16(p.s_lo, px.max);
-            let exact = _mm256_cmpeq_epi16(_mm256_mullo_epi16(p.s_lo, px.max), zero);
-            // ⌈s_lo·max / 2^16⌉ = q + 1 − (remainder is 0).
-            let ceil = _mm256_add_epi16(_mm256_sub_epi16(q, _mm256_set1_epi16(-1)), exact);
-            _mm256_cmpgt_epi16(ceil, px.d)
-        };
-        if p.s_lo_pos {
-            bad = _mm256_or_si256(bad, _mm256_cmpeq_epi16(px.max, zero));
-        }
-        if !p.s_hi_full {
-            let floor = _mm256_mulhi_epu16(p.s_hi, px.max);
-            bad = _mm256_or_si256(bad, _mm256_cmpgt_epi16(px.d, floor));
-        }
+        let ceil = _mm256_add_epi16(mulhi_u16(p.s_lo, px.max), p.s_lo_add);
+        let floor = _mm256_add_epi16(mulhi_u16(p.s_hi, px.max), p.s_hi_add);
+        let bad = _mm256_or_si256(
+            _mm256_cmpgt_epi16(ceil, px.d),
+            _mm256_cmpgt_epi16(px.d, floor),
+        );
         let k = _mm256_set1_epi16(K60 as i16);
         let c_lo = _mm256_sub_epi16(px.base, p.h_lo);
         let c_hi = _mm256_sub_epi16(px.base, p.h_hi);
@@ -632,11 +665,12 @@ mod avx2 {
             _mm256_cmpgt_epi32(below_lo, zero),
             _mm256_cmpgt_epi32(below_hi, zero),
         );
-        let hue_bad = if p.wraps {
-            _mm256_and_si256(not_above, not_below)
-        } else {
-            _mm256_or_si256(not_above, not_below)
-        };
+        // A wrapping interval fails only below both bounds' sides; another fails
+        // on either.
+        let hue_bad = _mm256_or_si256(
+            _mm256_and_si256(not_above, not_below),
+            _mm256_and_si256(p.no_wrap, _mm256_or_si256(not_above, not_below)),
+        );
         _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi16(-1))
     }
 
@@ -1203,6 +1237,25 @@ mod tests {
                     .zip(ends[..n].iter().copied())
                     .collect();
                 assert_eq!(got, want, "density {density}, dispatched {dispatched}");
+            }
+        }
+    }
+
+    /// The AVX2 floor form gives `⌈s_lo·max / 2^16⌉` for every floor and value,
+    /// and a bound above 0 for black exactly when the floor is above 0.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn floor_form_is_the_ceiling_for_every_floor_and_value() {
+        for s_lo in 0..=1i64 << 16 {
+            let (s, add) = avx2::floor_form(s_lo as i32);
+            for max in 0..=255i64 {
+                let want = if max == 0 {
+                    i64::from(s_lo > 0)
+                } else {
+                    (s_lo * max + 0xFFFF) >> 16
+                };
+                let got = ((i64::from(s) * max) >> 16) + i64::from(add);
+                assert_eq!(got, want, "s_lo {s_lo} max {max}");
             }
         }
     }
