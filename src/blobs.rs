@@ -571,7 +571,8 @@ mod tests {
             want.sort_by_key(key);
             for (g, e) in got.iter().zip(&want) {
                 assert_eq!((g.0, g.1), (e.0, e.1), "density {density}");
-                assert!((g.2[0] - e.2[0]).abs() < 1e-9 && (g.2[1] - e.2[1]).abs() < 1e-9);
+                // Both divide the same exact integer sums: equal bit for bit.
+                assert_eq!(g.2, e.2, "centroid, density {density}");
                 for k in 0..3 {
                     assert!((g.3[k] - e.3[k]).abs() < 1e-6, "spread {k}: {g:?} {e:?}");
                 }
