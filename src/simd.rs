@@ -676,29 +676,26 @@ mod avx2 {
 
     /// Least and largest of the values `v` where `sel` is all ones, for bytes 0..16
     /// and 16..32 apart: `[min_lo, min_hi, max_lo, max_hi]`, with 255 and 0 for a
-    /// half without selected bytes.
+    /// half without selected bytes. The largest value is found as the least of
+    /// the complements, interleaved with the least values, so that one chain of
+    /// folds serves both.
     #[inline]
     #[target_feature(enable = "avx2")]
     fn value_range(v: __m256i, sel: __m256i) -> [u8; 4] {
-        let mut lo = _mm256_or_si256(v, _mm256_xor_si256(sel, _mm256_set1_epi8(-1)));
-        let mut hi = _mm256_and_si256(v, sel);
-        // Halving folds within each half: byte 0 and byte 16 end up holding the
-        // fold of their half (bytes shifted in from outside are never folded into
-        // byte 0 or 16).
-        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<8>(lo));
-        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<8>(hi));
-        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<4>(lo));
-        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<4>(hi));
-        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<2>(lo));
-        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<2>(hi));
-        lo = _mm256_min_epu8(lo, _mm256_srli_si256::<1>(lo));
-        hi = _mm256_max_epu8(hi, _mm256_srli_si256::<1>(hi));
-        [
-            _mm256_extract_epi8::<0>(lo) as u8,
-            _mm256_extract_epi8::<16>(lo) as u8,
-            _mm256_extract_epi8::<0>(hi) as u8,
-            _mm256_extract_epi8::<16>(hi) as u8,
-        ]
+        let ones = _mm256_set1_epi8(-1);
+        let lo = _mm256_or_si256(v, _mm256_xor_si256(sel, ones));
+        let hi = _mm256_xor_si256(_mm256_and_si256(v, sel), ones);
+        // Even bytes: the least-value candidates, odd bytes: the complements;
+        // pixels i and i + 8 of each half are folded at once.
+        let mut z = _mm256_min_epu8(_mm256_unpacklo_epi8(lo, hi), _mm256_unpackhi_epi8(lo, hi));
+        // Folding by whole 16-bit pairs keeps even bytes with even ones; byte
+        // pairs shifted in from outside a half are never folded into its first.
+        z = _mm256_min_epu8(z, _mm256_srli_si256::<8>(z));
+        z = _mm256_min_epu8(z, _mm256_srli_si256::<4>(z));
+        z = _mm256_min_epu8(z, _mm256_srli_si256::<2>(z));
+        let [min_lo, not_max_lo] = (_mm256_extract_epi16::<0>(z) as u16).to_le_bytes();
+        let [min_hi, not_max_hi] = (_mm256_extract_epi16::<8>(z) as u16).to_le_bytes();
+        [min_lo, min_hi, !not_max_lo, !not_max_hi]
     }
 
     /// Whole 32-pixel blocks of `row`; returns the pixels done. Callers must know
