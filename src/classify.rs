@@ -175,12 +175,13 @@ struct Prefilter<'t> {
 /// Rows in one block of the pass: the unit the threads share out.
 const BLOCK_ROWS: u32 = 8;
 
-/// What the pass notes in one block of rows: for each row, every chunk's
-/// [`ChunkOut`] and a bit set for each chunk with a passing pixel, so that
-/// `resolve` visits those chunks alone.
+/// What the pass notes in one block of rows: for each row, a bit set for each
+/// chunk with a passing pixel and that chunk's [`ChunkOut`], so that `resolve`
+/// visits those chunks alone.
 #[derive(Debug, Default)]
 struct BlockOut {
-    /// Rows × chunks a row.
+    /// Rows × chunks a row; only the entries of busy chunks are meaningful (the
+    /// vector kernels leave the others as they were).
     chunks: Vec<ChunkOut>,
     /// Rows × words a row: bit c of a row's words is set when chunk c has a
     /// passing pixel.
@@ -189,9 +190,10 @@ struct BlockOut {
 
 impl BlockOut {
     /// Sizes the block for `rows` rows of `chunks_per_row` chunks, within the room
-    /// `Classifier::reserve` made. Every row's chunks and busy words are written by
-    /// the pass, so nothing is cleared: a block that changes size (a tracking
-    /// window, then a whole frame) only initialises the entries it gains.
+    /// `Classifier::reserve` made. Every row's busy words, and the chunks they
+    /// mark, are written by the pass, so nothing is cleared: a block that changes
+    /// size (a tracking window, then a whole frame) only initialises the entries
+    /// it gains.
     fn prepare(&mut self, rows: usize, chunks_per_row: usize) {
         let (n, words) = (rows * chunks_per_row, rows * chunks_per_row.div_ceil(64));
         self.chunks.resize(n, ChunkOut::EMPTY);
@@ -264,16 +266,16 @@ impl Band {
             let full = frame.row_packed(y, &mut yuv_row);
             let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
             let vector = pre.kernel != Kernel::Portable
-                && self.scan_row_vector::<BPP, R>(row, &thr, pre, chunks);
+                && self.scan_row_vector::<BPP, R>(row, &thr, pre, chunks, busy);
             if !vector {
                 self.scan_row_portable::<BPP, R>(row, &thr, pre, chunks);
-            }
-            for (word, group) in busy.iter_mut().zip(chunks.chunks(64)) {
-                let mut bits = 0u64;
-                for (c, ch) in group.iter().enumerate() {
-                    bits |= u64::from(ch.union() != 0) << c;
+                for (word, group) in busy.iter_mut().zip(chunks.chunks(64)) {
+                    let mut bits = 0u64;
+                    for (c, ch) in group.iter().enumerate() {
+                        bits |= u64::from(ch.union() != 0) << c;
+                    }
+                    *word = bits;
                 }
-                *word = bits;
             }
         }
         self.yuv_row = yuv_row;
@@ -367,18 +369,20 @@ impl Band {
     }
 
     /// One row by a vector kernel: the value histogram from the kernel's values,
-    /// the chunks straight from the kernel. `false` when the kernel declined the
-    /// row.
+    /// the busy chunks and their bits straight from the kernel. `false` when the
+    /// kernel declined the row.
     fn scan_row_vector<const BPP: usize, const R: usize>(
         &mut self,
         row: &[u8],
         thr: &Thresholds,
         pre: &Prefilter,
         chunks: &mut [ChunkOut],
+        busy: &mut [u64],
     ) -> bool {
         let n = row.len() / BPP;
         self.vrow.resize(n, 0);
-        if !simd::classify_row::<BPP, R>(pre.kernel, row, thr, pre.tests, &mut self.vrow, chunks) {
+        let (v, tests) = (&mut self.vrow, pre.tests);
+        if !simd::classify_row::<BPP, R>(pre.kernel, row, thr, tests, v, chunks, busy) {
             return false;
         }
         // Eight interleaved counters: neighbouring pixels often share a value,

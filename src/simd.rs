@@ -192,10 +192,14 @@ pub(crate) fn exact_pixel(r: u8, g: u8, b: u8, tests: &[ChromaTest]) -> u8 {
 
 /// Classifies the packed row `row` of `BPP`-byte pixels (`BPP` is 3 or 4, colour in
 /// the first three bytes, red at byte `R`, 0 or 2) with a vector kernel: `v[i]`
-/// gets pixel i's value; `exact[c]` the pixels of chunk c that pass the prefilter
-/// and each of `tests` (at most [`MAX_GAMUTS`]), with their value range. `v` must
-/// hold one byte a pixel and `exact` one entry per started chunk. Returns `false`,
-/// touching nothing, for [`Kernel::Portable`] or a size mismatch.
+/// gets pixel i's value; bit c of `busy` is set when chunk c has a pixel passing
+/// the prefilter and one of `tests` (at most [`MAX_GAMUTS`]), and then `exact[c]`
+/// holds which pixels pass each test, with their value range. The entries of
+/// other chunks are left as they were: nothing reads them, and a clean frame's
+/// pass then writes almost nothing but values. `v` must hold one byte a pixel,
+/// `exact` one entry per started chunk and `busy` one word per 64 of them.
+/// Returns `false`, touching nothing, for [`Kernel::Portable`] or a size
+/// mismatch.
 pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     kernel: Kernel,
     row: &[u8],
@@ -203,15 +207,19 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     tests: &[ChromaTest],
     v: &mut [u8],
     exact: &mut [ChunkOut],
+    busy: &mut [u64],
 ) -> bool {
     let n = row.len() / BPP;
+    let n_chunks = n.div_ceil(CHUNK);
     if !(BPP == 3 || BPP == 4)
         || !(R == 0 || R == 2)
         || v.len() != n
-        || exact.len() != n.div_ceil(CHUNK)
+        || exact.len() != n_chunks
+        || busy.len() != n_chunks.div_ceil(64)
     {
         return false;
     }
+
     let tests = tests.get(..tests.len().min(MAX_GAMUTS)).unwrap_or(&[]);
     let done = match kernel {
         Kernel::Portable => return false,
@@ -222,12 +230,16 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
             }
             // SAFETY: the CPU has just reported AVX2, the only feature the function
             // is compiled for.
-            unsafe { avx2::rows::<BPP, R>(row, t, tests, v, exact) }
+            busy.fill(0);
+            unsafe { avx2::rows::<BPP, R>(row, t, tests, v, exact, busy) }
         }
         // SAFETY: this variant exists only when the target enables NEON (every
         // aarch64 Linux target does, and the Pi 4B's Cortex-A72 has it).
         #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
-        Kernel::Neon => unsafe { neon::rows::<BPP, R>(row, t, tests, v, exact) },
+        Kernel::Neon => {
+            busy.fill(0);
+            unsafe { neon::rows::<BPP, R>(row, t, tests, v, exact, busy) }
+        }
     };
     // The pixels after the last whole block, one at a time.
     for c in exact.iter_mut().skip(done / CHUNK) {
@@ -247,6 +259,11 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
             if let Some(c) = exact.get_mut(i / CHUNK) {
                 c.mark(bits, i % CHUNK, hi);
             }
+        }
+    }
+    for (c, ch) in exact.iter().enumerate().skip(done / CHUNK) {
+        if let Some(w) = busy.get_mut(c / 64) {
+            *w |= u64::from(ch.union() != 0) << (c % 64);
         }
     }
     true
@@ -707,19 +724,20 @@ mod avx2 {
         tests: &[ChromaTest],
         v: &mut [u8],
         exact: &mut [ChunkOut],
+        busy: &mut [u64],
     ) -> usize {
         // One loop for each number of gamuts, so that the gamut loop unrolls and
         // each gamut's constants stay in registers.
         match tests.len() {
-            0 => rows_of::<BPP, R, 0>(row, t, tests, v, exact),
-            1 => rows_of::<BPP, R, 1>(row, t, tests, v, exact),
-            2 => rows_of::<BPP, R, 2>(row, t, tests, v, exact),
-            3 => rows_of::<BPP, R, 3>(row, t, tests, v, exact),
-            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }>(row, t, tests, v, exact),
+            0 => rows_of::<BPP, R, 0>(row, t, tests, v, exact, busy),
+            1 => rows_of::<BPP, R, 1>(row, t, tests, v, exact, busy),
+            2 => rows_of::<BPP, R, 2>(row, t, tests, v, exact, busy),
+            3 => rows_of::<BPP, R, 3>(row, t, tests, v, exact, busy),
+            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }>(row, t, tests, v, exact, busy),
         }
     }
 
-    /// [`rows`] for `G` gamuts (the first `G` of `tests`).
+    /// [`rows`] for `G` gamuts (the first `G` of `tests`); `busy` must be zero.
     #[target_feature(enable = "avx2")]
     fn rows_of<const BPP: usize, const R: usize, const G: usize>(
         row: &[u8],
@@ -727,6 +745,7 @@ mod avx2 {
         tests: &[ChromaTest],
         v: &mut [u8],
         exact: &mut [ChunkOut],
+        busy: &mut [u64],
     ) -> usize {
         const BLOCK: usize = 2 * CHUNK;
         // Shuffle tables for this pixel size: [channel][source register].
@@ -747,10 +766,13 @@ mod avx2 {
         let allow = t.allow.map(|a| _mm256_set1_epi8(a as i8));
         let zero = _mm256_setzero_si256();
         let mut done = 0;
-        for ((px, vo), eo) in row
+        // Busy bits of the 32 blocks (64 chunks) of the current word.
+        let mut word = 0u64;
+        for (b, ((px, vo), eo)) in row
             .chunks_exact(BLOCK * BPP)
             .zip(v.chunks_exact_mut(BLOCK))
             .zip(exact.chunks_exact_mut(2))
+            .enumerate()
         {
             // Frames come from memory, not cache: ask for the bytes a few blocks
             // ahead, as the loop's compute between loads leaves the hardware
@@ -797,8 +819,8 @@ mod avx2 {
             let flagged = _mm256_movemask_epi8(_mm256_and_si256(sat_ok, sector)) as u32;
             // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
             unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
-            let (mut lo_half, mut hi_half) = (ChunkOut::EMPTY, ChunkOut::EMPTY);
             if flagged != 0 {
+                let (mut lo_half, mut hi_half) = (ChunkOut::EMPTY, ChunkOut::EMPTY);
                 // The exact stage on all 32 pixels, in two sets of sixteen 16-bit
                 // lanes (bytes 0..8 of each 128-bit half, then bytes 8..16; packing
                 // the results back to bytes restores the pixel order). On clutter
@@ -829,10 +851,22 @@ mod avx2 {
                 hi_half.exact = ChunkOut::unpack(hi_bits);
                 (lo_half.vmin, lo_half.vmax) = (vmin_lo, vmax_lo);
                 (hi_half.vmin, hi_half.vmax) = (vmin_hi, vmax_hi);
+                eo[0] = lo_half;
+                eo[1] = hi_half;
+                let pair = u64::from(lo_bits != 0) | u64::from(hi_bits != 0) << 1;
+                word |= pair << (2 * (b % 32));
             }
-            eo[0] = lo_half;
-            eo[1] = hi_half;
+            if b % 32 == 31 {
+                if let Some(w) = busy.get_mut(b / 32) {
+                    *w = word;
+                }
+                word = 0;
+            }
             done += BLOCK;
+        }
+        if let Some(w) = busy.get_mut(done / BLOCK / 32) {
+            // The last, partly filled word (or the word after the last: 0).
+            *w |= word;
         }
         done
     }
@@ -913,6 +947,7 @@ mod neon {
         tests: &[ChromaTest],
         v: &mut [u8],
         exact: &mut [ChunkOut],
+        busy: &mut [u64],
     ) -> usize {
         let params = exact_params(tests);
         let params = params.get(..tests.len()).unwrap_or(&[]);
@@ -924,10 +959,13 @@ mod neon {
         // SAFETY: `lane_bits` is 4 readable u32.
         let lane_bits = unsafe { vld1q_u32(lane_bits.as_ptr()) };
         let mut done = 0;
-        for ((px, vo), eo) in row
+        // Busy bits of the 64 chunks of the current word.
+        let mut word = 0u64;
+        for (c, ((px, vo), eo)) in row
             .chunks_exact(CHUNK * BPP)
             .zip(v.chunks_exact_mut(CHUNK))
             .zip(exact.iter_mut())
+            .enumerate()
         {
             let (x0, x1, x2) = if BPP == 3 {
                 // SAFETY: `px` is exactly 48 readable bytes, what vld3q reads.
@@ -964,8 +1002,8 @@ mod neon {
                 u16::from(vaddv_u8(vget_low_u8(fb))) | (u16::from(vaddv_u8(vget_high_u8(fb))) << 8);
             // SAFETY: `vo` is exactly 16 writable bytes.
             unsafe { vst1q_u8(vo.as_mut_ptr(), hi) };
-            *eo = ChunkOut::EMPTY;
             if flagged != 0 {
+                *eo = ChunkOut::EMPTY;
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
                 for j in 0..4 {
                     if (flagged >> (4 * j)) & 0xF == 0 {
@@ -988,9 +1026,20 @@ mod neon {
                     let sel = vtstq_u8(bytes, weights);
                     eo.vmin = vminvq_u8(vorrq_u8(hi, vmvnq_u8(sel)));
                     eo.vmax = vmaxvq_u8(vandq_u8(hi, sel));
+                    word |= 1 << (c % 64);
                 }
             }
+            if c % 64 == 63 {
+                if let Some(w) = busy.get_mut(c / 64) {
+                    *w = word;
+                }
+                word = 0;
+            }
             done += CHUNK;
+        }
+        if let Some(w) = busy.get_mut(done / CHUNK / 64) {
+            // The last, partly filled word (or the word after the last: 0).
+            *w |= word;
         }
         done
     }
@@ -1057,9 +1106,28 @@ mod tests {
             vmax: 0xAA,
         };
         let mut e = vec![junk; n.div_ceil(CHUNK)];
+        let mut busy = vec![!0u64; n.div_ceil(CHUNK).div_ceil(64)];
         assert!(classify_row::<BPP, R>(
-            kernel, row, t, tests, &mut v, &mut e
+            kernel, row, t, tests, &mut v, &mut e, &mut busy
         ));
+        // Chunks without a passing pixel are left as they were (junk here): the
+        // busy bits must say which, and the rest must be what the reference says.
+        for (c, ch) in e.iter_mut().enumerate() {
+            let on = busy[c / 64] >> (c % 64) & 1 == 1;
+            if on {
+                assert_ne!(ch.union(), 0, "{kernel:?}: busy chunk {c} has no pixel");
+            } else {
+                *ch = ChunkOut::EMPTY;
+            }
+        }
+        let n_chunks = e.len();
+        if !n_chunks.is_multiple_of(64) {
+            assert_eq!(
+                busy[n_chunks / 64] >> (n_chunks % 64),
+                0,
+                "bits past the row"
+            );
+        }
         (v, e)
     }
 
@@ -1289,7 +1357,8 @@ mod tests {
             &t,
             &[],
             &mut [0; 16],
-            &mut e
+            &mut e,
+            &mut [0]
         ));
         assert!(!classify_row::<3, 0>(
             Kernel::best(),
@@ -1297,7 +1366,8 @@ mod tests {
             &t,
             &[],
             &mut [0; 15],
-            &mut e
+            &mut e,
+            &mut [0]
         ));
     }
 }
