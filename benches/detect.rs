@@ -216,6 +216,24 @@ fn benches(c: &mut Criterion) {
     );
     let mut g = c.benchmark_group("3840x2160");
     bench_detect(&mut g, "detect/1-thread", &mut det4, &img4, &spec4.pose);
+    // The scaling ratio measured side by side: each iteration times one
+    // 3840×2160 frame and one 1280×720 frame in turn (so both come from memory,
+    // as a camera's frames do, and a machine that slows down slows both) and adds
+    // up their ratio as milliseconds: the reported time in ms is the ratio.
+    g.bench_function("ratio-to-1280x720-side-by-side", |b| {
+        b.iter_custom(|iters| {
+            let mut sum = 0.0;
+            for _ in 0..iters {
+                let t0 = std::time::Instant::now();
+                black_box(det4.detect(black_box(&f4), &spec4.pose)).ok();
+                let t1 = std::time::Instant::now();
+                black_box(one.detect(black_box(&frame), &spec.pose)).ok();
+                let t2 = std::time::Instant::now();
+                sum += (t1 - t0).as_secs_f64() / (t2 - t1).as_secs_f64().max(1e-9);
+            }
+            std::time::Duration::from_secs_f64(sum * 1e-3)
+        })
+    });
     g.finish();
 }
 
