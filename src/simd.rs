@@ -648,6 +648,27 @@ mod avx2 {
         r
     }
 
+    /// [`pixels16`] for pixels whose red channel is the largest (ties included):
+    /// the offset is g − b and the base 0, or 6·60° where the hue is negative.
+    /// The pass uses it when the prefilter lets only such pixels through.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn pixels16_red(g: __m256i, b: __m256i, max: __m256i, min: __m256i) -> Pixels16 {
+        let d = _mm256_sub_epi16(max, min);
+        let o = _mm256_sub_epi16(g, b);
+        let wrap = _mm256_and_si256(
+            _mm256_cmpgt_epi16(_mm256_setzero_si256(), o),
+            _mm256_set1_epi16((6 * K60) as i16),
+        );
+        Pixels16 {
+            max,
+            d,
+            base: wrap,
+            od_lo: _mm256_unpacklo_epi16(o, d),
+            od_hi: _mm256_unpackhi_epi16(o, d),
+        }
+    }
+
     /// One gamut's exact test on sixteen pixels: all ones in the 16-bit lanes that
     /// pass. The same integers as `ChromaTest::accepts_fast`:
     /// - saturation: `d·2^16 ≥ s_lo·max` is `d ≥ ⌈s_lo·max / 2^16⌉`, the high half
@@ -727,19 +748,24 @@ mod avx2 {
         busy: &mut [u64],
     ) -> usize {
         // One loop for each number of gamuts, so that the gamut loop unrolls and
-        // each gamut's constants stay in registers.
-        match tests.len() {
-            0 => rows_of::<BPP, R, 0>(row, t, tests, v, exact, busy),
-            1 => rows_of::<BPP, R, 1>(row, t, tests, v, exact, busy),
-            2 => rows_of::<BPP, R, 2>(row, t, tests, v, exact, busy),
-            3 => rows_of::<BPP, R, 3>(row, t, tests, v, exact, busy),
-            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }>(row, t, tests, v, exact, busy),
+        // each gamut's constants stay in registers; for one gamut whose hues keep
+        // red the largest channel (the prefilter then flags no other pixel), one
+        // that skips the other sectors' hue offsets.
+        let red_only = t.allow[R] == 0xFF && t.allow[1] == 0 && t.allow[2 - R] == 0;
+        match (tests.len(), red_only) {
+            (0, _) => rows_of::<BPP, R, 0, false>(row, t, tests, v, exact, busy),
+            (1, true) => rows_of::<BPP, R, 1, true>(row, t, tests, v, exact, busy),
+            (1, false) => rows_of::<BPP, R, 1, false>(row, t, tests, v, exact, busy),
+            (2, _) => rows_of::<BPP, R, 2, false>(row, t, tests, v, exact, busy),
+            (3, _) => rows_of::<BPP, R, 3, false>(row, t, tests, v, exact, busy),
+            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }, false>(row, t, tests, v, exact, busy),
         }
     }
 
     /// [`rows`] for `G` gamuts (the first `G` of `tests`); `busy` must be zero.
+    /// `RED`: the prefilter flags only pixels whose red channel is the largest.
     #[target_feature(enable = "avx2")]
-    fn rows_of<const BPP: usize, const R: usize, const G: usize>(
+    fn rows_of<const BPP: usize, const R: usize, const G: usize, const RED: bool>(
         row: &[u8],
         t: &Thresholds,
         tests: &[ChromaTest],
@@ -829,8 +855,17 @@ mod avx2 {
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
                 let lo16 = |x| _mm256_unpacklo_epi8(x, zero);
                 let hi16 = |x| _mm256_unpackhi_epi8(x, zero);
-                let px_lo = pixels16(lo16(r8), lo16(x1), lo16(b8), lo16(hi), lo16(lo));
-                let px_hi = pixels16(hi16(r8), hi16(x1), hi16(b8), hi16(hi), hi16(lo));
+                let (px_lo, px_hi) = if RED {
+                    (
+                        pixels16_red(lo16(x1), lo16(b8), lo16(hi), lo16(lo)),
+                        pixels16_red(hi16(x1), hi16(b8), hi16(hi), hi16(lo)),
+                    )
+                } else {
+                    (
+                        pixels16(lo16(r8), lo16(x1), lo16(b8), lo16(hi), lo16(lo)),
+                        pixels16(hi16(r8), hi16(x1), hi16(b8), hi16(hi), hi16(lo)),
+                    )
+                };
                 let flags = _mm256_and_si256(sat_ok, sector);
                 let mut union = zero;
                 // Each gamut's bits go into a register, 16 a gamut: written one by
@@ -1213,16 +1248,19 @@ mod tests {
     fn kernels_exact_stage_on_every_colour() {
         let first = edge_gamut_tests()[0].parts();
         assert_eq!(first.3, 1 << 16, "the first edge gamut's floor rounds to 1");
+        let all = [0xFF; 3];
         for tests in [gamut_tests(), edge_gamut_tests()] {
-            every_colour(&tests);
+            every_colour(&tests, all);
+            // One gamut with only red-largest pixels let through: the AVX2 pass
+            // then takes its red-sector form, whatever the gamut.
+            for one in tests.chunks(1) {
+                every_colour(one, [0xFF, 0, 0]);
+            }
         }
     }
 
-    fn every_colour(tests: &[ChromaTest]) {
-        let t = Thresholds {
-            s_lo_256: 0,
-            allow: [0xFF; 3],
-        };
+    fn every_colour(tests: &[ChromaTest], allow: [u8; 3]) {
+        let t = Thresholds { s_lo_256: 0, allow };
         let mut row = Vec::with_capacity(3 * 65536);
         for kernel in Kernel::available() {
             if kernel == Kernel::Portable {
