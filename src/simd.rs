@@ -541,6 +541,37 @@ mod avx2 {
         h_hi: __m256i,
         /// All ones when the hue interval does not wrap through 0°.
         no_wrap: __m256i,
+        /// The hue bounds as whole signed degrees in −60..=60, where
+        /// [`red_hue_degrees`] gives them (0 otherwise).
+        red_lo: __m256i,
+        red_hi: __m256i,
+    }
+
+    /// A hue interval within the red sector with bounds on whole degrees, as
+    /// signed degrees `[lo, hi]` in −60..=60 (hues past 300° counted negative),
+    /// such that a pixel whose red channel is the largest passes exactly when
+    /// `lo·d ≤ 60·(g − b) ≤ hi·d`. In 1/16° the exact test is `960·o ≥ h_lo·d`
+    /// for o ≥ 0 and `960·o + 5760·d ≥ h_lo·d` for o < 0 (the same for `h_hi`):
+    /// with bounds divisible by 16 both divide by 16, and the signed bound
+    /// covers both halves of a wrapping interval. Every term is then at most
+    /// 60·255 in size, so the test fits 16-bit lanes without `madd`. `None` for
+    /// other intervals (then the 32-bit form runs), among them a non-wrapping
+    /// one ending at 360°, whose hue 0 the exact test counts as 0°, not 360°.
+    pub(super) fn red_hue_degrees(h_lo: i32, h_hi: i32, wraps: bool) -> Option<(i16, i16)> {
+        let whole = crate::gamut::HUE_SCALE;
+        if h_lo % whole != 0 || h_hi % whole != 0 {
+            return None;
+        }
+        let (lo, hi) = (h_lo / whole, h_hi / whole);
+        let (low, high) = (0..=60, 300..360);
+        let (l, u) = if wraps {
+            (high.contains(&lo) && low.contains(&hi)).then_some((lo - 360, hi))?
+        } else if low.contains(&lo) && low.contains(&hi) {
+            (lo, hi)
+        } else {
+            (high.contains(&lo) && high.contains(&hi)).then_some((lo - 360, hi - 360))?
+        };
+        Some((l as i16, u as i16))
     }
 
     /// The floor `d ≥ ⌈s_lo·max / 2^16⌉` (with black failing any floor above 0)
@@ -567,6 +598,7 @@ mod avx2 {
     fn gamut16(p: &ExactParams) -> Gamut16 {
         let narrow = |v: i32| _mm256_set1_epi16(v.clamp(0, 0xFFFF) as u16 as i16);
         let (s_lo, s_lo_add) = floor_form(p.s_lo);
+        let red = red_hue_degrees(p.h_lo, p.h_hi, p.wraps).unwrap_or((0, 0));
         Gamut16 {
             s_lo: _mm256_set1_epi16(s_lo as i16),
             s_lo_add: _mm256_set1_epi16(s_lo_add),
@@ -576,6 +608,8 @@ mod avx2 {
             h_lo: _mm256_set1_epi16(p.h_lo.clamp(0, K60 * 6) as i16),
             h_hi: _mm256_set1_epi16(p.h_hi.clamp(0, K60 * 6) as i16),
             no_wrap: _mm256_set1_epi16(-i16::from(!p.wraps)),
+            red_lo: _mm256_set1_epi16(red.0),
+            red_hi: _mm256_set1_epi16(red.1),
         }
     }
 
@@ -587,6 +621,8 @@ mod avx2 {
         /// The hue's base in units of d: 0, 2·60°, 4·60° by the largest channel,
         /// plus 6·60° where the r sector's hue is negative (it wraps).
         base: __m256i,
+        /// The hue's offset within its sector.
+        o: __m256i,
         /// `(o, d)` pairs, o the hue's offset within its sector, for `madd`:
         /// pixels 0..4 and 8..12 (`lo`) and 4..8 and 12..16 (`hi`) of each half.
         od_lo: __m256i,
@@ -622,6 +658,7 @@ mod avx2 {
             max,
             d,
             base: _mm256_add_epi16(sector, wrap),
+            o,
             od_lo: _mm256_unpacklo_epi16(o, d),
             od_hi: _mm256_unpackhi_epi16(o, d),
         }
@@ -664,6 +701,7 @@ mod avx2 {
             max,
             d,
             base: wrap,
+            o,
             od_lo: _mm256_unpacklo_epi16(o, d),
             od_hi: _mm256_unpackhi_epi16(o, d),
         }
@@ -677,9 +715,12 @@ mod avx2 {
     /// - hue: `hd ≥ h_lo·d` is `60°·o + (base − h_lo)·d ≥ 0`, with 60° = 960 and
     ///   `|base − h_lo| ≤ 5760`, one `madd` of 16-bit pairs into 32 bits; the
     ///   same for `h_hi`.
+    ///
+    /// `RED16`: the pixels' red channel is the largest and the gamut's hue
+    /// bounds are [`red_hue_degrees`]: the hue test in 16-bit lanes.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn exact16(px: &Pixels16, p: &Gamut16) -> __m256i {
+    fn exact16<const RED16: bool>(px: &Pixels16, p: &Gamut16) -> __m256i {
         let zero = _mm256_setzero_si256();
         let ceil = _mm256_add_epi16(mulhi_u16(p.s_lo, px.max), p.s_lo_add);
         let floor = _mm256_add_epi16(mulhi_u16(p.s_hi, px.max), p.s_hi_add);
@@ -687,6 +728,14 @@ mod avx2 {
             _mm256_cmpgt_epi16(ceil, px.d),
             _mm256_cmpgt_epi16(px.d, floor),
         );
+        if RED16 {
+            let o60 = _mm256_mullo_epi16(px.o, _mm256_set1_epi16(60));
+            let hue_bad = _mm256_or_si256(
+                _mm256_cmpgt_epi16(_mm256_mullo_epi16(px.d, p.red_lo), o60),
+                _mm256_cmpgt_epi16(o60, _mm256_mullo_epi16(px.d, p.red_hi)),
+            );
+            return _mm256_andnot_si256(_mm256_or_si256(bad, hue_bad), _mm256_set1_epi16(-1));
+        }
         let k = _mm256_set1_epi16(K60 as i16);
         let c_lo = _mm256_sub_epi16(px.base, p.h_lo);
         let c_hi = _mm256_sub_epi16(px.base, p.h_hi);
@@ -752,20 +801,33 @@ mod avx2 {
         // red the largest channel (the prefilter then flags no other pixel), one
         // that skips the other sectors' hue offsets.
         let red_only = t.allow[R] == 0xFF && t.allow[1] == 0 && t.allow[2 - R] == 0;
-        match (tests.len(), red_only) {
-            (0, _) => rows_of::<BPP, R, 0, false>(row, t, tests, v, exact, busy),
-            (1, true) => rows_of::<BPP, R, 1, true>(row, t, tests, v, exact, busy),
-            (1, false) => rows_of::<BPP, R, 1, false>(row, t, tests, v, exact, busy),
-            (2, _) => rows_of::<BPP, R, 2, false>(row, t, tests, v, exact, busy),
-            (3, _) => rows_of::<BPP, R, 3, false>(row, t, tests, v, exact, busy),
-            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }, false>(row, t, tests, v, exact, busy),
+        let red16 = tests.first().is_some_and(|test| {
+            let (h_lo, h_hi, wraps, _, _) = test.parts();
+            red_hue_degrees(h_lo, h_hi, wraps).is_some()
+        });
+        match (tests.len(), red_only, red16) {
+            (0, _, _) => rows_of::<BPP, R, 0, NO_RED>(row, t, tests, v, exact, busy),
+            (1, true, true) => rows_of::<BPP, R, 1, RED_16>(row, t, tests, v, exact, busy),
+            (1, true, false) => rows_of::<BPP, R, 1, RED>(row, t, tests, v, exact, busy),
+            (1, false, _) => rows_of::<BPP, R, 1, NO_RED>(row, t, tests, v, exact, busy),
+            (2, _, _) => rows_of::<BPP, R, 2, NO_RED>(row, t, tests, v, exact, busy),
+            (3, _, _) => rows_of::<BPP, R, 3, NO_RED>(row, t, tests, v, exact, busy),
+            _ => rows_of::<BPP, R, { super::MAX_GAMUTS }, NO_RED>(row, t, tests, v, exact, busy),
         }
     }
 
+    /// `rows_of` forms: any pixels; red-largest pixels only; red-largest pixels
+    /// only and a hue interval [`red_hue_degrees`] takes.
+    const NO_RED: u8 = 0;
+    const RED: u8 = 1;
+    const RED_16: u8 = 2;
+
     /// [`rows`] for `G` gamuts (the first `G` of `tests`); `busy` must be zero.
-    /// `RED`: the prefilter flags only pixels whose red channel is the largest.
+    /// `FORM`: [`RED`] when the prefilter flags only pixels whose red channel is
+    /// the largest, [`RED_16`] when, besides, the one gamut's hue bounds are
+    /// [`red_hue_degrees`].
     #[target_feature(enable = "avx2")]
-    fn rows_of<const BPP: usize, const R: usize, const G: usize, const RED: bool>(
+    fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
         row: &[u8],
         t: &Thresholds,
         tests: &[ChromaTest],
@@ -855,7 +917,7 @@ mod avx2 {
                 let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
                 let lo16 = |x| _mm256_unpacklo_epi8(x, zero);
                 let hi16 = |x| _mm256_unpackhi_epi8(x, zero);
-                let (px_lo, px_hi) = if RED {
+                let (px_lo, px_hi) = if FORM != NO_RED {
                     (
                         pixels16_red(lo16(x1), lo16(b8), lo16(hi), lo16(lo)),
                         pixels16_red(hi16(x1), hi16(b8), hi16(hi), hi16(lo)),
@@ -874,7 +936,11 @@ mod avx2 {
                 // 10,000 clutter blobs).
                 let (mut lo_bits, mut hi_bits) = (0u64, 0u64);
                 for (g, p) in g16.iter().enumerate() {
-                    let pass = _mm256_packs_epi16(exact16(&px_lo, p), exact16(&px_hi, p));
+                    let pass = if FORM == RED_16 {
+                        _mm256_packs_epi16(exact16::<true>(&px_lo, p), exact16::<true>(&px_hi, p))
+                    } else {
+                        _mm256_packs_epi16(exact16::<false>(&px_lo, p), exact16::<false>(&px_hi, p))
+                    };
                     let pass = _mm256_and_si256(pass, flags);
                     let m = _mm256_movemask_epi8(pass) as u32;
                     lo_bits |= u64::from(m & 0xFFFF) << (16 * g);
@@ -1242,6 +1308,38 @@ mod tests {
         ]
     }
 
+    /// Hue intervals within the red sector: whole-degree ones that the AVX2 pass
+    /// tests in 16-bit lanes (both ends of the sector, wrapping and not, bounds
+    /// at 0°), and ones it must not (a half degree, a non-wrapping one ending at
+    /// 360°), with floors and ceilings of saturation at their edges.
+    fn red_sector_gamut_tests() -> Vec<ChromaTest> {
+        use crate::gamut::Gamut;
+        let g = |h: (f64, f64), s: (f64, f64)| Gamut::new(h, s, (0.0, 1.0)).unwrap().chroma_test();
+        vec![
+            g((300.0, 60.0), (0.0, 1.0)),
+            g((0.0, 60.0), (0.5, 1.0)),
+            g((300.0, 359.0), (1.0 - 1e-9, 1.0)),
+            g((330.0, 0.0), (0.25, 0.75)),
+            g((0.0, 1.0), (0.0, 0.5)),
+            g((359.0, 1.0), (1e-9, 1.0)),
+            g((300.0, 360.0), (0.1, 1.0)),
+            g((345.5, 15.0), (0.3, 0.9)),
+        ]
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn red_sector_forms_are_taken_where_meant() {
+        let forms: Vec<bool> = red_sector_gamut_tests()
+            .iter()
+            .map(|t| {
+                let (lo, hi, wraps, _, _) = t.parts();
+                avx2::red_hue_degrees(lo, hi, wraps).is_some()
+            })
+            .collect();
+        assert_eq!(forms, [true, true, true, true, true, true, false, false]);
+    }
+
     /// The exact stage agrees with the reference on every colour: all 2^24 RGB
     /// triples pass through the kernels with the prefilter open.
     #[test]
@@ -1249,7 +1347,7 @@ mod tests {
         let first = edge_gamut_tests()[0].parts();
         assert_eq!(first.3, 1 << 16, "the first edge gamut's floor rounds to 1");
         let all = [0xFF; 3];
-        for tests in [gamut_tests(), edge_gamut_tests()] {
+        for tests in [gamut_tests(), edge_gamut_tests(), red_sector_gamut_tests()] {
             every_colour(&tests, all);
             // One gamut with only red-largest pixels let through: the AVX2 pass
             // then takes its red-sector form, whatever the gamut.
