@@ -217,9 +217,10 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("3840x2160");
     bench_detect(&mut g, "detect/1-thread", &mut det4, &img4, &spec4.pose);
     // The scaling ratio measured side by side: each iteration times one
-    // 3840×2160 frame and one 1280×720 frame in turn (so both come from memory,
-    // as a camera's frames do, and a machine that slows down slows both) and adds
-    // up their ratio as milliseconds: the reported time in ms is the ratio.
+    // 3840×2160 frame and one 1280×720 frame in turn (so the large frame mostly
+    // pushes the small one out of cache, as a camera's new frames arrive from
+    // memory, and a machine that slows down slows both) and adds up their ratio
+    // as milliseconds: the reported time in ms is the ratio.
     g.bench_function("ratio-to-1280x720-side-by-side", |b| {
         b.iter_custom(|iters| {
             let mut sum = 0.0;

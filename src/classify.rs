@@ -491,7 +491,8 @@ impl Classifier {
     }
 
     /// The last pass's chunks with a passing pixel, by row and first pixel, read
-    /// through the busy bits as `resolve` reads them (tests compare kernels).
+    /// through the busy bits as `resolve` reads them (tests compare kernels); the
+    /// entries of other chunks may be stale, so they are not looked at.
     #[cfg(test)]
     fn noted(&self) -> Vec<(u32, u32, ChunkOut)> {
         let cpr = self.chunks_per_row;
@@ -502,8 +503,8 @@ impl Classifier {
                 let busy = &block.busy[r * cpr.div_ceil(64)..][..cpr.div_ceil(64)];
                 for (c, ch) in chunks.iter().enumerate() {
                     let flagged = busy[c / 64] >> (c % 64) & 1 == 1;
-                    assert_eq!(flagged, ch.union() != 0, "busy bit of chunk {c}");
                     if flagged {
+                        assert_ne!(ch.union(), 0, "busy chunk {c} has no pixel");
                         let y = self.y_start + k as u32 * BLOCK_ROWS + r as u32;
                         out.push((y, self.x_start + (c * CHUNK) as u32, *ch));
                     }
@@ -1086,16 +1087,27 @@ mod tests {
                 (0..h, (w - 1)..w),
                 (0..h, 5.min(w - 1)..(5 + 4096 + 63).min(w)),
             ];
-            for (f, kernel, threads) in frames.iter().flat_map(|f| {
-                Kernel::available()
-                    .into_iter()
-                    .flat_map(move |k| [1usize, 3].map(|t| (f, k, t)))
-            }) {
-                for (rows, cols) in windows.clone() {
-                    for vr in &intervals {
-                        let mut cl = Classifier::default();
-                        cl.reserve(w, h, 4, threads);
-                        cl.set_kernel(kernel);
+            // One classifier for each kernel and thread count, reused over both
+            // frames, every window and every interval: the pass leaves entries of
+            // chunks without a passing pixel as they were, so a stale entry read
+            // anywhere would show here.
+            for (kernel, threads) in Kernel::available()
+                .into_iter()
+                .flat_map(|k| [1usize, 3].map(|t| (k, t)))
+            {
+                let mut cl = Classifier::default();
+                cl.reserve(w, h, 4, threads);
+                cl.set_kernel(kernel);
+                let mut cases = Vec::new();
+                for f in &frames {
+                    for win in windows.clone() {
+                        for vr in &intervals {
+                            cases.push((f, win.clone(), vr));
+                        }
+                    }
+                }
+                for (f, (rows, cols), vr) in cases {
+                    {
                         let mut hist = [0u32; 256];
                         cl.scan_window(f, &tests, threads, rows.clone(), cols.clone(), &mut hist);
                         cl.resolve(f, vr);

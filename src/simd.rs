@@ -10,7 +10,8 @@
 //! and test 32 or 16 whole pixels at a time: first a cheap saturation and sector
 //! prefilter on bytes, then, only in blocks where some pixel passes it, the exact
 //! integer test of [`ChromaTest::accepts_fast`] (AVX2: in 16-bit lanes, the hue's
-//! products summed into 32 bits by `madd`; NEON: in 32-bit lanes). [`pixel`] and
+//! products summed into 32 bits by `madd`, or for one red-sector gamut with
+//! whole-degree bounds in 16 bits; NEON: in 32-bit lanes). [`pixel`] and
 //! [`exact_pixel`] are the scalar reference; the tests check every kernel against
 //! them, bit for bit, and `classify`'s tests check the whole pass against the
 //! portable one.
@@ -228,16 +229,16 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
             if !std::arch::is_x86_feature_detected!("avx2") {
                 return false;
             }
+            busy.fill(0);
             // SAFETY: the CPU has just reported AVX2, the only feature the function
             // is compiled for.
-            busy.fill(0);
             unsafe { avx2::rows::<BPP, R>(row, t, tests, v, exact, busy) }
         }
-        // SAFETY: this variant exists only when the target enables NEON (every
-        // aarch64 Linux target does, and the Pi 4B's Cortex-A72 has it).
         #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
         Kernel::Neon => {
             busy.fill(0);
+            // SAFETY: this variant exists only when the target enables NEON (every
+            // aarch64 Linux target does, and the Pi 4B's Cortex-A72 has it).
             unsafe { neon::rows::<BPP, R>(row, t, tests, v, exact, busy) }
         }
     };
@@ -710,7 +711,7 @@ mod avx2 {
     /// One gamut's exact test on sixteen pixels: all ones in the 16-bit lanes that
     /// pass. The same integers as `ChromaTest::accepts_fast`:
     /// - saturation: `d·2^16 ≥ s_lo·max` is `d ≥ ⌈s_lo·max / 2^16⌉`, the high half
-    ///   of a 16-bit product plus one (see [`floor_form`]); `d·2^16 ≤ s_hi·max`
+    ///   of a 16-bit product plus a constant (see [`floor_form`]); `d·2^16 ≤ s_hi·max`
     ///   is `d ≤ ⌊s_hi·max / 2^16⌋` (see [`Gamut16`] for no upper bound);
     /// - hue: `hd ≥ h_lo·d` is `60°·o + (base − h_lo)·d ≥ 0`, with 60° = 960 and
     ///   `|base − h_lo| ≤ 5760`, one `madd` of 16-bit pairs into 32 bits; the
@@ -1261,12 +1262,16 @@ mod tests {
                     for a in 0..8u8 {
                         let allow = [0, 1, 2].map(|b| if a >> b & 1 == 1 { 0xFF } else { 0 });
                         let t = Thresholds { s_lo_256, allow };
-                        for g in 0..=tests.len() {
-                            let ts = &tests[..g];
+                        // The first g gamuts, and each gamut alone (so that every
+                        // one-gamut form meets every prefilter).
+                        let sets = (0..=tests.len())
+                            .map(|g| &tests[..g])
+                            .chain(tests.chunks(1).skip(1));
+                        for ts in sets {
                             assert_eq!(
                                 run::<BPP, R>(kernel, &row, &t, ts),
                                 reference::<BPP, R>(&row, &t, ts),
-                                "{kernel:?} n={n} s={s_lo_256} a={a} gamuts={g}"
+                                "{kernel:?} n={n} s={s_lo_256} a={a} gamuts={ts:?}"
                             );
                         }
                     }
