@@ -9,6 +9,7 @@ use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 fn scene(
     seed: u64,
@@ -38,6 +39,14 @@ fn detector(k: Intrinsics, threads: usize) -> Detector {
     cfg.threads = threads;
     cfg.matching.max_blobs = 200_000;
     Detector::new(cfg).expect("detector")
+}
+
+/// How long `f` takes, once: the side-by-side benches time two frames in turn
+/// with it in every iteration.
+fn timed(f: impl FnOnce()) -> Duration {
+    let t0 = Instant::now();
+    f();
+    t0.elapsed()
 }
 
 fn bench_detect(
@@ -115,14 +124,15 @@ fn benches(c: &mut Criterion) {
     for (name, det) in [("1-thread", &mut one), ("2-threads", &mut two)] {
         g.bench_function(format!("detect-10k-blobs-minus-clean/{name}"), |b| {
             b.iter_custom(|iters| {
-                let mut extra = std::time::Duration::ZERO;
+                let mut extra = Duration::ZERO;
                 for _ in 0..iters {
-                    let t0 = std::time::Instant::now();
-                    black_box(det.detect(black_box(&busy_frame), &spec.pose)).ok();
-                    let t1 = std::time::Instant::now();
-                    black_box(det.detect(black_box(&frame), &spec.pose)).ok();
-                    let t2 = std::time::Instant::now();
-                    extra += (t1 - t0).saturating_sub(t2 - t1);
+                    let busy = timed(|| {
+                        black_box(det.detect(black_box(&busy_frame), &spec.pose)).ok();
+                    });
+                    let clean = timed(|| {
+                        black_box(det.detect(black_box(&frame), &spec.pose)).ok();
+                    });
+                    extra += busy.saturating_sub(clean);
                 }
                 extra
             })
@@ -225,14 +235,15 @@ fn benches(c: &mut Criterion) {
         b.iter_custom(|iters| {
             let mut sum = 0.0;
             for _ in 0..iters {
-                let t0 = std::time::Instant::now();
-                black_box(det4.detect(black_box(&f4), &spec4.pose)).ok();
-                let t1 = std::time::Instant::now();
-                black_box(one.detect(black_box(&frame), &spec.pose)).ok();
-                let t2 = std::time::Instant::now();
-                sum += (t1 - t0).as_secs_f64() / (t2 - t1).as_secs_f64().max(1e-9);
+                let large = timed(|| {
+                    black_box(det4.detect(black_box(&f4), &spec4.pose)).ok();
+                });
+                let small = timed(|| {
+                    black_box(one.detect(black_box(&frame), &spec.pose)).ok();
+                });
+                sum += large.as_secs_f64() / small.as_secs_f64().max(1e-9);
             }
-            std::time::Duration::from_secs_f64(sum * 1e-3)
+            Duration::from_secs_f64(sum * 1e-3)
         })
     });
     g.finish();
