@@ -634,7 +634,6 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     fn pixels16(r: __m256i, g: __m256i, b: __m256i, max: __m256i, min: __m256i) -> Pixels16 {
         let zero = _mm256_setzero_si256();
-        let d = _mm256_sub_epi16(max, min);
         let is_r = _mm256_cmpeq_epi16(max, r);
         let is_g = _mm256_andnot_si256(is_r, _mm256_cmpeq_epi16(max, g));
         let o = _mm256_blendv_epi8(
@@ -651,18 +650,7 @@ mod avx2 {
             zero,
             is_r,
         );
-        let wrap = _mm256_and_si256(
-            _mm256_and_si256(is_r, _mm256_cmpgt_epi16(zero, o)),
-            _mm256_set1_epi16((6 * K60) as i16),
-        );
-        Pixels16 {
-            max,
-            d,
-            base: _mm256_add_epi16(sector, wrap),
-            o,
-            od_lo: _mm256_unpacklo_epi16(o, d),
-            od_hi: _mm256_unpackhi_epi16(o, d),
-        }
+        Pixels16::from_offset(max, min, o, sector, is_r)
     }
 
     /// The high halves of the unsigned 16-bit products, as one `vpmulhuw`. The
@@ -692,19 +680,36 @@ mod avx2 {
     #[inline]
     #[target_feature(enable = "avx2")]
     fn pixels16_red(g: __m256i, b: __m256i, max: __m256i, min: __m256i) -> Pixels16 {
-        let d = _mm256_sub_epi16(max, min);
-        let o = _mm256_sub_epi16(g, b);
-        let wrap = _mm256_and_si256(
-            _mm256_cmpgt_epi16(_mm256_setzero_si256(), o),
-            _mm256_set1_epi16((6 * K60) as i16),
-        );
-        Pixels16 {
-            max,
-            d,
-            base: wrap,
-            o,
-            od_lo: _mm256_unpacklo_epi16(o, d),
-            od_hi: _mm256_unpackhi_epi16(o, d),
+        let (zero, all) = (_mm256_setzero_si256(), _mm256_set1_epi16(-1));
+        Pixels16::from_offset(max, min, _mm256_sub_epi16(g, b), zero, all)
+    }
+
+    impl Pixels16 {
+        /// The lanes from each pixel's hue offset `o` within its sector and the
+        /// sector's base; where `red` is all ones (the r sector) and the offset is
+        /// negative, the hue wraps to the top of the circle.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn from_offset(
+            max: __m256i,
+            min: __m256i,
+            o: __m256i,
+            sector: __m256i,
+            red: __m256i,
+        ) -> Self {
+            let d = _mm256_sub_epi16(max, min);
+            let wrap = _mm256_and_si256(
+                _mm256_and_si256(red, _mm256_cmpgt_epi16(_mm256_setzero_si256(), o)),
+                _mm256_set1_epi16((6 * K60) as i16),
+            );
+            Self {
+                max,
+                d,
+                base: _mm256_add_epi16(sector, wrap),
+                o,
+                od_lo: _mm256_unpacklo_epi16(o, d),
+                od_hi: _mm256_unpackhi_epi16(o, d),
+            }
         }
     }
 
