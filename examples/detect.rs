@@ -157,11 +157,9 @@ fn main() -> ExitCode {
         let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
         let det_ref: &Detector = det;
         match &result {
-            Ok(Some(d)) => println!("{}", found_json(image, d, elapsed_ms)),
-            Ok(None) => {
-                let reason = det_ref
-                    .not_found_reason()
-                    .map_or("not found".to_string(), |r| r.to_string());
+            Ok(Ok(d)) => println!("{}", found_json(image, d, elapsed_ms)),
+            Ok(Err(reason)) => {
+                let reason = reason.to_string();
                 println!(
                     "{{\"image\": {}, \"found\": false, \"reason\": {}}}",
                     js(image),
@@ -175,7 +173,7 @@ fn main() -> ExitCode {
             }
         }
         if let Some(dir) = &args.overlay {
-            let detection = result.ok().flatten();
+            let detection = result.ok().and_then(Result::ok);
             let out = overlay(&img, det_ref, cfg, detection.as_ref());
             let stem = Path::new(image)
                 .file_stem()

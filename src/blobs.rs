@@ -9,7 +9,7 @@
     allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
 )]
 
-use crate::classify::{Run, Runs};
+use crate::runs::{Run, Runs};
 
 /// One connected region of in-gamut pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,6 +119,10 @@ pub(crate) struct Labeller {
     /// one the blob index (after flattening).
     blob_of: Vec<u32>,
     moments: Vec<Moments>,
+    /// Runs and components [`Labeller::reserve`] made room for: a frame within
+    /// both is labelled in one pass without allocating.
+    room_runs: usize,
+    room_blobs: usize,
 }
 
 /// `blob_of` mark of a component found past the blob limit.
@@ -144,14 +148,21 @@ impl Labeller {
     /// Reserves room for `runs` runs and `blobs` components, so that labelling
     /// never allocates afterwards.
     pub(crate) fn reserve(&mut self, runs: usize, blobs: usize) {
+        self.room_runs = runs;
+        self.room_blobs = blobs.saturating_add(1);
         self.parent.reserve(runs);
         self.blob_of.reserve(runs);
-        self.moments.reserve(blobs.saturating_add(1));
+        self.moments.reserve(self.room_blobs);
     }
 
     /// Labels `runs` into `blobs` (appended to). Returns the number of components
     /// found; when `blobs` would then hold more than `max_blobs`, nothing is added,
     /// so no caller can mistake a truncated list for the whole.
+    ///
+    /// The one-pass labelling runs when the runs fit the room reserved; when more
+    /// components start than there is room for (frames with more blobs than the
+    /// limit, mostly) it stops and the run-wise labelling decides. Both give the
+    /// same blobs in the same order.
     pub(crate) fn label(
         &mut self,
         runs: &Runs,
@@ -160,7 +171,12 @@ impl Labeller {
         gamut: u8,
         blobs: &mut Vec<Blob>,
     ) -> usize {
-        match self.label_one_pass(runs, height, max_blobs, gamut, blobs) {
+        let one_pass = if runs.len() <= self.room_runs {
+            self.label_one_pass(self.room_blobs, runs, height, max_blobs, gamut, blobs)
+        } else {
+            None
+        };
+        match one_pass {
             Some(count) => count,
             None => self.label_by_runs(runs, height, max_blobs, gamut, blobs),
         }
@@ -172,22 +188,17 @@ impl Labeller {
     /// they start, so the smallest number of a merged component is that of its
     /// first run in raster order, and blobs come out in the order
     /// [`Labeller::label_by_runs`] gives. `None`, with `blobs` untouched, when
-    /// more components start than the moments reserved room for (frames with
-    /// more blobs than the limit, mostly): the run-wise labelling then decides.
+    /// more than `room` components start. Allocates only past the room
+    /// [`Labeller::reserve`] made.
     fn label_one_pass(
         &mut self,
+        room: usize,
         runs: &Runs,
         height: u32,
         max_blobs: usize,
         gamut: u8,
         blobs: &mut Vec<Blob>,
     ) -> Option<usize> {
-        let n = runs.runs.len();
-        // Room reserved by `reserve`, so that this path never allocates.
-        let cap = self.moments.capacity().min(self.parent.capacity());
-        if self.blob_of.capacity() < n {
-            return None;
-        }
         self.parent.clear();
         self.moments.clear();
         // blob_of[run]: the component the run joined (maybe merged away since).
@@ -232,7 +243,7 @@ impl Labeller {
                     k += 1;
                 }
                 if id == u32::MAX {
-                    if self.moments.len() >= cap {
+                    if self.moments.len() >= room {
                         return None;
                     }
                     id = self.moments.len() as u32;
@@ -373,7 +384,7 @@ impl Labeller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::classify::Run;
+    use crate::runs::Run;
 
     /// Builds runs from a literal mask, one string a row, `#` in gamut.
     fn runs_of(rows: &[&str]) -> Runs {
@@ -456,11 +467,11 @@ mod tests {
         ];
         let runs = runs_of(&rows);
         let mut reference = Vec::new();
-        let n = Labeller::default().label(&runs, 5, 100, 0, &mut reference);
+        let n = Labeller::default().label_by_runs(&runs, 5, 100, 0, &mut reference);
         let mut l = Labeller::default();
         l.reserve(runs.len(), 100);
         let mut blobs = Vec::new();
-        assert_eq!(l.label_one_pass(&runs, 5, 100, 0, &mut blobs), Some(n));
+        assert_eq!(l.label_one_pass(101, &runs, 5, 100, 0, &mut blobs), Some(n));
         assert_eq!(n, 1);
         assert_eq!(blobs, reference);
         assert_eq!(blobs[0].area, 24);
@@ -490,11 +501,11 @@ mod tests {
             let refs: Vec<&str> = rows.iter().map(String::as_str).collect();
             let runs = runs_of(&refs);
             let mut blobs = Vec::new();
-            // Without reserved room the run-wise labelling runs; with it, the
-            // one-pass labelling; with room for too few components, the one-pass
-            // labelling gives up midway. All three give the same blobs, in the
-            // same order, bit for bit.
-            let n = Labeller::default().label(&runs, h as u32, 100_000, 0, &mut blobs);
+            // The run-wise labelling; the one-pass labelling with room; and with
+            // room for too few components, the one-pass labelling giving up
+            // midway. All three give the same blobs, in the same order, bit for
+            // bit.
+            let n = Labeller::default().label_by_runs(&runs, h as u32, 100_000, 0, &mut blobs);
             for blob_room in [100_000, 3] {
                 let mut l = Labeller::default();
                 l.reserve(runs.len(), blob_room);
@@ -504,7 +515,14 @@ mod tests {
                 // (On a fresh labeller: the run-wise labelling may grow the room.)
                 let mut fresh = Labeller::default();
                 fresh.reserve(runs.len(), blob_room);
-                let one_pass = fresh.label_one_pass(&runs, h as u32, 100_000, 0, &mut Vec::new());
+                let one_pass = fresh.label_one_pass(
+                    blob_room + 1,
+                    &runs,
+                    h as u32,
+                    100_000,
+                    0,
+                    &mut Vec::new(),
+                );
                 // Components may start apart and merge, so room for fewer starts
                 // than components is certain to give up, room for more may not.
                 match one_pass {

@@ -264,6 +264,7 @@ impl<'a> Frame<'a> {
     ///
     /// # Errors
     /// A zero or oversized side.
+    #[cfg(feature = "image")]
     pub fn from_rgb_image(img: &'a image::RgbImage) -> Result<Self> {
         let (w, h) = img.dimensions();
         Self::rgb8(img.as_raw(), w, h, w as usize * 3)

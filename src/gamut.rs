@@ -22,6 +22,10 @@ pub(crate) const HUE_SCALE: i32 = 16;
 /// Saturation thresholds are kept in 1/65536.
 pub(crate) const SAT_SCALE: i64 = 1 << 16;
 
+/// Most distinct gamuts one pattern may use (markers may each carry their own):
+/// the pass keeps one 16-bit mask a gamut and chunk.
+pub const MAX_GAMUTS: usize = 4;
+
 /// A colour gamut: hue range (wraps through 0° when `hue_deg.0 > hue_deg.1`),
 /// saturation range and equalised-value range, all inclusive.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,8 +1,9 @@
 #![doc = include_str!("../README.md")]
-// Only `simd` (vector loads, stores, feature-checked calls and one AVX2 instruction)
-// may use `unsafe`.
-#![deny(unsafe_code)]
 #![deny(missing_docs)]
+// Library code never panics: these hold outside its tests (Cargo's `[lints]`
+// table applies to every target and cannot exempt `cfg(test)` code, so they and
+// `missing_docs` are set here). `unsafe_code` and `undocumented_unsafe_blocks`
+// are in Cargo.toml.
 #![cfg_attr(
     not(test),
     deny(
@@ -14,30 +15,49 @@
     )
 )]
 
-pub mod blobs;
-pub mod camera;
-pub mod classify;
+mod blobs;
+mod camera;
+mod classify;
 #[cfg(feature = "config")]
-pub mod config;
-pub mod detector;
-pub mod direction;
-pub mod error;
-pub mod frame;
-pub mod gamut;
-pub mod matching;
-pub mod pattern;
+mod config;
+mod detection;
+mod detector;
+mod direction;
+mod error;
+mod fit;
+mod frame;
+mod gamut;
+mod matching;
+mod pattern;
+mod predict;
+mod recover;
 mod refine;
+mod runs;
 mod simd;
-mod streaks;
+#[cfg(feature = "synth")]
 pub mod synth;
+mod track;
+
+/// The linear-algebra crate whose types (`Point2`, `Vector3`, `Matrix3`) appear
+/// in this crate's API.
+pub use nalgebra;
 
 pub use blobs::Blob;
-pub use camera::{Intrinsics, Pose};
+pub use camera::{centre, project, Intrinsics, Pose, MAX_SIDE, MIN_DEPTH_M, ROTATION_TOLERANCE};
 #[cfg(feature = "config")]
 pub use config::FileConfig;
-pub use detector::{Detection, Detector, DetectorConfig, NotFound};
+pub use detection::{Detection, NotFound, Outcome};
+pub use detector::{Detector, DetectorConfig};
+pub use direction::{angle_from_sensor_deg, angles_deg, angles_from_sensor_deg, pixels_to_deg};
 pub use error::{Error, Result};
 pub use frame::{Frame, PixelFormat};
-pub use gamut::{Gamut, Preset};
-pub use matching::MatchParams;
-pub use pattern::Pattern;
+pub use gamut::{equalisation_lut, rgb_to_hsv, Gamut, Preset, MAX_GAMUTS};
+pub use matching::{MatchParams, MAX_BLOBS_LIMIT};
+pub use pattern::{Pattern, DUPLICATE_DISTANCE_M, MAX_MARKERS, MIN_MARKERS};
+
+/// The stages' building blocks, for benches and fuzzing: not a stable API.
+#[cfg(feature = "internals")]
+#[doc(hidden)]
+pub mod internals {
+    pub use crate::runs::{Run, Runs};
+}

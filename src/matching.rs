@@ -281,7 +281,7 @@ pub(crate) struct Matcher {
 }
 
 /// What the walk needs of the prediction.
-pub(crate) struct Prediction<'a> {
+pub(crate) struct Target<'a> {
     /// Predicted pixels in canonical order (Eq. 5).
     pub pixels: &'a [Point2<f64>],
     /// The pattern, for its spanning trees.
@@ -323,7 +323,7 @@ impl Matcher {
     pub(crate) fn run(
         &mut self,
         blobs: &[Blob],
-        pred: &Prediction,
+        pred: &Target,
         params: &MatchParams,
         width: u32,
         height: u32,
@@ -385,7 +385,7 @@ impl Matcher {
     fn search(
         &self,
         blobs: &[Blob],
-        pred: &Prediction,
+        pred: &Target,
         params: &MatchParams,
         radius: f64,
         anchor: usize,
@@ -447,7 +447,7 @@ impl Matcher {
     fn walk(
         &self,
         blobs: &[Blob],
-        pred: &Prediction,
+        pred: &Target,
         params: &MatchParams,
         radius: f64,
         anchor: usize,

@@ -21,8 +21,8 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::blobs::Blob;
-use crate::classify::Runs;
 use crate::frame::Frame;
+use crate::runs::Runs;
 
 /// Pixels within this Chebyshev distance of the blob's mask are weighed: the
 /// anti-aliased and lens-blurred edge lies within it.

@@ -79,8 +79,8 @@ impl Camera {
                     h,
                     k.fx(),
                     k.fy(),
-                    colormark::camera::centre(w),
-                    colormark::camera::centre(h),
+                    colormark::centre(w),
+                    colormark::centre(h),
                 )
             }
         }
@@ -282,7 +282,7 @@ fn project_all(k: &Intrinsics, pose: &Pose, pattern: &Pattern) -> Result<Vec<[f6
         .markers()
         .iter()
         .map(|m| {
-            colormark::camera::project(k, pose, m)
+            colormark::project(k, pose, m)
                 .map(|p| [p.x, p.y])
                 .ok_or_else(|| BoxError::from("a marker projects behind the camera"))
         })
@@ -328,10 +328,7 @@ pub fn prepare(job: &Job, pattern: &Pattern) -> Result<Prepared, BoxError> {
     // blur) fits in the frame: offsets from a centred view bound the range,
     // the drawn pose is checked and redrawn if perspective moved a marker out.
     let margin = 0.75 * m + 1.0 + blur_px / 2.0;
-    let centre = [
-        colormark::camera::centre(k.width()),
-        colormark::camera::centre(k.height()),
-    ];
+    let centre = [colormark::centre(k.width()), colormark::centre(k.height())];
     let at_centre = project_all(&k, &pose_for(&k, m, centre, roll, tilt, axis)?, pattern)?;
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in &at_centre {
@@ -440,12 +437,8 @@ pub fn prepare(job: &Job, pattern: &Pattern) -> Result<Prepared, BoxError> {
 
 fn detect(detector: &mut Detector, frame: &Frame, pose: &Pose) -> Res {
     match detector.detect(frame, pose) {
-        Ok(Some(d)) => Res::Found(Found::from_detection(&d)),
-        Ok(None) => Res::NotFound(
-            detector
-                .not_found_reason()
-                .map_or_else(|| "unknown".to_string(), |r| reason_kind(&format!("{r:?}"))),
-        ),
+        Ok(Ok(d)) => Res::Found(Found::from_detection(&d)),
+        Ok(Err(r)) => Res::NotFound(reason_kind(&format!("{r:?}"))),
         Err(e) => Res::Error(e.to_string()),
     }
 }

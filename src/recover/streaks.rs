@@ -65,8 +65,6 @@ pub(crate) struct StreakFit {
     pub rcm_px: [f64; 2],
     /// Direction of the blur, degrees in the image (x right, y down), 0..180.
     pub blur_deg: f64,
-    /// Blobs in the group.
-    pub blobs: usize,
     /// The group's centre of mass (its pixels, unweighted) and the box around its
     /// blobs, for a weighted centroid over the group's pixels.
     pub centre_px: [f64; 2],
@@ -315,7 +313,6 @@ pub(crate) fn find(
         let fit = StreakFit {
             rcm_px: [c[0] + offset[0], c[1] + offset[1]],
             blur_deg,
-            blobs: g.count,
             centre_px: c,
             bbox: g.bbox,
             residual_px: small.abs().sqrt(),

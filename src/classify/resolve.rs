@@ -1,0 +1,206 @@
+//! A scan → runs: each gamut's value interval applied to the noted chunks, and
+//! the re-cut of a gamut's candidate runs at a stricter saturation floor.
+
+use super::pass::Scan;
+use super::{Classifier, GamutCand, BLOCK_ROWS, CHUNK};
+use crate::frame::Frame;
+use crate::runs::{Run, Runs};
+use crate::simd;
+use std::sync::PoisonError;
+
+/// A classified frame: each gamut's candidate runs (pixels passing its hue,
+/// saturation and value tests), and the frame they came from, which
+/// [`Classified::cut`] reads for the saturations of a stricter floor.
+#[derive(Debug)]
+pub(crate) struct Classified<'p> {
+    cl: &'p mut Classifier,
+    frame: &'p Frame<'p>,
+}
+
+impl<'p> Scan<'p> {
+    /// Gamut runs from the noted chunks, now that the value interval of each gamut
+    /// (`None`: the gamut selects nothing this frame) is known: the pass already
+    /// ran the exact hue and saturation test, so only the value is checked here,
+    /// from each chunk's value range; only chunks the interval cuts are read again.
+    pub(crate) fn resolve(self, v_ranges: &[Option<(u8, u8)>]) -> Classified<'p> {
+        let Scan { cl, frame } = self;
+        cl.resolve(frame, v_ranges);
+        Classified { cl, frame }
+    }
+}
+
+impl Classified<'_> {
+    /// The frame the pass read.
+    pub(crate) fn frame(&self) -> &Frame<'_> {
+        self.frame
+    }
+
+    /// Number of gamuts.
+    pub(crate) fn gamuts(&self) -> usize {
+        self.cl.cands.len()
+    }
+
+    /// Gamut `g`'s candidate runs (all rows, empty for a gamut without a value
+    /// interval this frame); `None` past the last gamut.
+    pub(crate) fn candidates(&self, g: usize) -> Option<&Runs> {
+        self.cl.cands.get(g).map(|c| &c.runs)
+    }
+
+    /// Pixels in every gamut's candidate runs.
+    pub(crate) fn pixels(&self) -> u64 {
+        self.cl.cands.iter().map(|c| c.runs.pixels()).sum()
+    }
+
+    /// Cuts gamut `g`'s candidate runs to the pixels whose saturation (1/255) is
+    /// at least `s_min`, into `out`.
+    pub(crate) fn cut(&mut self, g: usize, s_min: u8, out: &mut Runs) {
+        self.cl.cut(self.frame, g, s_min, out);
+    }
+}
+
+impl Classifier {
+    fn resolve(&mut self, frame: &Frame, v_ranges: &[Option<(u8, u8)>]) {
+        self.cands
+            .resize_with(self.chroma.len(), GamutCand::default);
+        self.cands.iter_mut().for_each(GamutCand::clear);
+        let height = frame.height();
+        let cpr = self.chunks_per_row;
+        let wpr = cpr.div_ceil(64);
+        // At most one run every two pixels, and a row's chunks.
+        let most_runs = cpr * CHUNK / 2 + 1 + simd::FLATTEN_SPARE;
+        self.starts.resize(most_runs, 0);
+        self.ends.resize(most_runs, 0);
+        self.row_bits.resize(cpr, 0);
+        for (g, cand) in self.cands.iter_mut().enumerate() {
+            let Some((v_lo, v_hi)) = v_ranges.get(g).copied().flatten() else {
+                cand.end_rows_until(height);
+                continue;
+            };
+            // Blocks hold consecutive rows in order.
+            for (k, slot) in self.blocks.iter_mut().take(self.n_blocks).enumerate() {
+                let block = &*slot.get_mut().unwrap_or_else(PoisonError::into_inner);
+                let y0 = self.y_start + k as u32 * BLOCK_ROWS;
+                let rows = block
+                    .chunks
+                    .chunks(cpr.max(1))
+                    .zip(block.busy.chunks(wpr.max(1)));
+                for (r, (chunks, busy)) in rows.enumerate() {
+                    if busy.iter().all(|&w| w == 0) {
+                        continue;
+                    }
+                    let y = y0 + r as u32;
+                    cand.end_rows_until(y);
+                    // Each chunk's passing pixels, stored apart (no chunk waits on
+                    // another's store), and the 64-pixel words that may hold any;
+                    // then the runs from the row's start and end bits, without a
+                    // branch a run: on clutter-heavy rows whether the next pixel
+                    // starts or ends a run is a coin toss.
+                    let bits = &mut self.row_bits;
+                    bits.fill(0);
+                    let words = simd::busy_words(busy);
+                    for (wi, &word) in busy.iter().enumerate() {
+                        let mut busy_bits = word;
+                        while busy_bits != 0 {
+                            let c = wi * 64 + busy_bits.trailing_zeros() as usize;
+                            busy_bits &= busy_bits - 1;
+                            let Some(ch) = chunks.get(c) else { break };
+                            let exact = ch.exact.get(g).copied().unwrap_or(0);
+                            let pass = if ch.vmin >= v_lo && ch.vmax <= v_hi {
+                                // Every passing pixel is within the value interval.
+                                exact
+                            } else if exact == 0 || ch.vmax < v_lo || ch.vmin > v_hi {
+                                0
+                            } else {
+                                // The interval cuts this chunk: read its values again.
+                                let x0 = self.x_start + (c * CHUNK) as u32;
+                                let mut rgb = [[0u8; 3]; CHUNK];
+                                frame.rgb_span(y, x0, &mut rgb);
+                                let mut pass = 0u16;
+                                for (i, c) in rgb.iter().enumerate() {
+                                    let v = c[0].max(c[1]).max(c[2]);
+                                    let inside = exact >> i & 1 == 1 && v >= v_lo && v <= v_hi;
+                                    pass |= u16::from(inside) << i;
+                                }
+                                pass
+                            };
+                            if let Some(w) = bits.get_mut(c) {
+                                *w = pass;
+                            }
+                        }
+                    }
+                    let n = simd::row_runs(
+                        self.bit_ops,
+                        bits,
+                        words,
+                        self.x_start,
+                        &mut self.starts,
+                        &mut self.ends,
+                    );
+                    let starts = self.starts.get(..n).unwrap_or(&[]);
+                    let ends = self.ends.get(..n).unwrap_or(&[]);
+                    cand.runs
+                        .runs
+                        .extend(starts.iter().zip(ends).map(|(&x0, &x1)| Run { x0, x1 }));
+                }
+            }
+            cand.end_rows_until(height);
+        }
+    }
+
+    /// [`Classified::cut`]; `frame` is the frame the pass read.
+    fn cut(&mut self, frame: &Frame, g: usize, s_min: u8, out: &mut Runs) {
+        out.runs.clear();
+        out.row_end.clear();
+        let Some(cand) = self.cands.get_mut(g) else {
+            return;
+        };
+        if s_min == 0 {
+            out.runs.extend_from_slice(&cand.runs.runs);
+            out.row_end.extend_from_slice(&cand.runs.row_end);
+            return;
+        }
+        if !cand.s_ready {
+            // First stricter floor this frame: the candidates' saturations, once.
+            cand.s.clear();
+            for y in 0..cand.runs.rows() {
+                for run in cand.runs.row(y) {
+                    let len = (run.x1 - run.x0) as usize;
+                    frame.for_rgb_pieces(y as u32, run.x0, len, |piece| {
+                        cand.s.extend(piece.iter().map(|c| {
+                            simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
+                        }));
+                    });
+                }
+            }
+            cand.s_ready = true;
+        }
+        let cand = &*cand;
+        let mut k = 0usize;
+        for y in 0..cand.runs.rows() {
+            for run in cand.runs.row(y) {
+                let len = (run.x1 - run.x0) as usize;
+                let sats = cand.s.get(k..k + len).unwrap_or(&[]);
+                k += len;
+                let mut open: Option<u32> = None;
+                for (i, &s) in sats.iter().enumerate() {
+                    let x = run.x0 + i as u32;
+                    match (s >= s_min, open) {
+                        (true, None) => open = Some(x),
+                        (false, Some(start)) => {
+                            out.runs.push(Run { x0: start, x1: x });
+                            open = None;
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some(start) = open {
+                    out.runs.push(Run {
+                        x0: start,
+                        x1: run.x1,
+                    });
+                }
+            }
+            out.row_end.push(out.runs.len() as u32);
+        }
+    }
+}

@@ -1,0 +1,344 @@
+use super::*;
+use crate::blobs::Labeller;
+use crate::gamut::{Gamut, Preset};
+
+use crate::simd::test_bytes as bytes;
+
+/// Grey with red rectangles: runs that cross chunk boundaries, end at chunk
+/// ends, touch the row ends, and rows whose chunks are skipped.
+fn sparse(w: u32, h: u32) -> Vec<u8> {
+    let mut buf = vec![100u8; (w * h * 3) as usize];
+    let rnd = bytes(400, 11);
+    for k in 0..100 {
+        let x0 = u32::from(rnd[4 * k]) * w / 256;
+        let y0 = u32::from(rnd[4 * k + 1]) * h / 256;
+        let (rw, rh) = (
+            1 + u32::from(rnd[4 * k + 2]) / 6,
+            1 + u32::from(rnd[4 * k + 3]) / 40,
+        );
+        for y in y0..(y0 + rh).min(h) {
+            for x in x0..(x0 + rw).min(w) {
+                let i = ((y * w + x) * 3) as usize;
+                buf[i..i + 3].copy_from_slice(&[225, 35, 40]);
+            }
+        }
+    }
+    buf
+}
+
+#[test]
+fn reciprocal_division_is_exact() {
+    for v in 1..256u64 {
+        for n in 0..(255 * 255 + 1) {
+            assert_eq!((n * simd::RECIPROCAL[v as usize]) >> 32, n / v, "{n} / {v}");
+        }
+    }
+}
+
+#[test]
+fn lane_test_equals_integer_reference_on_sparse_scene() {
+    let (w, h) = (203u32, 40u32);
+    let buf = sparse(w, h);
+    check_against_reference(&buf, w, h, &[Preset::Red]);
+}
+
+#[test]
+fn lane_test_equals_integer_reference() {
+    let (w, h) = (197u32, 31u32);
+    let buf = bytes((w * h * 3) as usize, 7);
+    check_against_reference(
+        &buf,
+        w,
+        h,
+        &[
+            Preset::Red,
+            Preset::Green,
+            Preset::Blue,
+            Preset::Yellow,
+            Preset::Magenta,
+        ],
+    );
+}
+
+fn check_against_reference(buf: &[u8], w: u32, h: u32, presets: &[Preset]) {
+    for kernel in Kernel::available() {
+        check_kernel(buf, w, h, presets, kernel);
+    }
+}
+
+fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) {
+    let frame = Frame::rgb8(buf, w, h, w as usize * 3).unwrap();
+    for &preset in presets {
+        let g = Gamut::preset(preset);
+        let t = g.chroma_test();
+        let mut cl = Classifier::default();
+        cl.set_kernel(kernel);
+        let mut hist = [0u32; 256];
+        cl.scan(&frame, &[t], 1, &mut hist);
+        let mut want_hist = [0u32; 256];
+        for p in buf.chunks_exact(3) {
+            want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
+        }
+        assert_eq!(hist, want_hist);
+        let v = (64u8, 250u8);
+        let mut runs = Runs::default();
+        cl.resolve(&frame, &[Some(v)]);
+        // Floors in the order the detector's retries use them, and back to 0.
+        for s_min in [0u8, 115, 150, 200, 0] {
+            cl.finish(&frame, 0, s_min, &mut runs);
+            for y in 0..h {
+                let mut want = vec![false; w as usize];
+                for x in 0..w {
+                    let [r, gg, b] = frame.rgb_at(x, y).unwrap();
+                    let val = r.max(gg).max(b);
+                    let sat = simd::saturation_255(val, r.min(gg).min(b));
+                    want[x as usize] =
+                        t.accepts(r, gg, b) && val >= v.0 && val <= v.1 && sat >= s_min;
+                }
+                let mut got = vec![false; w as usize];
+                for run in runs.row(y as usize) {
+                    for x in run.x0..run.x1 {
+                        got[x as usize] = true;
+                    }
+                }
+                assert_eq!(got, want, "{kernel:?} {preset:?} s_min {s_min} row {y}");
+            }
+        }
+    }
+}
+
+#[test]
+fn formats_classify_alike() {
+    let (w, h) = (70u32, 9u32);
+    let rgb = bytes((w * h * 3) as usize, 3);
+    let mut bgra = Vec::new();
+    for p in rgb.chunks_exact(3) {
+        bgra.extend_from_slice(&[p[2], p[1], p[0], 0]);
+    }
+    let t = Gamut::preset(Preset::Red).chroma_test();
+    let run = |f: Frame, kernel: Kernel| {
+        let mut cl = Classifier::default();
+        cl.set_kernel(kernel);
+        let mut hist = [0u32; 256];
+        cl.scan(&f, &[t], 1, &mut hist);
+        let mut r = Runs::default();
+        cl.resolve(&f, &[Some((0, 255))]);
+        cl.finish(&f, 0, 0, &mut r);
+        (hist, r.runs, r.row_end)
+    };
+    for kernel in Kernel::available() {
+        let a = run(Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap(), kernel);
+        let b = run(
+            Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap(),
+            kernel,
+        );
+        assert_eq!(a, b, "{kernel:?}");
+    }
+}
+
+/// The vector kernels note exactly the chunks, masks and histogram the portable
+/// loops do, on a whole scene-like frame in every packed format and with
+/// windows whose edges cut chunks.
+#[test]
+fn kernels_note_what_portable_notes() {
+    let (w, h) = (203u32, 40u32);
+    let rgb = sparse(w, h);
+    let noise = bytes((w * h * 3) as usize, 5);
+    let tests = [
+        Gamut::preset(Preset::Red).chroma_test(),
+        Gamut::preset(Preset::Green).chroma_test(),
+    ];
+    for buf in [&rgb, &noise] {
+        let mut rgba = Vec::new();
+        let mut bgr = Vec::new();
+        for p in buf.chunks_exact(3) {
+            rgba.extend_from_slice(&[p[0], p[1], p[2], 7]);
+            bgr.extend_from_slice(&[p[2], p[1], p[0]]);
+        }
+        let frames = [
+            Frame::rgb8(buf, w, h, w as usize * 3).unwrap(),
+            Frame::new(&bgr, w, h, w as usize * 3, PixelFormat::Bgr8).unwrap(),
+            Frame::new(&rgba, w, h, w as usize * 4, PixelFormat::Rgba8).unwrap(),
+        ];
+        for f in &frames {
+            for (rows, cols) in [(0..h, 0..w), (3..29, 5..150), (0..h, 17..18)] {
+                let mut got = Vec::new();
+                for kernel in Kernel::available() {
+                    let mut cl = Classifier::default();
+                    cl.set_kernel(kernel);
+                    let mut hist = [0u32; 256];
+                    cl.scan_window(f, &tests, 1, rows.clone(), cols.clone(), &mut hist);
+                    got.push((hist, cl.noted()));
+                }
+                for g in &got[1..] {
+                    assert_eq!(g, &got[0], "{:?} {rows:?} {cols:?}", f.format());
+                }
+            }
+        }
+    }
+}
+
+/// Rows of mixed texture: colour noise, short and long coloured segments, a
+/// red pixel every other pixel (the most runs a row can have), solid red, or
+/// grey, by row.
+fn mixed(w: u32, h: u32, seed: u64) -> Vec<u8> {
+    let rnd = bytes((w * h * 4) as usize + 64, seed);
+    let mut k = 0usize;
+    let mut next = |m: u32| {
+        k = (k + 1) % rnd.len();
+        u32::from(rnd[k]) % m
+    };
+    let mut buf = vec![100u8; (w * h * 3) as usize];
+    for y in 0..h {
+        let mut x = 0u32;
+        while x < w {
+            let i = ((y * w + x) * 3) as usize;
+            let mut len = 1;
+            match (u64::from(y) + seed) % 6 {
+                0 => {
+                    for c in 0..3 {
+                        buf[i + c] = match next(256) as u8 {
+                            b if b % 8 == 0 => 0,
+                            b if b % 8 == 1 => 255,
+                            b => b,
+                        };
+                    }
+                }
+                style @ (1 | 2) => {
+                    len = 1 + next(if style == 1 { 8 } else { 200 });
+                    let v = 40 + next(216) as u8;
+                    let px = match next(4) {
+                        0 => [v, v / 8, v / 7],
+                        1 => [v / 9, v, v / 6],
+                        2 => [v, v / 10, v],
+                        _ => [v / 2, v / 2, v / 2],
+                    };
+                    for xx in x..(x + len).min(w) {
+                        let j = ((y * w + xx) * 3) as usize;
+                        let r = (i32::from(px[0]) + next(30) as i32 - 15).clamp(0, 255) as u8;
+                        buf[j..j + 3].copy_from_slice(&[r, px[1], px[2]]);
+                    }
+                }
+                3 if x % 2 == 1 => {}
+                3 | 4 => buf[i..i + 3].copy_from_slice(&[60 + next(190) as u8, 10, 12]),
+                _ => {}
+            }
+            x += len;
+        }
+    }
+    buf
+}
+
+/// The runs `resolve` and `finish` give equal a pixel-by-pixel reference,
+/// and both labellings agree on them, for: rows up to the widest frame
+/// (16384 px, so every word of the busy bits is used), windows whose columns
+/// start and end inside chunks, four gamuts, value intervals that cut chunks
+/// or select nothing, a stricter saturation floor, packed RGB and BGRA, every
+/// kernel and one or three threads.
+#[test]
+fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
+    let tests: Vec<ChromaTest> = [
+        Gamut::preset(Preset::Red),
+        Gamut::preset(Preset::Green),
+        Gamut::preset(Preset::Magenta),
+        Gamut::new((0.0, 360.0), (0.2, 1.0), (0.0, 1.0)).unwrap(),
+    ]
+    .iter()
+    .map(Gamut::chroma_test)
+    .collect();
+    let intervals: [[Option<(u8, u8)>; 4]; 3] = [
+        [
+            Some((64, 250)),
+            Some((0, 255)),
+            Some((130, 140)),
+            Some((90, 180)),
+        ],
+        [None, Some((100, 101)), Some((0, 255)), Some((200, 255))],
+        [Some((0, 255)), None, None, Some((1, 254))],
+    ];
+    for (w, h) in [(16384u32, 6u32), (4097, 9), (1025, 7), (33, 3), (16, 2)] {
+        let rgb = mixed(w, h, u64::from(w));
+        let bgra: Vec<u8> = rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[2], p[1], p[0], 9])
+            .collect();
+        let frames = [
+            Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap(),
+            Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap(),
+        ];
+        let windows = [
+            (0..h, 0..w),
+            (1..h, 37.min(w - 1)..w.saturating_sub(5).max(38.min(w))),
+            (0..h, (w - 1)..w),
+            (0..h, 5.min(w - 1)..(5 + 4096 + 63).min(w)),
+        ];
+        // One classifier for each kernel and thread count, reused over both
+        // frames, every window and every interval: the pass leaves entries of
+        // chunks without a passing pixel as they were, so a stale entry read
+        // anywhere would show here.
+        for (kernel, threads) in Kernel::available()
+            .into_iter()
+            .flat_map(|k| [1usize, 3].map(|t| (k, t)))
+        {
+            let mut cl = Classifier::default();
+            cl.reserve(w, h, 4, threads);
+            cl.set_kernel(kernel);
+            let mut cases = Vec::new();
+            for f in &frames {
+                for win in windows.clone() {
+                    for vr in &intervals {
+                        cases.push((f, win.clone(), vr));
+                    }
+                }
+            }
+            for (f, (rows, cols), vr) in cases {
+                {
+                    let mut hist = [0u32; 256];
+                    cl.scan_window(f, &tests, threads, rows.clone(), cols.clone(), &mut hist);
+                    cl.resolve(f, vr);
+                    for (g, s_min) in (0..4).flat_map(|g| [(g, 0u8), (g, 150)]) {
+                        let mut runs = Runs::default();
+                        cl.finish(f, g, s_min, &mut runs);
+                        assert_eq!(runs.rows(), h as usize);
+                        for y in 0..h {
+                            let mut want = vec![false; w as usize];
+                            if let (true, Some((lo, hi))) = (rows.contains(&y), vr[g]) {
+                                for x in cols.clone() {
+                                    let [r, gg, b] = f.rgb_at(x, y).unwrap();
+                                    let v = r.max(gg).max(b);
+                                    let sat = simd::saturation_255(v, r.min(gg).min(b));
+                                    want[x as usize] = tests[g].accepts(r, gg, b)
+                                        && (lo..=hi).contains(&v)
+                                        && sat >= s_min;
+                                }
+                            }
+                            let mut got = vec![false; w as usize];
+                            let mut end = None;
+                            for run in runs.row(y as usize) {
+                                // Runs are non-empty, ordered and maximal.
+                                assert!(run.x0 < run.x1 && end.is_none_or(|e| run.x0 > e));
+                                end = Some(run.x1);
+                                got[run.x0 as usize..run.x1 as usize].fill(true);
+                            }
+                            assert!(
+                                got == want,
+                                "{kernel:?} {w}x{h} {:?} threads {threads} rows {rows:?} \
+                                 cols {cols:?} {vr:?} gamut {g} s_min {s_min} y {y}",
+                                f.format()
+                            );
+                        }
+                        let mut by_runs = Vec::new();
+                        let n = Labeller::default().label(&runs, h, 1 << 20, 0, &mut by_runs);
+                        for room in [1 << 20, 5] {
+                            let mut l = Labeller::default();
+                            l.reserve(runs.len(), room);
+                            let mut blobs = Vec::new();
+                            assert_eq!(l.label(&runs, h, 1 << 20, 0, &mut blobs), n);
+                            assert_eq!(blobs, by_runs);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

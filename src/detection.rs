@@ -1,0 +1,229 @@
+//! What a frame gives: a [`Detection`] (Sections 3.1.3 and 3.2), or the
+//! [`NotFound`] reason there is none.
+
+use core::fmt;
+
+use crate::error::{Error, Result};
+use crate::pattern::MAX_MARKERS;
+
+/// Why a frame gave no detection. Not an error: the pattern may simply not be there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum NotFound {
+    /// The equalised-value range selects no raw value in this frame.
+    NoValueInRange,
+    /// Fewer marker-sized blobs than the pattern needs.
+    TooFewBlobs {
+        /// Blobs of marker size.
+        candidates: usize,
+        /// Blobs the pattern needs.
+        needed: usize,
+    },
+    /// More components than the configured limit: the detector gave up on the frame.
+    TooManyBlobs {
+        /// Components found.
+        count: usize,
+        /// The limit (`MatchParams::max_blobs`).
+        limit: usize,
+    },
+    /// No candidate RCM completed the pattern within the tolerance.
+    NoMatch {
+        /// Candidates tried.
+        candidates: usize,
+    },
+    /// The best match does not fit the predicted pattern's shape well enough.
+    PoorFit {
+        /// RMS residual of the similarity fit, pixels.
+        residual_px: f64,
+        /// The limit, pixels.
+        limit_px: f64,
+    },
+    /// Another, separate group of blobs matches almost as well.
+    Ambiguous {
+        /// Best cost over the rival's (1 = a tie).
+        ambiguity: f64,
+    },
+}
+
+impl fmt::Display for NotFound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoValueInRange => write!(f, "no pixel value is in the equalised value range"),
+            Self::TooFewBlobs { candidates, needed } => {
+                write!(
+                    f,
+                    "{candidates} marker-sized blobs, the pattern needs {needed}"
+                )
+            }
+            Self::TooManyBlobs { count, limit } => {
+                write!(f, "gave up: {count} blobs exceed the limit of {limit}")
+            }
+            Self::NoMatch { candidates } => {
+                write!(f, "no pattern match among {candidates} candidate blobs")
+            }
+            Self::PoorFit {
+                residual_px,
+                limit_px,
+            } => {
+                write!(
+                    f,
+                    "best match fits poorly: residual {residual_px:.2} px > {limit_px:.2} px"
+                )
+            }
+            Self::Ambiguous { ambiguity } => {
+                write!(
+                    f,
+                    "ambiguous: a separate match scores {ambiguity:.2} of the best"
+                )
+            }
+        }
+    }
+}
+
+/// A found pattern.
+///
+/// With the `serde` feature it is `Serialize` and `Deserialize`, its matched
+/// markers as the list `markers_px`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(try_from = "DetectionRecord", into = "DetectionRecord")
+)]
+pub struct Detection {
+    /// The RCM's pixel: its blob's weighted centroid, or, when
+    /// [`Detection::rcm_inferred`], the fit of the other markers.
+    pub rcm_px: [f64; 2],
+    /// Eq. (8): azimuth of the RCM, degrees, positive right of the optical axis.
+    pub azimuth_deg: f64,
+    /// Eq. (7): elevation of the RCM, degrees, positive above the optical axis.
+    pub elevation_deg: f64,
+    /// Markers matched to blobs and kept by the fit, the RCM included when seen.
+    pub markers_matched: usize,
+    /// Eq. (6): summed distance between predicted and matched markers, pixels.
+    pub match_error_px: f64,
+    /// Whether the RCM was hidden (or its blob rejected) and its pixel comes from a
+    /// similarity fit of the other markers to the predicted pattern.
+    pub rcm_inferred: bool,
+    /// RMS residual of that fit over the matched markers, pixels: how well the
+    /// markers found have the predicted shape (for a [`Detection::blur_merged`]
+    /// one, the root of the spread across the blur beyond the predicted layout's).
+    pub residual_px: f64,
+    /// Best match's cost over the best separate rival's: 0 = no rival, 1 = a tie.
+    pub ambiguity: f64,
+    /// Whether motion blur had merged the markers into streaks, so that no marker
+    /// could be matched on its own and the RCM is the pattern's centre of mass less
+    /// its predicted offset (then `rcm_inferred` is set and `markers_matched` is 0).
+    pub blur_merged: bool,
+    pub(crate) markers: [Option<[f64; 2]>; MAX_MARKERS],
+    pub(crate) n_markers: usize,
+}
+
+impl Detection {
+    /// A detection of the RCM at `rcm_px` in direction (`azimuth_deg`,
+    /// `elevation_deg`), with the pattern's marker pixels `markers_px` in its order
+    /// (index 0 the RCM; `None` for a marker not matched), as a detector or a
+    /// replay of recorded results makes one. `markers_matched` counts the matched
+    /// markers and `rcm_inferred` is set when the RCM is not among them; the
+    /// match's figures of merit are 0 (set the public fields for others).
+    ///
+    /// # Errors
+    /// More than [`MAX_MARKERS`] markers.
+    pub fn new(
+        rcm_px: [f64; 2],
+        azimuth_deg: f64,
+        elevation_deg: f64,
+        markers_px: &[Option<[f64; 2]>],
+    ) -> Result<Self> {
+        if markers_px.len() > MAX_MARKERS {
+            return Err(Error::TooManyMarkers {
+                count: markers_px.len(),
+                max: MAX_MARKERS,
+            });
+        }
+        let mut markers = [None; MAX_MARKERS];
+        for (slot, px) in markers.iter_mut().zip(markers_px) {
+            *slot = *px;
+        }
+        Ok(Self {
+            rcm_px,
+            azimuth_deg,
+            elevation_deg,
+            markers_matched: markers_px.iter().flatten().count(),
+            match_error_px: 0.0,
+            rcm_inferred: !matches!(markers_px.first(), Some(Some(_))),
+            residual_px: 0.0,
+            ambiguity: 0.0,
+            blur_merged: false,
+            markers,
+            n_markers: markers_px.len(),
+        })
+    }
+
+    /// Matched marker pixels in the pattern's order (index 0 the RCM); `None` for a
+    /// marker not matched.
+    pub fn markers_px(&self) -> &[Option<[f64; 2]>] {
+        debug_assert!(self.n_markers <= MAX_MARKERS);
+        // Every constructor keeps `n_markers` within the array.
+        self.markers.get(..self.n_markers).unwrap_or(&self.markers)
+    }
+}
+
+/// What a frame gave: a [`Detection`], or why there is none.
+///
+/// [`Detector::detect`](crate::Detector::detect) returns
+/// `Result<Outcome>`: the outer `Err` is unusable input (an [`Error`]), the inner
+/// `Err` the [`NotFound`] reason of a frame without the pattern, which the CLI
+/// prints (`Outcome::ok()` gives the detection alone).
+pub type Outcome = core::result::Result<Detection, NotFound>;
+
+/// The serialised form of a [`Detection`]: its public fields and its marker list.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+struct DetectionRecord {
+    rcm_px: [f64; 2],
+    azimuth_deg: f64,
+    elevation_deg: f64,
+    markers_matched: usize,
+    match_error_px: f64,
+    rcm_inferred: bool,
+    residual_px: f64,
+    ambiguity: f64,
+    blur_merged: bool,
+    markers_px: Vec<Option<[f64; 2]>>,
+}
+
+#[cfg(feature = "serde")]
+impl From<Detection> for DetectionRecord {
+    fn from(d: Detection) -> Self {
+        Self {
+            rcm_px: d.rcm_px,
+            azimuth_deg: d.azimuth_deg,
+            elevation_deg: d.elevation_deg,
+            markers_matched: d.markers_matched,
+            match_error_px: d.match_error_px,
+            rcm_inferred: d.rcm_inferred,
+            residual_px: d.residual_px,
+            ambiguity: d.ambiguity,
+            blur_merged: d.blur_merged,
+            markers_px: d.markers_px().to_vec(),
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<DetectionRecord> for Detection {
+    type Error = Error;
+
+    fn try_from(r: DetectionRecord) -> Result<Self> {
+        let mut d = Detection::new(r.rcm_px, r.azimuth_deg, r.elevation_deg, &r.markers_px)?;
+        d.markers_matched = r.markers_matched;
+        d.match_error_px = r.match_error_px;
+        d.rcm_inferred = r.rcm_inferred;
+        d.residual_px = r.residual_px;
+        d.ambiguity = r.ambiguity;
+        d.blur_merged = r.blur_merged;
+        Ok(d)
+    }
+}

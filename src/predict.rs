@@ -1,0 +1,66 @@
+//! Section 3.1.2, Eq. (4)-(5): the pattern's markers projected from the pose from
+//! navigation, and the marker side this gives, computed once a frame.
+
+use nalgebra::Point2;
+
+use crate::camera::{Intrinsics, Pose};
+use crate::error::{Error, Result};
+use crate::pattern::{Pattern, MAX_MARKERS};
+
+/// The predicted pattern of one frame: every marker's pixel in canonical order
+/// (the RCM first, so there always is one) and the predicted marker side.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Prediction {
+    pixels: [Point2<f64>; MAX_MARKERS],
+    /// Markers in the pattern: at least one, at most [`MAX_MARKERS`].
+    n: usize,
+    side_px: f64,
+}
+
+impl Prediction {
+    /// Eq. (4)-(5) for `pattern` seen by camera `k` at `pose`; `scratch` holds the
+    /// projection (reserved for [`MAX_MARKERS`] points, so nothing allocates).
+    ///
+    /// # Errors
+    /// A pose that puts a marker behind the camera.
+    pub(crate) fn new(
+        pattern: &Pattern,
+        k: &Intrinsics,
+        pose: &Pose,
+        scratch: &mut Vec<Point2<f64>>,
+    ) -> Result<Self> {
+        let rcm_depth = pattern.predict_into(k, pose, scratch)?;
+        // A pattern has at least `MIN_MARKERS` markers and `predict_into` fails
+        // unless each is projected, so the RCM is there.
+        let n = scratch.len();
+        if n == 0 || n > MAX_MARKERS {
+            return Err(Error::InvalidParameter {
+                field: "pattern",
+                value: n as f64,
+                expected: "a pattern of 3 to 32 markers",
+            });
+        }
+        let mut pixels = [Point2::origin(); MAX_MARKERS];
+        for (slot, p) in pixels.iter_mut().zip(scratch.iter()) {
+            *slot = *p;
+        }
+        let side_px = 0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth;
+        Ok(Self { pixels, n, side_px })
+    }
+
+    /// The RCM's predicted pixel.
+    pub(crate) fn rcm(&self) -> Point2<f64> {
+        self.pixels[0]
+    }
+
+    /// Every marker's predicted pixel, canonical order.
+    #[allow(clippy::indexing_slicing)] // `new` keeps 1 <= n <= MAX_MARKERS.
+    pub(crate) fn pixels(&self) -> &[Point2<f64>] {
+        &self.pixels[..self.n]
+    }
+
+    /// Predicted marker side, pixels.
+    pub(crate) fn side_px(&self) -> f64 {
+        self.side_px
+    }
+}

@@ -1,0 +1,89 @@
+//! The last resort: when too few marker-sized blobs (or no match) were left,
+//! motion blur may have merged the markers into streaks; look for the whole
+//! pattern as one blur-merged group (see `streaks`). Only for patterns of one
+//! colour.
+
+// Bounds: f64 only.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
+use super::streaks;
+use crate::blobs::Blob;
+use crate::classify::Classified;
+use crate::detection::{Detection, NotFound};
+use crate::detector::{label, Setup, Stages};
+use crate::direction;
+use crate::pattern::MAX_MARKERS;
+use crate::predict::Prediction;
+
+/// The pattern as one blur-merged group in the pass's candidate runs, when the
+/// first match failed for `miss` (too few blobs, or no match).
+pub(super) fn merged(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &Classified<'_>,
+    pred: &Prediction,
+    miss: NotFound,
+) -> Option<Detection> {
+    let config = &setup.config;
+    if !config.matching.blur_merged
+        || setup.gamuts.len() != 1
+        || !matches!(
+            miss,
+            NotFound::TooFewBlobs { .. } | NotFound::NoMatch { .. }
+        )
+    {
+        return None;
+    }
+    // The re-cuts labelled into the one blob list the detector reserves (memory
+    // stays one list, whatever `max_blobs` is), so the candidates' blobs are
+    // labelled again.
+    label(setup, stages, 1, |g| classified.candidates(g)).ok()?;
+    let n = config.pattern.len();
+    let k = config.intrinsics;
+    let side_px = pred.side_px();
+    let fit = streaks::find(
+        &stages.blobs,
+        0,
+        pred.pixels(),
+        side_px,
+        (k.width(), k.height()),
+    )?;
+    // The binary centre of mass shifts with the threshold under the streaks'
+    // faint ends; weigh the group's pixels by colour strength instead, as for a
+    // marker (the group stands in for one blob).
+    let group = Blob {
+        area: 0,
+        bbox: fit.bbox,
+        centroid: fit.centre_px,
+        spread: [0.0; 3],
+        gamut: 0,
+    };
+    let runs = classified.candidates(0)?;
+    let weighted = stages
+        .refiner
+        .refine(classified.frame(), runs, &group, side_px);
+    let rcm_px = [
+        fit.rcm_px[0] + weighted[0] - fit.centre_px[0],
+        fit.rcm_px[1] + weighted[1] - fit.centre_px[1],
+    ];
+    // The offset is the prediction's; an RCM it puts off the frame (or a
+    // non-finite one) is no detection.
+    let inside = |v: f64, n: u32| v.is_finite() && v >= -0.5 && v <= f64::from(n) - 0.5;
+    if !(inside(rcm_px[0], k.width()) && inside(rcm_px[1], k.height())) {
+        return None;
+    }
+    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
+    Some(Detection {
+        rcm_px,
+        azimuth_deg,
+        elevation_deg,
+        markers_matched: 0,
+        match_error_px: 0.0,
+        rcm_inferred: true,
+        residual_px: fit.residual_px,
+        ambiguity: 0.0,
+        blur_merged: true,
+        markers: [None; MAX_MARKERS],
+        n_markers: n,
+    })
+}

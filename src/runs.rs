@@ -1,0 +1,56 @@
+//! Runs of in-gamut pixels, row by row: what the classification hands to the
+//! labelling, the refinement and the recovery step.
+
+/// A horizontal run of pixels `[x0, x1)` on one row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    /// First pixel.
+    pub x0: u32,
+    /// One past the last pixel.
+    pub x1: u32,
+}
+
+/// Runs of a whole frame, row by row. Owned by the detector and reused.
+#[derive(Debug, Default, Clone)]
+pub struct Runs {
+    pub(crate) runs: Vec<Run>,
+    /// `row_end[y]`: one past the index of row `y`'s last run.
+    pub(crate) row_end: Vec<u32>,
+}
+
+impl Runs {
+    /// Reserves room for the worst case of a `width × height` frame.
+    pub(crate) fn reserve_for(&mut self, width: u32, height: u32) {
+        self.runs
+            .reserve((width as usize / 2 + 1) * height as usize);
+        self.row_end.reserve(height as usize);
+    }
+
+    /// The runs of row `y` (empty past the last row).
+    pub fn row(&self, y: usize) -> &[Run] {
+        let start = if y == 0 {
+            0
+        } else {
+            self.row_end.get(y - 1).copied().unwrap_or(0)
+        };
+        let end = self.row_end.get(y).copied().unwrap_or(start);
+        self.runs.get(start as usize..end as usize).unwrap_or(&[])
+    }
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.row_end.len()
+    }
+    /// Total number of runs.
+    pub fn len(&self) -> usize {
+        self.runs.len()
+    }
+    /// Whether there are no runs.
+    #[allow(dead_code)] // With `len`, for the `internals` API.
+    pub fn is_empty(&self) -> bool {
+        self.runs.is_empty()
+    }
+    /// Total pixels in runs.
+    pub fn pixels(&self) -> u64 {
+        self.runs.iter().map(|r| u64::from(r.x1 - r.x0)).sum()
+    }
+}
