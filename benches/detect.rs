@@ -89,14 +89,12 @@ fn benches(c: &mut Criterion) {
     let mut two = detector(k, 2);
     let frame = Frame::from_rgb_image(&img).expect("frame");
     assert!(
-        one.detect(&frame, &spec.pose).expect("detect").is_some(),
+        one.detect(&frame, &spec.pose).expect("detect").is_ok(),
         "bench scene must be found"
     );
     let busy_frame = Frame::from_rgb_image(&busy).expect("frame");
     assert!(
-        one.detect(&busy_frame, &spec.pose)
-            .expect("detect")
-            .is_some(),
+        one.detect(&busy_frame, &spec.pose).expect("detect").is_ok(),
         "busy scene must be found"
     );
     eprintln!("clutter10k frame: {} blobs", one.blobs().len());
@@ -152,22 +150,25 @@ fn benches(c: &mut Criterion) {
             black_box(one.detect(black_box(&frames[next]), &spec.pose))
         })
     });
-    one.detect(&frame, &spec.pose).expect("detect");
+    let _ = one.detect(&frame, &spec.pose).expect("detect");
     assert!(
-        one.track(&frame, &spec.pose).expect("track").is_some() && one.window_hit(),
+        one.track(&frame, &spec.pose).expect("track").is_ok() && one.window_hit(),
         "tracking must hit"
     );
     g.bench_function("track-hit/1-thread", |b| {
         b.iter(|| black_box(one.track(black_box(&frame), &spec.pose)))
     });
     g.bench_function("stage/classify+equalise", |b| {
-        b.iter(|| black_box(one.classify(black_box(&frame))))
+        b.iter(|| black_box(one.pass(black_box(&frame), &spec.pose).map(|p| p.is_ok())))
     });
-    one.classify(&frame).expect("classify");
-    g.bench_function("stage/label", |b| b.iter(|| black_box(one.label())));
-    one.label();
+    let mut pass = one
+        .pass(&frame, &spec.pose)
+        .expect("pass")
+        .expect("pixels in range");
+    g.bench_function("stage/label", |b| b.iter(|| black_box(pass.label())));
+    pass.label().expect("label");
     g.bench_function("stage/match+refine", |b| {
-        b.iter(|| black_box(one.match_pattern(&frame, &spec.pose)))
+        b.iter(|| black_box(pass.locate()))
     });
     g.finish();
 
@@ -221,7 +222,7 @@ fn benches(c: &mut Criterion) {
     let mut det4 = detector(k4, 1);
     let f4 = Frame::from_rgb_image(&img4).expect("frame");
     assert!(
-        det4.detect(&f4, &spec4.pose).expect("detect").is_some(),
+        det4.detect(&f4, &spec4.pose).expect("detect").is_ok(),
         "4K scene must be found"
     );
     let mut g = c.benchmark_group("3840x2160");

@@ -11,8 +11,10 @@
 
 use crate::runs::{Run, Runs};
 
-/// One connected region of in-gamut pixels.
+/// One connected region of in-gamut pixels (made by the detector; fields may be
+/// added).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct Blob {
     /// Eq. (1): number of pixels.
     pub area: u32,
@@ -190,7 +192,7 @@ impl Labeller {
     /// [`Labeller::label_by_runs`] gives. `None`, with `blobs` untouched, when
     /// more than `room` components start. Allocates only past the room
     /// [`Labeller::reserve`] made.
-    fn label_one_pass(
+    pub(crate) fn label_one_pass(
         &mut self,
         room: usize,
         runs: &Runs,
@@ -274,7 +276,7 @@ impl Labeller {
 
     /// Union-find over the runs themselves, then moments in a second sweep: the
     /// labelling for any number of components (memory bounded by `max_blobs`).
-    fn label_by_runs(
+    pub(crate) fn label_by_runs(
         &mut self,
         runs: &Runs,
         height: u32,
@@ -512,7 +514,6 @@ mod tests {
                 let mut again = Vec::new();
                 assert_eq!(l.label(&runs, h as u32, 100_000, 0, &mut again), n);
                 assert_eq!(again, blobs, "density {density}, room {blob_room}");
-                // (On a fresh labeller: the run-wise labelling may grow the room.)
                 let mut fresh = Labeller::default();
                 fresh.reserve(runs.len(), blob_room);
                 let one_pass = fresh.label_one_pass(

@@ -3,6 +3,11 @@
 //! blobs (3.1.1), RCM detection (3.1.3), direction (3.2), then one recovery step
 //! (see `recover`) when no pattern matched.
 
+// Bounds: Marker counts are at most `MAX_MARKERS`, gamut counts at most
+// `MAX_GAMUTS`, frame sides at most `MAX_SIDE` (2^14), so run counts stay below
+// 2^28; the rest is f64.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 use nalgebra::Point2;
 
 use crate::blobs::{Blob, Labeller};

@@ -55,9 +55,7 @@ pub use gamut::{equalisation_lut, rgb_to_hsv, Gamut, Preset, MAX_GAMUTS};
 pub use matching::{MatchParams, MAX_BLOBS_LIMIT};
 pub use pattern::{Pattern, DUPLICATE_DISTANCE_M, MAX_MARKERS, MIN_MARKERS};
 
-/// The stages' building blocks, for benches and fuzzing: not a stable API.
+/// The stages one at a time, for benches and fuzzing: not a stable API.
 #[cfg(feature = "internals")]
 #[doc(hidden)]
-pub mod internals {
-    pub use crate::runs::{Run, Runs};
-}
+pub mod internals;

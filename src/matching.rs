@@ -18,8 +18,10 @@ use crate::blobs::Blob;
 use crate::error::{Error, Result};
 use crate::pattern::{Pattern, MAX_MARKERS};
 
-/// Matching parameters. `Default` suits the paper's 3×3 pattern.
+/// Matching parameters. `Default` suits the paper's 3×3 pattern; start from it or
+/// from [`MatchParams::for_markers`] and set fields (more may be added).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct MatchParams {
     /// Search radius around each predicted marker, as a fraction of the shortest
     /// predicted edge of the pattern graph: the paper's tolerance beyond which a

@@ -1,6 +1,10 @@
 //! Runs of in-gamut pixels, row by row: what the classification hands to the
 //! labelling, the refinement and the recovery step.
 
+// Bounds: Frame sides are at most 2^14 (`camera::MAX_SIDE`), so run counts stay
+// below 2^28; a run's `x0 <= x1`, and `y - 1` is taken only for `y > 0`.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
 /// A horizontal run of pixels `[x0, x1)` on one row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Run {

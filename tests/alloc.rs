@@ -94,7 +94,7 @@ fn detect_does_not_allocate() {
                 "detect allocated {} times with {threads} threads",
                 after - before
             );
-            outcomes.push(d.is_some());
+            outcomes.push(d.is_ok());
         }
         // The frames exercise the found and not-found paths both.
         assert_eq!(outcomes, vec![true, true, true, false]);

@@ -202,7 +202,6 @@ fn rcm_behind_camera() {
         det.detect(&frame, &behind),
         Err(Error::RcmBehindCamera { .. })
     ));
-    assert!(det.not_found_reason().is_none());
 }
 
 #[test]
@@ -230,10 +229,8 @@ fn empty_or_inverted_gamut() {
 #[test]
 fn bad_matching_parameters() {
     let mut cfg = DetectorConfig::new(intrinsics(), grid());
-    cfg.matching = MatchParams {
-        gate_fraction: f64::NAN,
-        ..MatchParams::default()
-    };
+    cfg.matching = MatchParams::default();
+    cfg.matching.gate_fraction = f64::NAN;
     assert!(matches!(
         Detector::new(cfg.clone()),
         Err(Error::InvalidParameter {
@@ -241,10 +238,8 @@ fn bad_matching_parameters() {
             ..
         })
     ));
-    cfg.matching = MatchParams {
-        max_missing: 8,
-        ..MatchParams::default()
-    };
+    cfg.matching = MatchParams::default();
+    cfg.matching.max_missing = 8;
     assert!(matches!(
         Detector::new(cfg.clone()),
         Err(Error::InvalidParameter {
@@ -252,18 +247,14 @@ fn bad_matching_parameters() {
             ..
         })
     ));
-    cfg.matching = MatchParams {
-        area_ratio: (2.0, 1.0),
-        ..MatchParams::default()
-    };
+    cfg.matching = MatchParams::default();
+    cfg.matching.area_ratio = (2.0, 1.0);
     assert!(matches!(
         Detector::new(cfg.clone()),
         Err(Error::InvalidParameter { .. })
     ));
-    cfg.matching = MatchParams {
-        max_blobs: 0,
-        ..MatchParams::default()
-    };
+    cfg.matching = MatchParams::default();
+    cfg.matching.max_blobs = 0;
     assert!(matches!(
         Detector::new(cfg),
         Err(Error::InvalidParameter {
@@ -278,6 +269,5 @@ fn empty_frame_is_not_found_with_reason() {
     let mut det = Detector::new(DetectorConfig::new(intrinsics(), grid())).unwrap();
     let buf = vec![90u8; 64 * 48 * 3];
     let frame = Frame::rgb8(&buf, 64, 48, 64 * 3).unwrap();
-    assert_eq!(det.detect(&frame, &looking_down()).unwrap(), None);
-    assert!(det.not_found_reason().is_some());
+    assert!(det.detect(&frame, &looking_down()).unwrap().is_err());
 }

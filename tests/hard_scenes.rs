@@ -33,11 +33,7 @@ fn run(
     spec: &SceneSpec,
     cfg: DetectorConfig,
     pose: &Pose,
-) -> (
-    Option<colormark::Detection>,
-    colormark::synth::Truth,
-    Detector,
-) {
+) -> (colormark::Outcome, colormark::synth::Truth, Detector) {
     let s = render(spec).unwrap();
     let mut det = Detector::new(cfg).unwrap();
     let d = det
@@ -52,8 +48,8 @@ fn any_one_hidden_non_rcm_marker_is_tolerated() {
         let mut spec = scene(12.0, [600.0, 380.0], 25.0, 20.0, hidden as u64);
         spec.markers[hidden].visible = false;
         let cfg = DetectorConfig::new(spec.intrinsics, grid());
-        let (d, truth, det) = run(&spec, cfg, &spec.pose.clone());
-        let d = d.unwrap_or_else(|| panic!("marker {hidden} hidden: {:?}", det.not_found_reason()));
+        let (d, truth, _) = run(&spec, cfg, &spec.pose.clone());
+        let d = d.unwrap_or_else(|r| panic!("marker {hidden} hidden: {:?}", r));
         assert!(!d.rcm_inferred);
         assert_eq!(d.markers_matched, 8);
         assert!(d.markers_px()[hidden].is_none());
@@ -66,8 +62,8 @@ fn hidden_rcm_is_inferred_and_flagged() {
     let mut spec = scene(14.5, [500.0, 300.0], -30.0, 25.0, 4);
     spec.markers[0].visible = false;
     let cfg = DetectorConfig::new(spec.intrinsics, grid());
-    let (d, truth, det) = run(&spec, cfg.clone(), &spec.pose.clone());
-    let d = d.unwrap_or_else(|| panic!("{:?}", det.not_found_reason()));
+    let (d, truth, _) = run(&spec, cfg.clone(), &spec.pose.clone());
+    let d = d.unwrap_or_else(|r| panic!("{:?}", r));
     assert!(d.rcm_inferred);
     assert!(d.markers_px()[0].is_none());
     assert!(
@@ -79,8 +75,8 @@ fn hidden_rcm_is_inferred_and_flagged() {
     // Without inference the same frame is not found.
     let mut strict = cfg;
     strict.matching.infer_rcm = false;
-    let (d, _, det) = run(&spec, strict, &spec.pose.clone());
-    assert!(d.is_none(), "{:?}", det.not_found_reason());
+    let (d, _, _) = run(&spec, strict, &spec.pose.clone());
+    assert!(d.is_err(), "{d:?}");
 }
 
 #[test]
@@ -94,7 +90,7 @@ fn green_rcm_among_red_markers() {
     let mut cfg = DetectorConfig::new(spec.intrinsics, grid());
     cfg.marker_gamuts = Some(gamuts);
     let (d, truth, det) = run(&spec, cfg.clone(), &spec.pose.clone());
-    let d = d.unwrap_or_else(|| panic!("{:?}", det.not_found_reason()));
+    let d = d.unwrap_or_else(|r| panic!("{:?}", r));
     assert!(!d.rcm_inferred, "the green RCM is seen in its own gamut");
     assert!(err(d.rcm_px, truth.rcm_px) <= SEEN_TOLERANCE_PX);
     assert!(
@@ -104,7 +100,7 @@ fn green_rcm_among_red_markers() {
     // Read as all-red, the RCM is missing and must be inferred instead.
     cfg.marker_gamuts = None;
     let (d, _, _) = run(&spec, cfg, &spec.pose.clone());
-    assert!(d.is_some_and(|d| d.rcm_inferred));
+    assert!(d.is_ok_and(|d| d.rcm_inferred));
 }
 
 #[test]
@@ -121,9 +117,8 @@ fn red_clutter_without_pattern_is_not_found() {
             large_objects: 3,
         });
         let cfg = DetectorConfig::new(spec.intrinsics, grid());
-        let (d, _, det) = run(&spec, cfg, &spec.pose.clone());
-        assert!(d.is_none(), "seed {seed}: found {d:?}");
-        assert!(det.not_found_reason().is_some());
+        let (d, _, _) = run(&spec, cfg, &spec.pose.clone());
+        assert!(d.is_err(), "seed {seed}: found {d:?}");
     }
 }
 
@@ -136,8 +131,8 @@ fn pose_error_of_half_a_degree_and_three_metres_is_tolerated() {
     let t = truth_pose.position() + Vector3::new(2.0, -1.5, 1.9);
     let noisy = Pose::new(dr.matrix() * truth_pose.rotation(), t).unwrap();
     let cfg = DetectorConfig::new(spec.intrinsics, grid());
-    let (d, truth, det) = run(&spec, cfg, &noisy);
-    let d = d.unwrap_or_else(|| panic!("{:?}", det.not_found_reason()));
+    let (d, truth, _) = run(&spec, cfg, &noisy);
+    let d = d.unwrap_or_else(|r| panic!("{:?}", r));
     assert!(err(d.rcm_px, truth.rcm_px) <= SEEN_TOLERANCE_PX);
 }
 
@@ -148,10 +143,13 @@ const MERGED_TOLERANCE_PX: f64 = 1.5;
 
 /// Motion blur of R = 0.025 (32 px, longer than the 30 px marker pitch) merges the
 /// markers into streaks; the pattern is still found, from its centre of mass, and
-/// flagged. A 384×288 window of the flight camera keeps the rendering fast.
+/// flagged, and at least one such frame is found only by that path (not at all
+/// with `blur_merged` off). A 384×288 window of the flight camera keeps the
+/// rendering fast.
 #[test]
 fn markers_merged_by_motion_blur_are_found_and_flagged() {
     let mut found = 0;
+    let mut merged = 0;
     let angles = [0.0, 30.0, 90.0, 135.0];
     for (k, &angle) in angles.iter().enumerate() {
         let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 10.0 * k as f64, 10.0, 0.0).unwrap();
@@ -176,10 +174,13 @@ fn markers_merged_by_motion_blur_are_found_and_flagged() {
             angle_deg: angle,
         });
         let cfg = DetectorConfig::new(spec.intrinsics, grid());
-        let (d, truth, det) = run(&spec, cfg, &spec.pose.clone());
-        let Some(d) = d else {
-            eprintln!("blur at {angle}°: not found ({:?})", det.not_found_reason());
-            continue;
+        let (d, truth, _) = run(&spec, cfg.clone(), &spec.pose.clone());
+        let d = match d {
+            Ok(d) => d,
+            Err(r) => {
+                eprintln!("blur at {angle}°: not found ({r:?})");
+                continue;
+            }
         };
         let e = err(d.rcm_px, truth.rcm_px);
         assert!(
@@ -188,9 +189,16 @@ fn markers_merged_by_motion_blur_are_found_and_flagged() {
         );
         if d.blur_merged {
             assert!(d.rcm_inferred && d.markers_matched == 0);
+            let mut off = cfg.clone();
+            off.matching.blur_merged = false;
+            let (without, _, _) = run(&spec, off, &spec.pose.clone());
+            assert!(without.is_err(), "blur at {angle}°: found without the path");
+            merged += 1;
         }
         found += 1;
     }
-    // The evaluation measures the rate over many scenes; here most must succeed.
+    // The evaluation measures the rate over many scenes; here most must succeed,
+    // and the blur-merged path must be what finds some.
     assert!(found >= 3, "found {found} of {}", angles.len());
+    assert!(merged >= 1, "none of {found} found as blur-merged");
 }

@@ -6,9 +6,9 @@ mod common;
 #[path = "common/sane.rs"]
 mod sane;
 
-use colormark::camera::centre;
-use colormark::matching::MAX_BLOBS_LIMIT;
+use colormark::centre;
 use colormark::synth::MARKER_RED;
+use colormark::MAX_BLOBS_LIMIT;
 use colormark::{
     Detector, DetectorConfig, Frame, Gamut, Intrinsics, MatchParams, NotFound, Pattern,
     PixelFormat, Pose, Preset,
@@ -550,20 +550,16 @@ fn detect_checked(det: &mut Detector, frame: &Frame, pose: &Pose) -> bool {
     let n = det.config().pattern.len();
     let params = det.config().matching;
     let first = det.detect(frame, pose);
-    match &first {
-        Ok(Some(d)) => check(d, w, h, n, &params),
-        Ok(None) => assert!(
-            det.not_found_reason().is_some(),
-            "Ok(None) without a reason"
-        ),
-        Err(_) => assert!(det.not_found_reason().is_none(), "an error with a reason"),
+    // A miss carries its reason by type; only a detection has more to check.
+    if let Ok(Ok(d)) = &first {
+        check(d, w, h, n, &params);
     }
     // Every call starts from a clean state: the same input, the same answer.
     // Compared as Debug text: exact for every f64 (shortest round-trip form),
     // and a NaN in an error (a depth overflowing to NaN) equals itself.
     let again = det.detect(frame, pose);
     assert_eq!(format!("{first:?}"), format!("{again:?}"));
-    matches!(first, Ok(Some(_)))
+    matches!(first, Ok(Ok(_)))
 }
 
 /// Builds and runs one case: `None` when the input was rejected before `detect`,
@@ -687,8 +683,8 @@ fn grid_of_isolated_red_dots_gives_up_at_the_blob_limit() {
     let frame = Frame::rgb8(&buf, w, h, w as usize * 3).unwrap();
     assert!(!detect_checked(&mut det, &frame, &pose));
     let limit = MatchParams::default().max_blobs;
-    match det.not_found_reason() {
-        Some(r @ NotFound::TooManyBlobs { count, limit: l }) => {
+    match det.detect(&frame, &pose) {
+        Ok(Err(r @ NotFound::TooManyBlobs { count, limit: l })) => {
             assert_eq!(l, limit);
             assert!(count > limit, "{r:?}");
             assert!(r.to_string().contains("limit"), "{r}");
@@ -767,7 +763,7 @@ fn large_frame_with_the_pattern_is_found() {
     let d = det
         .detect(&frame, &pose)
         .unwrap()
-        .unwrap_or_else(|| panic!("not found: {:?}", det.not_found_reason()));
+        .unwrap_or_else(|r| panic!("not found: {r:?}"));
     check(&d, SIDE, SIDE, pattern.len(), &det.config().matching);
     let rcm = pattern.predict(&k, &pose).unwrap()[0];
     let err = (d.rcm_px[0] - rcm.x).hypot(d.rcm_px[1] - rcm.y);

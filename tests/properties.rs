@@ -2,9 +2,9 @@
 
 mod common;
 
-use colormark::camera::project;
-use colormark::direction::{angles_deg, angles_from_sensor_deg, pixels_to_deg};
+use colormark::project;
 use colormark::synth::{render, Background, SceneSpec};
+use colormark::{angles_deg, angles_from_sensor_deg, pixels_to_deg};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
 use proptest::prelude::*;
 
@@ -67,7 +67,7 @@ proptest! {
         let mut det = Detector::new(DetectorConfig::new(spec.intrinsics, grid())).unwrap();
         let frame = Frame::from_rgb_image(&scene.image).unwrap();
         let d = det.detect(&frame, &spec.pose).unwrap();
-        let d = d.ok_or_else(|| TestCaseError::fail(format!("not found: {:?}", det.not_found_reason())))?;
+        let d = d.map_err(|r| TestCaseError::fail(format!("not found: {r:?}")))?;
         let t = &scene.truth;
         let err = ((d.rcm_px[0] - t.rcm_px[0]).powi(2) + (d.rcm_px[1] - t.rcm_px[1]).powi(2)).sqrt();
         prop_assert!(err <= RCM_TOLERANCE_PX, "RCM {err} px from truth");

@@ -30,9 +30,9 @@ fn tracks_a_moving_pattern_and_recovers_after_losing_it() {
             .track(&Frame::from_rgb_image(&s.image).unwrap(), &spec.pose)
             .unwrap();
         if gone {
-            assert!(d.is_none());
+            assert!(d.is_err());
         } else {
-            let d = d.unwrap_or_else(|| panic!("frame {k}: {:?}", det.not_found_reason()));
+            let d = d.unwrap_or_else(|r| panic!("frame {k}: {r:?}"));
             let e = ((d.rcm_px[0] - s.truth.rcm_px[0]).powi(2)
                 + (d.rcm_px[1] - s.truth.rcm_px[1]).powi(2))
             .sqrt();

@@ -13,7 +13,7 @@
 //! markers, so that matching and the fit are reached as well.
 
 use arbitrary::{Result, Unstructured};
-use colormark::matching::MAX_BLOBS_LIMIT;
+use colormark::MAX_BLOBS_LIMIT;
 use colormark::{
     Detector, DetectorConfig, Frame, Gamut, Intrinsics, MatchParams, Pattern, PixelFormat, Pose,
     Preset,
@@ -109,8 +109,8 @@ fn intrinsics(g: &mut Gen) -> Result<(u32, u32, colormark::Result<Intrinsics>)> 
         } else {
             fx
         };
-        let cx = g.num(colormark::camera::centre(w), f64::from(w) / 4.0)?;
-        let cy = g.num(colormark::camera::centre(h), f64::from(h) / 4.0)?;
+        let cx = g.num(colormark::centre(w), f64::from(w) / 4.0)?;
+        let cy = g.num(colormark::centre(h), f64::from(h) / 4.0)?;
         Intrinsics::new(w, h, fx, fy, cx, cy)
     };
     Ok((w, h, k))
@@ -418,30 +418,32 @@ fn run(u: &mut Unstructured) -> Result<()> {
         return Ok(());
     };
 
-    // Stage calls in any order first: `detect` must not depend on what they left.
+    // Stage and tracking calls first: `detect` must not depend on what they left.
     for _ in 0..g.u.int_in_range(0..=3)? {
         match g.u.int_in_range(0..=2)? {
             0 => {
-                let _ = det.classify(&frame);
+                if let Ok(Ok(mut pass)) = det.pass(&frame, &pose) {
+                    if pass.label().is_ok() {
+                        if let Ok(d) = pass.locate() {
+                            check(&d, w, h, n, &params);
+                        }
+                    }
+                }
             }
             1 => {
-                let _ = det.label();
-            }
-            _ => {
-                if let Ok(Some(d)) = det.match_pattern(&frame, &pose) {
+                if let Ok(Ok(d)) = det.track(&frame, &pose) {
                     check(&d, w, h, n, &params);
                 }
+            }
+            _ => {
+                let _ = det.detect(&frame, &pose);
             }
         }
     }
     let first = det.detect(&frame, &pose);
-    match &first {
-        Ok(Some(d)) => check(d, w, h, n, &params),
-        Ok(None) => assert!(
-            det.not_found_reason().is_some(),
-            "Ok(None) without a reason"
-        ),
-        Err(_) => assert!(det.not_found_reason().is_none(), "an error with a reason"),
+    // A miss carries its reason by type; only a detection has more to check.
+    if let Ok(Ok(d)) = &first {
+        check(d, w, h, n, &params);
     }
     // Compared as Debug text: exact for every f64 (shortest round-trip form),
     // and a NaN in an error (a depth overflowing to NaN) equals itself.

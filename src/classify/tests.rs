@@ -1,6 +1,8 @@
 use super::*;
 use crate::blobs::Labeller;
+use crate::frame::{Frame, PixelFormat};
 use crate::gamut::{Gamut, Preset};
+use crate::runs::Runs;
 
 use crate::simd::test_bytes as bytes;
 
@@ -71,10 +73,10 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
     for &preset in presets {
         let g = Gamut::preset(preset);
         let t = g.chroma_test();
-        let mut cl = Classifier::default();
+        let mut cl = Classifier::new(&[t]);
         cl.set_kernel(kernel);
-        let mut hist = [0u32; 256];
-        cl.scan(&frame, &[t], 1, &mut hist);
+        let scan = cl.scan(&frame, 1);
+        let hist = *scan.hist();
         let mut want_hist = [0u32; 256];
         for p in buf.chunks_exact(3) {
             want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
@@ -82,10 +84,10 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
         assert_eq!(hist, want_hist);
         let v = (64u8, 250u8);
         let mut runs = Runs::default();
-        cl.resolve(&frame, &[Some(v)]);
+        let mut classified = scan.resolve(&[Some(v)]);
         // Floors in the order the detector's retries use them, and back to 0.
         for s_min in [0u8, 115, 150, 200, 0] {
-            cl.finish(&frame, 0, s_min, &mut runs);
+            classified.cut(0, s_min, &mut runs);
             for y in 0..h {
                 let mut want = vec![false; w as usize];
                 for x in 0..w {
@@ -117,13 +119,12 @@ fn formats_classify_alike() {
     }
     let t = Gamut::preset(Preset::Red).chroma_test();
     let run = |f: Frame, kernel: Kernel| {
-        let mut cl = Classifier::default();
+        let mut cl = Classifier::new(&[t]);
         cl.set_kernel(kernel);
-        let mut hist = [0u32; 256];
-        cl.scan(&f, &[t], 1, &mut hist);
+        let scan = cl.scan(&f, 1);
+        let hist = *scan.hist();
         let mut r = Runs::default();
-        cl.resolve(&f, &[Some((0, 255))]);
-        cl.finish(&f, 0, 0, &mut r);
+        scan.resolve(&[Some((0, 255))]).cut(0, 0, &mut r);
         (hist, r.runs, r.row_end)
     };
     for kernel in Kernel::available() {
@@ -164,10 +165,9 @@ fn kernels_note_what_portable_notes() {
             for (rows, cols) in [(0..h, 0..w), (3..29, 5..150), (0..h, 17..18)] {
                 let mut got = Vec::new();
                 for kernel in Kernel::available() {
-                    let mut cl = Classifier::default();
+                    let mut cl = Classifier::new(&tests);
                     cl.set_kernel(kernel);
-                    let mut hist = [0u32; 256];
-                    cl.scan_window(f, &tests, 1, rows.clone(), cols.clone(), &mut hist);
+                    let hist = *cl.scan_window(f, 1, rows.clone(), cols.clone()).hist();
                     got.push((hist, cl.noted()));
                 }
                 for g in &got[1..] {
@@ -280,8 +280,8 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
             .into_iter()
             .flat_map(|k| [1usize, 3].map(|t| (k, t)))
         {
-            let mut cl = Classifier::default();
-            cl.reserve(w, h, 4, threads);
+            let mut cl = Classifier::new(&tests);
+            cl.reserve(w, h, threads);
             cl.set_kernel(kernel);
             let mut cases = Vec::new();
             for f in &frames {
@@ -293,12 +293,11 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
             }
             for (f, (rows, cols), vr) in cases {
                 {
-                    let mut hist = [0u32; 256];
-                    cl.scan_window(f, &tests, threads, rows.clone(), cols.clone(), &mut hist);
-                    cl.resolve(f, vr);
+                    let scan = cl.scan_window(f, threads, rows.clone(), cols.clone());
+                    let mut classified = scan.resolve(vr);
                     for (g, s_min) in (0..4).flat_map(|g| [(g, 0u8), (g, 150)]) {
                         let mut runs = Runs::default();
-                        cl.finish(f, g, s_min, &mut runs);
+                        classified.cut(g, s_min, &mut runs);
                         assert_eq!(runs.rows(), h as usize);
                         for y in 0..h {
                             let mut want = vec![false; w as usize];
@@ -327,8 +326,11 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
                                 f.format()
                             );
                         }
+                        // The run-wise labelling, and the one-pass one with room
+                        // and (giving up midway, then run-wise) without.
                         let mut by_runs = Vec::new();
-                        let n = Labeller::default().label(&runs, h, 1 << 20, 0, &mut by_runs);
+                        let n =
+                            Labeller::default().label_by_runs(&runs, h, 1 << 20, 0, &mut by_runs);
                         for room in [1 << 20, 5] {
                             let mut l = Labeller::default();
                             l.reserve(runs.len(), room);
