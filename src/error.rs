@@ -5,8 +5,7 @@ use thiserror::Error;
 /// Everything that can make an input unusable.
 ///
 /// "The pattern is not in this frame" is not an error: [`crate::Detector::detect`]
-/// returns `Ok(None)` for it and keeps the reason in
-/// [`crate::Detector::not_found_reason`].
+/// returns `Ok(Err(reason))` for it, the reason a [`crate::NotFound`].
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum Error {

@@ -1,6 +1,6 @@
 //! The stages one at a time, for benches and fuzzing (the `internals` feature;
-//! not a stable API): [`Detector::pass`] runs the prediction and the
-//! classification and hands back a [`Pass`], whose labelling and match can then
+//! not a stable API): [`Detector::pass`](crate::Detector::pass) runs the prediction and the
+//! classification and hands back a [`Pass`](crate::internals::Pass), whose labelling and match can then
 //! be run (and timed) on their own, as often as wanted.
 
 use crate::camera::Pose;
