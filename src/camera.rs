@@ -23,6 +23,46 @@ pub const MIN_DEPTH_M: f64 = 1e-6;
 /// camera stays bounded (16384² RGB is 805 MB, beyond any flight camera).
 pub const MAX_SIDE: u32 = 16384;
 
+/// Focal lengths in pixels are accepted in [`MIN_FOCAL_PX`, `MAX_FOCAL_PX`].
+///
+/// 1 px is below any real lens (it would see almost a hemisphere across a
+/// 16384-px frame, where the pinhole model has long stopped holding) and keeps
+/// every angle of Eq. (7)-(8) strictly inside ±90°: a pixel in the frame is at
+/// most about 2 × [`MAX_SIDE`] px from a principal point in its range, and that
+/// over 1 px is an atan of about 89.998°, whereas a subnormal focal length (which
+/// a bare "positive" check lets through) rounds the angle to exactly 90°.
+pub const MIN_FOCAL_PX: f64 = 1.0;
+/// Largest focal length in pixels: a 1 m lens on a 1 µm pixel, beyond any camera a
+/// flight carries (the paper's is 50 mm / 3.45 µm ≈ 14 500 px).
+pub const MAX_FOCAL_PX: f64 = 1e6;
+
+/// Lens focal lengths are accepted in [`MIN_FOCAL_LENGTH_MM`, `MAX_FOCAL_LENGTH_MM`]:
+/// from a 0.1 mm micro-camera lens to a 10 m telescope.
+pub const MIN_FOCAL_LENGTH_MM: f64 = 0.1;
+/// See [`MIN_FOCAL_LENGTH_MM`].
+pub const MAX_FOCAL_LENGTH_MM: f64 = 1e4;
+/// Pixel pitches are accepted in [`MIN_PIXEL_SIZE_MM`, `MAX_PIXEL_SIZE_MM`]: from
+/// 0.1 µm (below the smallest sensor pixels made, about 0.5 µm) to 1 mm.
+pub const MIN_PIXEL_SIZE_MM: f64 = 1e-4;
+/// See [`MIN_PIXEL_SIZE_MM`].
+pub const MAX_PIXEL_SIZE_MM: f64 = 1.0;
+
+/// The principal point may lie up to this many image sides outside the image on
+/// either side: `cx` in `[−w, 2w]`, `cy` in `[−h, 2h]`. It is normally near the
+/// centre; a crop of a larger sensor can move it off the frame, but a point more
+/// than a frame away is a unit or sign error.
+pub const PRINCIPAL_POINT_MARGIN: f64 = 1.0;
+
+/// Largest accepted |coordinate| of a world position (camera centre, look-at target,
+/// marker), metres: 10 000 km holds any local frame on Earth, UTM northings (below
+/// 10 000 km) included, and keeps `R·(M − T)` (Eq. 4) far from overflow.
+pub const MAX_POSITION_M: f64 = 1e7;
+
+/// Largest accepted |attitude angle| (ψ, θ, φ, roll), degrees. One turn either way
+/// covers every attitude; larger values are unit errors (radians × 1000, say) and
+/// lose precision in the sine and cosine.
+pub const MAX_ANGLE_DEG: f64 = 360.0;
+
 /// Largest accepted |RᵀR − I| entry. Navigation attitudes come as f32 or f64 matrices;
 /// 1e-6 admits f32 round-off and rejects anything that is not a rotation.
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
@@ -53,11 +93,29 @@ pub(crate) fn check_side(width: u32, height: u32) -> Result<()> {
     Ok(())
 }
 
-fn positive(field: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() && value > 0.0 {
+/// A camera parameter that must be positive and within `[min, max]`: not finite or
+/// not positive is [`Error::InvalidIntrinsics`], finite but outside the range
+/// [`Error::OutOfRange`]; both name the parameter.
+fn positive_in(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
+    if !(value.is_finite() && value > 0.0) {
+        return Err(Error::InvalidIntrinsics { field, value });
+    }
+    in_range(field, value, min, max)
+}
+
+/// A finite value within `[min, max]`, else [`Error::NonFinite`] or
+/// [`Error::OutOfRange`] naming `field`.
+pub(crate) fn in_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<f64> {
+    let value = finite(field, value)?;
+    if (min..=max).contains(&value) {
         Ok(value)
     } else {
-        Err(Error::InvalidIntrinsics { field, value })
+        Err(Error::OutOfRange {
+            field,
+            value,
+            min,
+            max,
+        })
     }
 }
 
@@ -69,21 +127,45 @@ fn finite(field: &'static str, value: f64) -> Result<f64> {
     }
 }
 
+/// A world position: every coordinate finite and within ±[`MAX_POSITION_M`].
+pub(crate) fn check_position(field: &'static str, p: &[f64; 3]) -> Result<()> {
+    for &c in p {
+        in_range(field, c, -MAX_POSITION_M, MAX_POSITION_M)?;
+    }
+    Ok(())
+}
+
+fn angle(field: &'static str, deg: f64) -> Result<f64> {
+    in_range(field, deg, -MAX_ANGLE_DEG, MAX_ANGLE_DEG)
+}
+
 impl Intrinsics {
     /// Intrinsics from pixel focal lengths and principal point.
     ///
+    /// Accepted ranges: sides 1..=[`MAX_SIDE`] px; `fx`, `fy` in
+    /// [[`MIN_FOCAL_PX`], [`MAX_FOCAL_PX`]]; `cx` in `[−w, 2w]`, `cy` in `[−h, 2h]`
+    /// ([`PRINCIPAL_POINT_MARGIN`]).
+    ///
     /// # Errors
-    /// A zero or oversized image side, a focal length that is not finite and
-    /// positive, or a non-finite principal point.
+    /// A zero or oversized image side; a focal length that is not finite and
+    /// positive ([`Error::InvalidIntrinsics`]) or outside its range
+    /// ([`Error::OutOfRange`]); a principal point that is not finite
+    /// ([`Error::NonFinite`]) or outside its range. Each names the parameter.
     pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Result<Self> {
         check_side(width, height)?;
+        let margin = |n: u32| PRINCIPAL_POINT_MARGIN * f64::from(n);
         Ok(Self {
             width,
             height,
-            fx: positive("fx", fx)?,
-            fy: positive("fy", fy)?,
-            cx: finite("cx", cx)?,
-            cy: finite("cy", cy)?,
+            fx: positive_in("fx", fx, MIN_FOCAL_PX, MAX_FOCAL_PX)?,
+            fy: positive_in("fy", fy, MIN_FOCAL_PX, MAX_FOCAL_PX)?,
+            cx: in_range("cx", cx, -margin(width), f64::from(width) + margin(width))?,
+            cy: in_range(
+                "cy",
+                cy,
+                -margin(height),
+                f64::from(height) + margin(height),
+            )?,
         })
     }
 
@@ -91,17 +173,32 @@ impl Intrinsics {
     /// millimetres, square pixels, principal point at the image centre
     /// (`cx = (width − 1)/2`, `cy = (height − 1)/2`).
     ///
+    /// Accepted ranges: `focal_length_mm` in
+    /// [[`MIN_FOCAL_LENGTH_MM`], [`MAX_FOCAL_LENGTH_MM`]], `pixel_size_mm` in
+    /// [[`MIN_PIXEL_SIZE_MM`], [`MAX_PIXEL_SIZE_MM`]], and their ratio, the focal
+    /// length in pixels, as for [`Intrinsics::new`].
+    ///
     /// # Errors
     /// As [`Intrinsics::new`], and a focal length or pixel size that is not finite
-    /// and positive.
+    /// and positive or outside its range.
     pub fn from_sensor(
         width: u32,
         height: u32,
         focal_length_mm: f64,
         pixel_size_mm: f64,
     ) -> Result<Self> {
-        let f = positive("focal_length_mm", focal_length_mm)?;
-        let p = positive("pixel_size_mm", pixel_size_mm)?;
+        let f = positive_in(
+            "focal_length_mm",
+            focal_length_mm,
+            MIN_FOCAL_LENGTH_MM,
+            MAX_FOCAL_LENGTH_MM,
+        )?;
+        let p = positive_in(
+            "pixel_size_mm",
+            pixel_size_mm,
+            MIN_PIXEL_SIZE_MM,
+            MAX_PIXEL_SIZE_MM,
+        )?;
         let focal_px = f / p;
         Self::new(
             width,
@@ -200,12 +297,12 @@ impl Pose {
     /// A pose from a world→camera rotation matrix and the camera centre.
     ///
     /// # Errors
-    /// Non-finite entries, or a matrix that is not a proper rotation within
+    /// A position coordinate that is not finite ([`Error::NonFinite`]) or beyond
+    /// ±[`MAX_POSITION_M`] ([`Error::OutOfRange`]), both naming `position`;
+    /// non-finite entries, or a matrix that is not a proper rotation within
     /// [`ROTATION_TOLERANCE`].
     pub fn new(rotation: Matrix3<f64>, position: Vector3<f64>) -> Result<Self> {
-        for &p in position.iter() {
-            finite("position", p)?;
-        }
+        check_position("position", &[position.x, position.y, position.z])?;
         let det = rotation.determinant();
         let deviation = if rotation.iter().all(|x| x.is_finite()) {
             (rotation.transpose() * rotation - Matrix3::identity()).amax()
@@ -243,11 +340,12 @@ impl Pose {
     /// x and y. All zero gives `R = I`: the camera looks along world +z.
     ///
     /// # Errors
-    /// Non-finite angles or position.
+    /// An angle that is not finite or beyond ±[`MAX_ANGLE_DEG`], naming it; a
+    /// position as for [`Pose::new`].
     pub fn from_euler_deg(psi: f64, theta: f64, phi: f64, position: [f64; 3]) -> Result<Self> {
-        finite("psi", psi)?;
-        finite("theta", theta)?;
-        finite("phi", phi)?;
+        angle("psi", psi)?;
+        angle("theta", theta)?;
+        angle("phi", phi)?;
         let r = rx(phi.to_radians()) * ry(theta.to_radians()) * rz(psi.to_radians());
         Self::new(r, Vector3::from(position))
     }
@@ -269,14 +367,18 @@ impl Pose {
     /// (positive turns the scene clockwise in the image).
     ///
     /// # Errors
-    /// Non-finite input, `target` at `position`, or `up` parallel to the view.
+    /// `position` or `target` beyond ±[`MAX_POSITION_M`] or not finite, `roll_deg`
+    /// beyond ±[`MAX_ANGLE_DEG`] or not finite, `target` at `position`, or `up`
+    /// not finite or parallel to the view.
     pub fn look_at(
         position: [f64; 3],
         target: [f64; 3],
         up: [f64; 3],
         roll_deg: f64,
     ) -> Result<Self> {
-        finite("roll_deg", roll_deg)?;
+        angle("roll_deg", roll_deg)?;
+        check_position("position", &position)?;
+        check_position("target", &target)?;
         let p = Vector3::from(position);
         let z = Vector3::from(target) - p;
         let zn = z.norm();

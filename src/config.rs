@@ -4,20 +4,22 @@
 //!
 //! ```toml
 //! [camera]            # pixels; or focal_length_mm + pixel_size_mm (cx, cy default to the centre)
-//! width = 1280
-//! height = 720
-//! fx = 14492.75
-//! fy = 14492.75
-//! cx = 639.5
-//! cy = 359.5
+//! width = 1280        # 1 ..= 16384
+//! height = 720        # 1 ..= 16384
+//! fx = 14492.75       # 1 ..= 1e6 px
+//! fy = 14492.75       # 1 ..= 1e6 px
+//! cx = 639.5          # -width ..= 2 * width
+//! cy = 359.5          # -height ..= 2 * height
+//! # focal_length_mm: 0.1 ..= 1e4, pixel_size_mm: 1e-4 ..= 1, their ratio as fx
 //!
 //! [pose]
 //! rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # world -> camera, rows
-//! position = [0.0, 0.0, -2000.0]                                   # camera centre, metres
+//! # or euler_deg = [psi, theta, phi], each -360 ..= 360
+//! position = [0.0, 0.0, -2000.0]  # camera centre, metres, each -1e7 ..= 1e7
 //!
 //! [pattern]
-//! marker_size = 2.0
-//! markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]  # the first is the RCM
+//! marker_size = 2.0   # metres, 1e-3 ..= 1e3
+//! markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]  # the first is the RCM; -1e7 ..= 1e7 m
 //! colors = ["green", "red", { hue_deg = [340.0, 20.0] }]          # optional, one per marker
 //!
 //! [color]
@@ -136,9 +138,14 @@ struct RawMatching {
     blur_merged: Option<bool>,
 }
 
+/// A validation error as a config error prefixed by its section; a config error
+/// already says where it is and passes unchanged.
 fn in_section(section: &str, e: Error) -> Error {
-    Error::Config {
-        message: format!("[{section}]: {e}"),
+    match e {
+        Error::Config { .. } => e,
+        e => Error::Config {
+            message: format!("[{section}]: {e}"),
+        },
     }
 }
 
@@ -261,7 +268,19 @@ impl FileConfig {
         let intrinsics = camera(&raw.camera)?;
         let pose = match (raw.pose.rotation, raw.pose.euler_deg) {
             (Some(r), None) => Pose::from_rows(r, raw.pose.position),
-            (None, Some(e)) => Pose::from_euler_deg(e[0], e[1], e[2], raw.pose.position),
+            // The angles' own names (psi, theta, phi) say which entry of the key.
+            (None, Some(e)) => {
+                Pose::from_euler_deg(e[0], e[1], e[2], raw.pose.position).map_err(|e| match e {
+                    Error::OutOfRange { field, .. } | Error::NonFinite { field, .. }
+                        if field != "position" =>
+                    {
+                        Error::Config {
+                            message: format!("[pose]: `euler_deg`: {e}"),
+                        }
+                    }
+                    e => e,
+                })
+            }
             (Some(_), Some(_)) => {
                 return Err(conflict(
                     "[pose]: give either `rotation` or `euler_deg`, not both",
@@ -437,5 +456,40 @@ preset = "red"
         let no_pose = GOOD.replace("[pose]", "[posture]");
         assert!(err(&no_pose).contains("posture"));
         assert!(err(&GOOD.replace("marker_size = 2.0", "marker_size = -2.0")).contains("pattern"));
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_key() {
+        // (from, to, what the message must contain): one value past each range.
+        let cases = [
+            ("fy = 14492.75", "fy = 1e-300", "`fy`"),
+            ("fx = 14492.75", "fx = 2e6", "`fx`"),
+            ("cx = 639.5", "cx = 2561.0", "`cx`"),
+            ("cy = 359.5", "cy = -721.0", "`cy`"),
+            ("[0.0, 0.0, -2000.0]", "[0.0, 0.0, -2e7]", "`position`"),
+            ("marker_size = 2.0", "marker_size = 0.0001", "`marker_size`"),
+            ("[4.0, 0.0, 0.0]", "[4e7, 0.0, 0.0]", "`markers`"),
+        ];
+        for (from, to, key) in cases {
+            let m = err(&GOOD.replace(from, to));
+            assert!(m.contains(key) && m.contains("range"), "{to}: {m}");
+        }
+        let sensor = |f: &str, p: &str| {
+            GOOD.replace(
+                "fx = 14492.75\nfy = 14492.75",
+                &format!("focal_length_mm = {f}\npixel_size_mm = {p}"),
+            )
+        };
+        assert!(err(&sensor("0.01", "0.00345")).contains("`focal_length_mm`"));
+        assert!(err(&sensor("50.0", "2.0")).contains("`pixel_size_mm`"));
+        let euler = GOOD.replace(
+            "rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
+            "euler_deg = [0.0, 400.0, 0.0]",
+        );
+        let m = err(&euler);
+        assert!(
+            m.starts_with("[pose]: `euler_deg`") && m.contains("`theta`"),
+            "{m}"
+        );
     }
 }

@@ -7,6 +7,12 @@ use crate::camera::Intrinsics;
 ///
 /// `azimuth = atan((x − cx)/fx)`, positive right of the optical axis;
 /// `elevation = atan((cy − y)/fy)`, positive above it.
+///
+/// Both are finite and strictly inside ±90° for any finite pixel less than about
+/// 10¹⁵ focal lengths from the principal point: the atan of a finite ratio
+/// rounds to exactly ±90° only beyond that. [`Intrinsics`] holds focal lengths to
+/// at least [`crate::camera::MIN_FOCAL_PX`] and the principal point within a frame
+/// of the image, so every pixel of the frame, and far beyond, is well inside.
 pub fn angles_deg(k: &Intrinsics, pixel: [f64; 2]) -> (f64, f64) {
     let az = ((pixel[0] - k.cx()) / k.fx()).atan().to_degrees();
     let el = ((k.cy() - pixel[1]) / k.fy()).atan().to_degrees();
@@ -61,6 +67,25 @@ mod tests {
         let (az, el) = angles_deg(&k, [739.5, 259.5]);
         assert!(az > 0.0 && el > 0.0);
         assert!((az - 0.1f64.atan().to_degrees()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn extreme_intrinsics_keep_angles_inside_90() {
+        use crate::camera::{MAX_SIDE, MIN_FOCAL_PX, PRINCIPAL_POINT_MARGIN};
+        let n = f64::from(MAX_SIDE);
+        let m = PRINCIPAL_POINT_MARGIN * n;
+        // The farthest a pixel of the frame (one pixel of slack either side, as
+        // the detection property allows) can be from an accepted principal point.
+        for (c, px) in [(-m, n), (n + m, -1.0)] {
+            let k = Intrinsics::new(MAX_SIDE, MAX_SIDE, MIN_FOCAL_PX, MIN_FOCAL_PX, c, c).unwrap();
+            let (az, el) = angles_deg(&k, [px, px]);
+            assert!(az.is_finite() && az.abs() < 90.0, "azimuth {az}");
+            assert!(el.is_finite() && el.abs() < 90.0, "elevation {el}");
+        }
+        // Far outside the frame still: a billion pixels off.
+        let k = Intrinsics::new(16, 16, MIN_FOCAL_PX, MIN_FOCAL_PX, 7.5, 7.5).unwrap();
+        let (az, el) = angles_deg(&k, [1e9, -1e9]);
+        assert!(az < 90.0 && el < 90.0, "{az} {el}");
     }
 
     #[test]

@@ -78,6 +78,19 @@ pub enum Error {
         /// The determinant.
         determinant: f64,
     },
+    /// A finite number outside the physical range the crate accepts for it (focal
+    /// lengths, principal point, positions, marker size, pitch, angles).
+    #[error("`{field}` = {value} is outside its accepted range [{min}, {max}]")]
+    OutOfRange {
+        /// The parameter's name.
+        field: &'static str,
+        /// The bad value.
+        value: f64,
+        /// Smallest accepted value.
+        min: f64,
+        /// Largest accepted value.
+        max: f64,
+    },
     /// A non-finite number where a finite one is needed.
     #[error("`{field}` must be finite, got {value}")]
     NonFinite {

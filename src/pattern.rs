@@ -10,7 +10,7 @@
 
 use nalgebra::{Point2, Vector3};
 
-use crate::camera::{Intrinsics, Pose, MIN_DEPTH_M};
+use crate::camera::{check_position, in_range, Intrinsics, Pose, MIN_DEPTH_M};
 use crate::error::{Error, Result};
 
 /// Fewest markers matching can use: an RCM and two neighbours fix position, scale
@@ -20,6 +20,17 @@ pub const MIN_MARKERS: usize = 3;
 pub const MAX_MARKERS: usize = 32;
 /// Markers closer than this (metres) are the same marker.
 pub const DUPLICATE_DISTANCE_M: f64 = 1e-6;
+/// Smallest accepted marker size, metres: a millimetre marker is a laboratory
+/// target, and below it the size is surely in the wrong unit.
+pub const MIN_MARKER_SIZE_M: f64 = 1e-3;
+/// Largest accepted marker size, metres: a kilometre-wide painted square is already
+/// beyond any ground station.
+pub const MAX_MARKER_SIZE_M: f64 = 1e3;
+/// Smallest accepted [`Pattern::grid3x3`] pitch, metres (the smallest marker size).
+pub const MIN_PITCH_M: f64 = MIN_MARKER_SIZE_M;
+/// Largest accepted [`Pattern::grid3x3`] pitch, metres: a grid 20 km across is no
+/// longer one site's pattern.
+pub const MAX_PITCH_M: f64 = 1e4;
 
 /// A pattern of markers on the ground. Marker 0 is the RCM.
 ///
@@ -43,10 +54,15 @@ impl Pattern {
     /// A pattern from marker positions (the first is the RCM) and the marker size
     /// (side of a square or diameter of a disc, metres).
     ///
+    /// Accepted ranges: marker coordinates within ±[`crate::camera::MAX_POSITION_M`],
+    /// marker size in [[`MIN_MARKER_SIZE_M`], [`MAX_MARKER_SIZE_M`]].
+    ///
     /// # Errors
-    /// Fewer than [`MIN_MARKERS`] or more than [`MAX_MARKERS`] markers, non-finite
-    /// coordinates, two markers at one place, or a marker size that is not finite and
-    /// positive.
+    /// Fewer than [`MIN_MARKERS`] or more than [`MAX_MARKERS`] markers; a
+    /// coordinate that is not finite or out of range (naming `markers`);
+    /// two markers at one place; a marker size that is not finite and positive
+    /// ([`Error::InvalidMarkerSize`]) or out of range ([`Error::OutOfRange`] naming
+    /// `marker_size`).
     pub fn new(markers: &[[f64; 3]], marker_size_m: f64) -> Result<Self> {
         if markers.len() < MIN_MARKERS {
             return Err(Error::TooFewMarkers {
@@ -65,17 +81,16 @@ impl Pattern {
                 value: marker_size_m,
             });
         }
-        let pts: Vec<Vector3<f64>> = markers.iter().map(|m| Vector3::from(*m)).collect();
-        for p in &pts {
-            for &c in p.iter() {
-                if !c.is_finite() {
-                    return Err(Error::NonFinite {
-                        field: "marker position",
-                        value: c,
-                    });
-                }
-            }
+        in_range(
+            "marker_size",
+            marker_size_m,
+            MIN_MARKER_SIZE_M,
+            MAX_MARKER_SIZE_M,
+        )?;
+        for m in markers {
+            check_position("markers", m)?;
         }
+        let pts: Vec<Vector3<f64>> = markers.iter().map(|m| Vector3::from(*m)).collect();
         for (i, a) in pts.iter().enumerate() {
             for (j, b) in pts.iter().enumerate().skip(i + 1) {
                 if (a - b).norm() < DUPLICATE_DISTANCE_M {
@@ -111,9 +126,14 @@ impl Pattern {
     /// The 3×3 grid of the paper's Fig. 4 in the world z = 0 plane: RCM at the
     /// origin, neighbours at `pitch_m` along x and y.
     ///
+    /// Accepted ranges: `pitch_m` in [[`MIN_PITCH_M`], [`MAX_PITCH_M`]], the marker
+    /// size as for [`Pattern::new`].
+    ///
     /// # Errors
-    /// As [`Pattern::new`].
+    /// A pitch that is not finite ([`Error::NonFinite`]) or out of range
+    /// ([`Error::OutOfRange`]), both naming `pitch`; otherwise as [`Pattern::new`].
     pub fn grid3x3(marker_size_m: f64, pitch_m: f64) -> Result<Self> {
+        in_range("pitch", pitch_m, MIN_PITCH_M, MAX_PITCH_M)?;
         let mut m = vec![[0.0, 0.0, 0.0]];
         for j in -1i32..=1 {
             for i in -1i32..=1 {

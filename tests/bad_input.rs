@@ -1,5 +1,10 @@
 //! Every bad input the API can get yields its error, never a panic.
 
+use colormark::camera::{
+    MAX_ANGLE_DEG, MAX_FOCAL_LENGTH_MM, MAX_FOCAL_PX, MAX_PIXEL_SIZE_MM, MAX_POSITION_M, MAX_SIDE,
+    MIN_FOCAL_LENGTH_MM, MIN_FOCAL_PX, MIN_PIXEL_SIZE_MM,
+};
+use colormark::pattern::{MAX_MARKER_SIZE_M, MAX_PITCH_M, MIN_MARKER_SIZE_M, MIN_PITCH_M};
 use colormark::{
     Detector, DetectorConfig, Error, Frame, Gamut, Intrinsics, MatchParams, Pattern, PixelFormat,
     Pose,
@@ -280,4 +285,176 @@ fn empty_frame_is_not_found_with_reason() {
     let frame = Frame::rgb8(&buf, 64, 48, 64 * 3).unwrap();
     assert_eq!(det.detect(&frame, &looking_down()).unwrap(), None);
     assert!(det.not_found_reason().is_some());
+}
+
+/// Found by the `fuzz/` target `detect` (inputs, base64, `9gED8TdwG5iE//sO` and
+/// `vhqZmZmZmZmZ//3//w==`): a positive but subnormal `fy` was accepted, and
+/// `atan((cy − y)/fy)` then rounded to an elevation of exactly 90° in a
+/// blur-merged detection. Focal lengths now have a physical range.
+#[test]
+fn fuzz_subnormal_focal_lengths_are_rejected() {
+    for (w, h, fx, fy, cx, cy) in [
+        (255, 469, 114.35546875, 1e-300, 127.0, 234.0),
+        (205, 332, 179.99267578125, 3.23786e-319, 102.0, 165.5),
+    ] {
+        assert_eq!(
+            Intrinsics::new(w, h, fx, fy, cx, cy).unwrap_err(),
+            Error::OutOfRange {
+                field: "fy",
+                value: fy,
+                min: MIN_FOCAL_PX,
+                max: MAX_FOCAL_PX
+            }
+        );
+        assert!(matches!(
+            Intrinsics::new(w, h, fy, fx, cx, cy),
+            Err(Error::OutOfRange { field: "fx", .. })
+        ));
+    }
+}
+
+/// The field an `OutOfRange` error names, or a panic naming what came instead.
+fn out_of_range<T: std::fmt::Debug>(r: colormark::Result<T>) -> &'static str {
+    match r {
+        Err(Error::OutOfRange { field, .. }) => field,
+        other => panic!("expected OutOfRange, got {other:?}"),
+    }
+}
+
+#[test]
+fn camera_numbers_outside_their_physical_range() {
+    let (w, h) = (64, 48);
+    let (fw, fh) = (f64::from(w), f64::from(h));
+    let new = |fx, fy, cx, cy| Intrinsics::new(w, h, fx, fy, cx, cy);
+    // The bounds themselves are accepted...
+    for (fx, cx, cy) in [(MIN_FOCAL_PX, -fw, -fh), (MAX_FOCAL_PX, 2.0 * fw, 2.0 * fh)] {
+        new(fx, fx, cx, cy).unwrap();
+    }
+    // ...and one step beyond each is an error naming the parameter.
+    let below = |x: f64| x.next_down();
+    let above = |x: f64| x.next_up();
+    assert_eq!(
+        out_of_range(new(below(MIN_FOCAL_PX), 500.0, 31.5, 23.5)),
+        "fx"
+    );
+    assert_eq!(
+        out_of_range(new(above(MAX_FOCAL_PX), 500.0, 31.5, 23.5)),
+        "fx"
+    );
+    assert_eq!(
+        out_of_range(new(500.0, below(MIN_FOCAL_PX), 31.5, 23.5)),
+        "fy"
+    );
+    assert_eq!(
+        out_of_range(new(500.0, above(MAX_FOCAL_PX), 31.5, 23.5)),
+        "fy"
+    );
+    assert_eq!(out_of_range(new(500.0, 500.0, below(-fw), 23.5)), "cx");
+    assert_eq!(out_of_range(new(500.0, 500.0, above(2.0 * fw), 23.5)), "cx");
+    assert_eq!(out_of_range(new(500.0, 500.0, 31.5, below(-fh))), "cy");
+    assert_eq!(out_of_range(new(500.0, 500.0, 31.5, above(2.0 * fh))), "cy");
+    assert!(matches!(
+        Intrinsics::new(MAX_SIDE + 1, 48, 500.0, 500.0, 31.5, 23.5),
+        Err(Error::FrameTooLarge { .. })
+    ));
+    let sensor = |f, p| Intrinsics::from_sensor(w, h, f, p);
+    sensor(MIN_FOCAL_LENGTH_MM, MIN_PIXEL_SIZE_MM).unwrap();
+    assert_eq!(
+        out_of_range(sensor(below(MIN_FOCAL_LENGTH_MM), 0.005)),
+        "focal_length_mm"
+    );
+    assert_eq!(
+        out_of_range(sensor(above(MAX_FOCAL_LENGTH_MM), 0.005)),
+        "focal_length_mm"
+    );
+    assert_eq!(
+        out_of_range(sensor(3.0, below(MIN_PIXEL_SIZE_MM))),
+        "pixel_size_mm"
+    );
+    assert_eq!(
+        out_of_range(sensor(3.0, above(MAX_PIXEL_SIZE_MM))),
+        "pixel_size_mm"
+    );
+    // Each in range, but their ratio, the focal length in pixels, is not.
+    assert_eq!(
+        out_of_range(sensor(MAX_FOCAL_LENGTH_MM, MIN_PIXEL_SIZE_MM)),
+        "fx"
+    );
+    assert_eq!(
+        out_of_range(sensor(MIN_FOCAL_LENGTH_MM, MAX_PIXEL_SIZE_MM)),
+        "fx"
+    );
+}
+
+#[test]
+fn pose_numbers_outside_their_physical_range() {
+    let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let far = MAX_POSITION_M.next_up();
+    Pose::from_rows(id, [MAX_POSITION_M, -MAX_POSITION_M, 0.0]).unwrap();
+    for p in [[far, 0.0, 0.0], [0.0, -far, 0.0], [0.0, 0.0, 1e300]] {
+        assert_eq!(out_of_range(Pose::from_rows(id, p)), "position");
+        assert_eq!(
+            out_of_range(Pose::from_euler_deg(0.0, 0.0, 0.0, p)),
+            "position"
+        );
+        assert_eq!(
+            out_of_range(Pose::look_at(p, [0.0; 3], [0.0, -1.0, 0.0], 0.0)),
+            "position"
+        );
+        assert_eq!(
+            out_of_range(Pose::look_at([0.0, 0.0, -1.0], p, [0.0, -1.0, 0.0], 0.0)),
+            "target"
+        );
+    }
+    let big = MAX_ANGLE_DEG.next_up();
+    Pose::from_euler_deg(MAX_ANGLE_DEG, -MAX_ANGLE_DEG, MAX_ANGLE_DEG, [0.0; 3]).unwrap();
+    assert_eq!(
+        out_of_range(Pose::from_euler_deg(big, 0.0, 0.0, [0.0; 3])),
+        "psi"
+    );
+    assert_eq!(
+        out_of_range(Pose::from_euler_deg(0.0, -big, 0.0, [0.0; 3])),
+        "theta"
+    );
+    assert_eq!(
+        out_of_range(Pose::from_euler_deg(0.0, 0.0, big, [0.0; 3])),
+        "phi"
+    );
+    assert_eq!(
+        out_of_range(Pose::look_at(
+            [0.0, 0.0, -1.0],
+            [0.0; 3],
+            [0.0, -1.0, 0.0],
+            -big
+        )),
+        "roll_deg"
+    );
+}
+
+#[test]
+fn pattern_numbers_outside_their_physical_range() {
+    let three = |x: f64| [[0.0, 0.0, 0.0], [x, 0.0, 0.0], [0.0, 4.0, 0.0]];
+    Pattern::new(&three(MAX_POSITION_M), MIN_MARKER_SIZE_M).unwrap();
+    Pattern::new(&three(4.0), MAX_MARKER_SIZE_M).unwrap();
+    assert_eq!(
+        out_of_range(Pattern::new(&three(MAX_POSITION_M.next_up()), 2.0)),
+        "markers"
+    );
+    assert_eq!(
+        out_of_range(Pattern::new(&three(4.0), MIN_MARKER_SIZE_M.next_down())),
+        "marker_size"
+    );
+    assert_eq!(
+        out_of_range(Pattern::new(&three(4.0), MAX_MARKER_SIZE_M.next_up())),
+        "marker_size"
+    );
+    Pattern::grid3x3(2.0, MIN_PITCH_M).unwrap();
+    Pattern::grid3x3(2.0, MAX_PITCH_M).unwrap();
+    for pitch in [MIN_PITCH_M.next_down(), MAX_PITCH_M.next_up(), -4.0, 0.0] {
+        assert_eq!(out_of_range(Pattern::grid3x3(2.0, pitch)), "pitch");
+    }
+    assert!(matches!(
+        Pattern::grid3x3(2.0, f64::NAN),
+        Err(Error::NonFinite { field: "pitch", .. })
+    ));
 }

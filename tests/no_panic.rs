@@ -774,17 +774,32 @@ fn large_frame_with_the_pattern_is_found() {
     assert!(err <= SNAP_TOLERANCE_PX, "RCM {err} px from its projection");
 }
 
-/// Found by `fuzz/` target `detect`: a grid whose pitch is `f64::MAX` passes
-/// validation (it is finite), and `R·(M − T)` then overflows to ±inf and NaN
-/// (0 · inf). `detect` must return an error, twice the same, not panic or find.
+/// Found by `fuzz/` target `detect`: a grid whose pitch was `f64::MAX` passed
+/// validation (it is finite), and `R·(M − T)` then overflowed to ±inf and NaN
+/// (0 · inf). Pitch and positions now have physical ranges, so those inputs are
+/// refused where they are given; at the extremes of the ranges `detect` returns,
+/// twice the same, without overflow.
 #[test]
 fn overflowing_marker_positions_are_rejected() {
+    use colormark::camera::MAX_POSITION_M;
+    use colormark::pattern::MAX_PITCH_M;
+    use colormark::Error;
+    assert!(matches!(
+        Pattern::grid3x3(2.0, f64::MAX),
+        Err(Error::OutOfRange { field: "pitch", .. })
+    ));
+    assert!(matches!(
+        Pose::from_euler_deg(0.0, 0.0, 0.0, [1e300, 0.0, -100.0]),
+        Err(Error::OutOfRange {
+            field: "position",
+            ..
+        })
+    ));
     let k = Intrinsics::new(228, 157, 500.0, 500.0, 113.5, 78.0).unwrap();
-    let pattern = Pattern::grid3x3(2.0, f64::MAX).unwrap();
+    let pattern = Pattern::grid3x3(2.0, MAX_PITCH_M).unwrap();
     let mut det = Detector::new(DetectorConfig::new(k, pattern)).unwrap();
-    let pose = Pose::from_euler_deg(0.0, 0.0, 0.0, [1e300, 0.0, -100.0]).unwrap();
+    let pose = Pose::from_euler_deg(0.0, 0.0, 0.0, [MAX_POSITION_M, 0.0, -MAX_POSITION_M]).unwrap();
     let buf = vec![0u8; 228 * 157 * 3];
     let frame = Frame::rgb8(&buf, 228, 157, 228 * 3).unwrap();
     assert!(!detect_checked(&mut det, &frame, &pose));
-    assert!(det.detect(&frame, &pose).is_err());
 }
