@@ -136,8 +136,8 @@ fn main() -> ExitCode {
                 continue;
             }
         };
-        let img = match image::open(image) {
-            Ok(i) => i.to_rgb8(),
+        let img = match colormark::image_io::open_rgb8(Path::new(image)) {
+            Ok(i) => i,
             Err(e) => {
                 eprintln!("error: {image}: cannot read image: {e}");
                 failed = true;

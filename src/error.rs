@@ -165,6 +165,13 @@ pub enum Error {
         /// What is accepted.
         expected: &'static str,
     },
+    /// An image file that cannot be read: missing, not PNG or JPEG, cut short
+    /// before its end mark, or not decodable ([`crate::image_io`]).
+    #[error("{message}")]
+    Image {
+        /// What is wrong with it.
+        message: String,
+    },
     /// A configuration file that cannot be used.
     #[error("config: {message}")]
     Config {

@@ -24,6 +24,7 @@ pub mod direction;
 pub mod error;
 pub mod frame;
 pub mod gamut;
+pub mod image_io;
 pub mod matching;
 pub mod pattern;
 mod refine;

@@ -207,6 +207,61 @@ fn truncated_png() {
     bad_between_good(&s, &png, &png, &["image"]);
 }
 
+/// The `flight_14px` fixture re-encoded as JPEG (with its sidecar config), as
+/// `name.jpg`: the whole file and where its end-of-image marker starts.
+fn jpeg_fixture(scratch: &Scratch, name: &str) -> (PathBuf, Vec<u8>) {
+    let png = scratch.fixture("flight_14px", name);
+    let img = image::open(&png).expect("fixture decodes").to_rgb8();
+    fs::remove_file(&png).unwrap();
+    let mut bytes = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 95)
+        .encode_image(&img)
+        .expect("encode JPEG");
+    assert_eq!(bytes[bytes.len() - 2..], [0xFF, 0xD9], "JPEG ends in EOI");
+    (scratch.path(&format!("{name}.jpg")), bytes)
+}
+
+#[test]
+fn whole_jpeg_is_read() {
+    // The control for the cut JPEGs below: the same file whole is found.
+    let s = Scratch::new("jpeg_whole");
+    let (jpg, bytes) = jpeg_fixture(&s, "whole");
+    fs::write(&jpg, &bytes).unwrap();
+    let out = run_detect(&[&jpg]);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    let v: serde_json::Value = serde_json::from_str(&out.stdout[0]).expect("a JSON line");
+    assert_eq!(v["found"], true, "{}", out.stdout[0]);
+}
+
+#[test]
+fn jpeg_cut_in_half() {
+    // The JPEG decoder alone returns the rows it has and fills the rest: the frame
+    // was searched and reported "not found" before truncation was an error.
+    let s = Scratch::new("jpeg_half");
+    let (jpg, bytes) = jpeg_fixture(&s, "half");
+    fs::write(&jpg, &bytes[..bytes.len() / 2]).unwrap();
+    bad_between_good(&s, &jpg, &jpg, &["image", "ends early", "end-of-image"]);
+}
+
+#[test]
+fn jpeg_without_its_end_of_image_marker() {
+    let s = Scratch::new("jpeg_no_eoi");
+    let (jpg, bytes) = jpeg_fixture(&s, "no_eoi");
+    fs::write(&jpg, &bytes[..bytes.len() - 2]).unwrap();
+    bad_between_good(&s, &jpg, &jpg, &["image", "ends early", "end-of-image"]);
+}
+
+#[test]
+fn png_without_iend() {
+    // The IEND chunk is the last 12 bytes: length 0, type, CRC.
+    let s = Scratch::new("png_no_iend");
+    let png = s.fixture("flight_14px", "no_iend");
+    let bytes = fs::read(&png).unwrap();
+    assert_eq!(&bytes[bytes.len() - 8..bytes.len() - 4], b"IEND");
+    fs::write(&png, &bytes[..bytes.len() - 12]).unwrap();
+    bad_between_good(&s, &png, &png, &["image", "ends early", "IEND"]);
+}
+
 #[test]
 fn zero_byte_image() {
     let s = Scratch::new("empty");

@@ -5,7 +5,8 @@
 //! Property: nothing panics, and any detection is sane: a finite RCM pixel inside
 //! the frame (±1 px), finite angles, no more markers matched than the pattern has.
 //! Two `detect` calls on the same input give the same answer (every call starts
-//! from a clean state).
+//! from a clean state). Then `track` over a few small camera moves, each result
+//! as sane.
 //!
 //! Numbers are mostly "nominal ± spread" so that inputs get past validation and
 //! into the pixel stages, with NaN, infinities, zero, negatives and extremes mixed
@@ -451,6 +452,31 @@ fn run(u: &mut Unstructured) -> Result<()> {
         format!("{again:?}"),
         "a second detect on the same input differs"
     );
+
+    // Tracking over the same frame as the camera moves a little: the window
+    // around the last detection first, then the whole frame. At least one step,
+    // so that short inputs (a clean scene, found) search a window.
+    for _ in 0..=g.u.int_in_range(0..=2)? {
+        let step = Vector3::new(g.num(0.0, 2.0)?, g.num(0.0, 2.0)?, g.num(0.0, 2.0)?);
+        let Ok(moved) = Pose::new(*pose.rotation(), pose.position() + step) else {
+            continue;
+        };
+        let tracked = det.track(&frame, &moved);
+        match &tracked {
+            Ok(Some(d)) => check(d, w, h, n, &params),
+            Ok(None) => {
+                assert!(!det.window_hit(), "a window hit without a detection");
+                assert!(
+                    det.not_found_reason().is_some(),
+                    "track: Ok(None) without a reason"
+                );
+            }
+            Err(_) => assert!(
+                det.not_found_reason().is_none(),
+                "track: an error with a reason"
+            ),
+        }
+    }
     Ok(())
 }
 
