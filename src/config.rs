@@ -45,6 +45,7 @@
 use serde::Deserialize;
 
 use crate::camera::{centre, Intrinsics, Pose};
+use crate::classify::{MAX_GAMUTS, MAX_THREADS};
 use crate::detector::DetectorConfig;
 use crate::error::{Error, Result};
 use crate::gamut::{Gamut, Preset};
@@ -321,6 +322,22 @@ impl FileConfig {
                     };
                     out.push(g);
                 }
+                // The detector's limit, checked here so that a file it would refuse
+                // is refused with the key named.
+                let mut distinct: Vec<&Gamut> = Vec::with_capacity(out.len());
+                for g in &out {
+                    if !distinct.contains(&g) {
+                        distinct.push(g);
+                    }
+                }
+                if distinct.len() > MAX_GAMUTS {
+                    return Err(Error::Config {
+                        message: format!(
+                            "[pattern]: `colors` has {} distinct gamuts, at most {MAX_GAMUTS} are supported",
+                            distinct.len()
+                        ),
+                    });
+                }
                 Some(out)
             }
         };
@@ -328,6 +345,12 @@ impl FileConfig {
         matching
             .validate(pattern.len())
             .map_err(|e| in_section("matching", e))?;
+        let threads = raw.detector.as_ref().and_then(|d| d.threads).unwrap_or(1);
+        if threads == 0 || threads > MAX_THREADS {
+            return Err(Error::Config {
+                message: format!("[detector]: `threads` = {threads} must be in 1..={MAX_THREADS}"),
+            });
+        }
         Ok(Self {
             detector: DetectorConfig {
                 intrinsics,
@@ -335,7 +358,7 @@ impl FileConfig {
                 gamut,
                 marker_gamuts,
                 matching,
-                threads: raw.detector.as_ref().and_then(|d| d.threads).unwrap_or(1),
+                threads,
             },
             pose,
         })
@@ -456,6 +479,32 @@ preset = "red"
         let no_pose = GOOD.replace("[pose]", "[posture]");
         assert!(err(&no_pose).contains("posture"));
         assert!(err(&GOOD.replace("marker_size = 2.0", "marker_size = -2.0")).contains("pattern"));
+    }
+
+    /// Both accepted by the parser, then refused by `Detector::new`: the `config`
+    /// fuzz target's property (what parses, the detector takes) caught the first.
+    #[test]
+    fn detector_limits_are_config_errors() {
+        let six = GOOD.replace(
+            "markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]",
+            "markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0], [0.0, 4.0, 0.0], [0.0, -4.0, 0.0], [4.0, 4.0, 0.0]]\n\
+             colors = [\"green\", \"red\", \"blue\", \"yellow\", \"magenta\", { hue_deg = [350.0, 10.0] }]",
+        );
+        let m = err(&six);
+        assert!(m.contains("`colors`") && m.contains("distinct"), "{m}");
+        let four = six.replace(
+            "\"magenta\", { hue_deg = [350.0, 10.0] }",
+            "\"red\", \"red\"",
+        );
+        let c = FileConfig::parse(&four).unwrap();
+        crate::Detector::new(c.detector).unwrap();
+        for bad in ["0", "65"] {
+            let m = err(&format!("{GOOD}\n[detector]\nthreads = {bad}\n"));
+            assert!(m.contains("`threads`"), "{m}");
+        }
+        let c =
+            FileConfig::parse(&format!("{GOOD}\n[detector]\nthreads = {MAX_THREADS}\n")).unwrap();
+        crate::Detector::new(c.detector).unwrap();
     }
 
     #[test]
