@@ -77,6 +77,19 @@ pub enum Error {
         /// The determinant.
         determinant: f64,
     },
+    /// A finite number outside the physical range the crate accepts for it (focal
+    /// lengths, principal point, positions, marker size, pitch, angles).
+    #[error("`{field}` = {value} is outside its accepted range [{min}, {max}]")]
+    OutOfRange {
+        /// The parameter's name.
+        field: &'static str,
+        /// The bad value.
+        value: f64,
+        /// Smallest accepted value.
+        min: f64,
+        /// Largest accepted value.
+        max: f64,
+    },
     /// A non-finite number where a finite one is needed.
     #[error("`{field}` must be finite, got {value}")]
     NonFinite {
@@ -150,6 +163,13 @@ pub enum Error {
         value: f64,
         /// What is accepted.
         expected: &'static str,
+    },
+    /// An image file that cannot be read: missing, not PNG or JPEG, cut short
+    /// before its end mark, or not decodable ([`crate::image_io`]).
+    #[error("{message}")]
+    Image {
+        /// What is wrong with it.
+        message: String,
     },
     /// A configuration file that cannot be used.
     #[error("config: {message}")]

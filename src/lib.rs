@@ -27,6 +27,8 @@ mod error;
 mod fit;
 mod frame;
 mod gamut;
+#[cfg(feature = "image")]
+pub mod image_io;
 mod matching;
 mod pattern;
 mod predict;
@@ -43,7 +45,11 @@ mod track;
 pub use nalgebra;
 
 pub use blobs::Blob;
-pub use camera::{centre, project, Intrinsics, Pose, MAX_SIDE, MIN_DEPTH_M, ROTATION_TOLERANCE};
+pub use camera::{
+    centre, project, Intrinsics, Pose, MAX_ANGLE_DEG, MAX_FOCAL_LENGTH_MM, MAX_FOCAL_PX,
+    MAX_PIXEL_SIZE_MM, MAX_POSITION_M, MAX_SIDE, MIN_DEPTH_M, MIN_FOCAL_LENGTH_MM, MIN_FOCAL_PX,
+    MIN_PIXEL_SIZE_MM, PRINCIPAL_POINT_MARGIN, ROTATION_TOLERANCE,
+};
 #[cfg(feature = "config")]
 pub use config::FileConfig;
 pub use detection::{Detection, NotFound, Outcome};
@@ -53,7 +59,10 @@ pub use error::{Error, Result};
 pub use frame::{Frame, PixelFormat};
 pub use gamut::{equalisation_lut, rgb_to_hsv, Gamut, Preset, MAX_GAMUTS};
 pub use matching::{MatchParams, MAX_BLOBS_LIMIT};
-pub use pattern::{Pattern, DUPLICATE_DISTANCE_M, MAX_MARKERS, MIN_MARKERS};
+pub use pattern::{
+    Pattern, DUPLICATE_DISTANCE_M, MAX_MARKERS, MAX_MARKER_SIZE_M, MAX_PITCH_M, MIN_MARKERS,
+    MIN_MARKER_SIZE_M, MIN_PITCH_M,
+};
 
 /// The stages one at a time, for benches and fuzzing: not a stable API.
 #[cfg(feature = "internals")]
