@@ -631,6 +631,7 @@ impl Classifier {
             }
         };
         match bands.split_first_mut() {
+            #[cfg(feature = "rayon")]
             Some((own, helpers)) if !helpers.is_empty() => {
                 rayon::in_place_scope(|s| {
                     for helper in helpers {
@@ -639,6 +640,8 @@ impl Classifier {
                     work(own);
                 });
             }
+            // Without `rayon` the first band takes every block (the shared counter
+            // hands them out) and the others stay zero.
             Some((own, _)) => work(own),
             None => {}
         }

@@ -260,10 +260,11 @@ impl<'a> Frame<'a> {
         Self::new(data, width, height, stride, PixelFormat::Rgb8)
     }
 
-    /// A view of an [`image::RgbImage`].
+    /// A view of an [`image::RgbImage`] (feature `image`).
     ///
     /// # Errors
     /// A zero or oversized side.
+    #[cfg(feature = "image")]
     pub fn from_rgb_image(img: &'a image::RgbImage) -> Result<Self> {
         let (w, h) = img.dimensions();
         Self::rgb8(img.as_raw(), w, h, w as usize * 3)

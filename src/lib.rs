@@ -29,6 +29,7 @@ pub mod pattern;
 mod refine;
 mod simd;
 mod streaks;
+#[cfg(feature = "synth")]
 pub mod synth;
 
 pub use blobs::Blob;
