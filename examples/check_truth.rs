@@ -59,10 +59,27 @@ fn check(line: &str) -> Result<String, String> {
     }
 }
 
+/// The one argument: the `detect` output to check.
+fn results_path() -> Result<String, lexopt::Error> {
+    use lexopt::ValueExt as _;
+    let mut parser = lexopt::Parser::from_env();
+    let mut path = None;
+    while let Some(arg) = parser.next()? {
+        match arg {
+            lexopt::Arg::Value(v) if path.is_none() => path = Some(v.string()?),
+            _ => return Err(arg.unexpected()),
+        }
+    }
+    path.ok_or(lexopt::Error::MissingValue { option: None })
+}
+
 fn main() -> ExitCode {
-    let Some(path) = std::env::args().nth(1) else {
-        eprintln!("usage: check_truth RESULTS.jsonl");
-        return ExitCode::from(2);
+    let path = match results_path() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{e}\nusage: check_truth RESULTS.jsonl");
+            return ExitCode::from(2);
+        }
     };
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,

@@ -9,7 +9,7 @@
 //! is 1. `elapsed_ms` times `Detector::detect` alone, not decoding.
 
 use std::collections::HashMap;
-use std::fmt::Write as _;
+use std::io;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -20,6 +20,9 @@ use imageproc::drawing::{
     draw_cross_mut, draw_hollow_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut,
 };
 use imageproc::rect::Rect;
+use serde::Serialize;
+
+const USAGE: &str = "usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...";
 
 struct Args {
     config: Option<PathBuf>,
@@ -28,73 +31,116 @@ struct Args {
 }
 
 fn parse_args() -> Result<Args, String> {
+    use lexopt::prelude::*;
     let mut a = Args {
         config: None,
         overlay: None,
         images: Vec::new(),
     };
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        match arg.as_str() {
-            "--config" => a.config = Some(it.next().ok_or("--config needs a file")?.into()),
-            "--overlay" => a.overlay = Some(it.next().ok_or("--overlay needs a directory")?.into()),
-            "-h" | "--help" => {
-                return Err("usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...".into())
-            }
-            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
-            _ => a.images.push(arg),
+    let mut parser = lexopt::Parser::from_env();
+    while let Some(arg) = parser.next().map_err(|e| e.to_string())? {
+        match arg {
+            Long("config") => a.config = Some(parser.value().map_err(|e| e.to_string())?.into()),
+            Long("overlay") => a.overlay = Some(parser.value().map_err(|e| e.to_string())?.into()),
+            Short('h') | Long("help") => return Err(USAGE.into()),
+            Value(v) => a.images.push(v.string().map_err(|e| e.to_string())?),
+            _ => return Err(arg.unexpected().to_string()),
         }
     }
     if a.images.is_empty() {
-        return Err("usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...".into());
+        return Err(USAGE.into());
     }
     Ok(a)
 }
 
-/// JSON string literal.
-fn js(s: &str) -> String {
-    let mut o = String::with_capacity(s.len() + 2);
-    o.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push_str("\\n"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(o, "\\u{:04x}", c as u32);
-            }
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
+/// One output line for a found pattern; fields in the order of the contract.
+#[derive(Serialize)]
+struct FoundLine<'a> {
+    image: &'a str,
+    found: bool,
+    rcm_px: [f64; 2],
+    azimuth_deg: f64,
+    elevation_deg: f64,
+    markers_matched: usize,
+    match_error_px: f64,
+    elapsed_ms: f64,
+    rcm_inferred: bool,
+    residual_px: f64,
+    ambiguity: f64,
+    blur_merged: bool,
 }
 
-/// JSON number (null when not finite, which a detection never produces).
-fn jn(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x}")
-    } else {
-        "null".into()
+/// One output line for an image without the pattern.
+#[derive(Serialize)]
+struct NotFoundLine<'a> {
+    image: &'a str,
+    found: bool,
+    reason: &'a str,
+}
+
+/// serde_json's compact output with the contract's spacing (`"key": value, ...`)
+/// and numbers as Rust prints them (`0`, not `0.0`; no exponents), so the lines
+/// stay the same text they have always been.
+struct LineFormatter;
+
+impl serde_json::ser::Formatter for LineFormatter {
+    fn begin_object_key<W: ?Sized + io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> io::Result<()> {
+        if first {
+            Ok(())
+        } else {
+            w.write_all(b", ")
+        }
+    }
+    fn begin_object_value<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
+        w.write_all(b": ")
+    }
+    fn begin_array_value<W: ?Sized + io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> io::Result<()> {
+        if first {
+            Ok(())
+        } else {
+            w.write_all(b", ")
+        }
+    }
+    fn write_f64<W: ?Sized + io::Write>(&mut self, w: &mut W, value: f64) -> io::Result<()> {
+        // Only finite values get here: serde_json writes `null` for the others.
+        write!(w, "{value}")
+    }
+}
+
+/// `value` as one JSON line.
+fn json_line(value: &impl Serialize) -> String {
+    let mut out = Vec::new();
+    let mut ser = serde_json::Serializer::with_formatter(&mut out, LineFormatter);
+    match value.serialize(&mut ser) {
+        Ok(()) => String::from_utf8_lossy(&out).into_owned(),
+        // Serialising these structs into memory cannot fail; say so if it ever does.
+        Err(e) => format!("{{\"error\": \"{e}\"}}"),
     }
 }
 
 fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
-    format!(
-        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}, \"rcm_inferred\": {}, \"residual_px\": {}, \"ambiguity\": {}, \"blur_merged\": {}}}",
-        js(image),
-        jn(d.rcm_px[0]),
-        jn(d.rcm_px[1]),
-        jn(d.azimuth_deg),
-        jn(d.elevation_deg),
-        d.markers_matched,
-        jn(d.match_error_px),
-        jn(elapsed_ms),
-        d.rcm_inferred,
-        jn(d.residual_px),
-        jn(d.ambiguity),
-        d.blur_merged
-    )
+    json_line(&FoundLine {
+        image,
+        found: true,
+        rcm_px: d.rcm_px,
+        azimuth_deg: d.azimuth_deg,
+        elevation_deg: d.elevation_deg,
+        markers_matched: d.markers_matched,
+        match_error_px: d.match_error_px,
+        elapsed_ms,
+        rcm_inferred: d.rcm_inferred,
+        residual_px: d.residual_px,
+        ambiguity: d.ambiguity,
+        blur_merged: d.blur_merged,
+    })
 }
 
 fn main() -> ExitCode {
@@ -162,11 +208,12 @@ fn main() -> ExitCode {
                 let reason = det_ref
                     .not_found_reason()
                     .map_or("not found".to_string(), |r| r.to_string());
-                println!(
-                    "{{\"image\": {}, \"found\": false, \"reason\": {}}}",
-                    js(image),
-                    js(&reason)
-                );
+                let line = NotFoundLine {
+                    image,
+                    found: false,
+                    reason: &reason,
+                };
+                println!("{}", json_line(&line));
             }
             Err(e) => {
                 eprintln!("error: {image}: {e} (config {})", cfg_path.display());

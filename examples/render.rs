@@ -5,12 +5,13 @@
 
 use std::error::Error;
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use colormark::synth::{self, Background, Clutter, SceneSpec};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::ImageEncoder;
+use serde::Serialize;
 
 /// Sensor noise of `flight_14px`. Noise is what PNG cannot compress (σ = 2 alone
 /// costs 1.3 MB at 1280×720), so only that fixture and `blurred` carry any; the
@@ -131,54 +132,96 @@ fn fixtures() -> Result<Vec<Fixture>, Box<dyn Error>> {
     Ok(out)
 }
 
-fn pair(p: [f64; 2]) -> String {
-    format!("[{:?}, {:?}]", p[0], p[1])
+/// `NAME.toml`: the detector's config file (the format `FileConfig` reads).
+#[derive(Serialize)]
+struct ConfigFile {
+    camera: CameraSection,
+    pose: PoseSection,
+    pattern: PatternSection,
+    color: ColorSection,
 }
 
-fn triple(p: [f64; 3]) -> String {
-    format!("[{:?}, {:?}, {:?}]", p[0], p[1], p[2])
+#[derive(Serialize)]
+struct CameraSection {
+    width: u32,
+    height: u32,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+}
+
+#[derive(Serialize)]
+struct PoseSection {
+    rotation: [[f64; 3]; 3],
+    position: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct PatternSection {
+    marker_size: f64,
+    markers: Vec<[f64; 3]>,
+}
+
+#[derive(Serialize)]
+struct ColorSection {
+    preset: &'static str,
+}
+
+/// `NAME.truth.toml`: what the scene shows (only `found` when it shows no pattern).
+#[derive(Serialize)]
+struct TruthFile {
+    found: bool,
+    #[serde(flatten)]
+    drawn: Option<DrawnTruth>,
+}
+
+#[derive(Serialize)]
+struct DrawnTruth {
+    rcm_px: [f64; 2],
+    azimuth_deg: f64,
+    elevation_deg: f64,
+    marker_size_px: f64,
+    markers_px: Vec<[f64; 2]>,
 }
 
 /// The detector's config for a scene: camera, true pose, pattern, colour preset.
-fn config_toml(spec: &SceneSpec) -> String {
+fn config_toml(spec: &SceneSpec) -> Result<String, toml::ser::Error> {
     let k = &spec.intrinsics;
     let r = spec.pose.rotation();
-    let rows: Vec<String> = (0..3)
-        .map(|i| triple([r[(i, 0)], r[(i, 1)], r[(i, 2)]]))
-        .collect();
     let t = spec.pose.position();
-    let markers: Vec<String> = spec.markers.iter().map(|m| triple(m.position)).collect();
-    format!(
-        "[camera]\nwidth = {}\nheight = {}\nfx = {:?}\nfy = {:?}\ncx = {:?}\ncy = {:?}\n\n\
-         [pose]\nrotation = [{}]\nposition = {}\n\n\
-         [pattern]\nmarker_size = {:?}\nmarkers = [{}]\n\n\
-         [color]\npreset = \"red\"\n",
-        k.width(),
-        k.height(),
-        k.fx(),
-        k.fy(),
-        k.cx(),
-        k.cy(),
-        rows.join(", "),
-        triple([t.x, t.y, t.z]),
-        spec.marker_size_m,
-        markers.join(", "),
-    )
+    toml::to_string(&ConfigFile {
+        camera: CameraSection {
+            width: k.width(),
+            height: k.height(),
+            fx: k.fx(),
+            fy: k.fy(),
+            cx: k.cx(),
+            cy: k.cy(),
+        },
+        pose: PoseSection {
+            rotation: [0, 1, 2].map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]),
+            position: [t.x, t.y, t.z],
+        },
+        pattern: PatternSection {
+            marker_size: spec.marker_size_m,
+            markers: spec.markers.iter().map(|m| m.position).collect(),
+        },
+        color: ColorSection { preset: "red" },
+    })
 }
 
-fn truth_toml(truth: &synth::Truth, found: bool) -> String {
-    if !found {
-        return "found = false\n".to_string();
-    }
-    let markers: Vec<String> = truth.markers_px.iter().map(|&p| pair(p)).collect();
-    format!(
-        "found = true\nrcm_px = {}\nazimuth_deg = {:?}\nelevation_deg = {:?}\nmarker_size_px = {:?}\nmarkers_px = [{}]\n",
-        pair(truth.rcm_px),
-        truth.azimuth_deg,
-        truth.elevation_deg,
-        truth.marker_size_px,
-        markers.join(", "),
-    )
+fn truth_toml(truth: &synth::Truth, found: bool) -> Result<String, toml::ser::Error> {
+    toml::to_string(&TruthFile {
+        found,
+        drawn: found.then(|| DrawnTruth {
+            rcm_px: truth.rcm_px,
+            azimuth_deg: truth.azimuth_deg,
+            elevation_deg: truth.elevation_deg,
+            marker_size_px: truth.marker_size_px,
+            markers_px: truth.markers_px.clone(),
+        }),
+    })
 }
 
 fn write_png(path: &Path, img: &image::RgbImage) -> Result<(), Box<dyn Error>> {
@@ -207,20 +250,26 @@ fn write_png(path: &Path, img: &image::RgbImage) -> Result<(), Box<dyn Error>> {
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let out = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "fixtures".to_string());
-    let dir = Path::new(&out);
+    let mut out = PathBuf::from("fixtures");
+    let mut parser = lexopt::Parser::from_env();
+    while let Some(arg) = parser.next()? {
+        match arg {
+            lexopt::Arg::Value(v) => out = v.into(),
+            lexopt::Arg::Short('h') | lexopt::Arg::Long("help") => {
+                println!("usage: render [OUT_DIR]   (default: fixtures)");
+                return Ok(());
+            }
+            _ => return Err(arg.unexpected().into()),
+        }
+    }
+    let dir = out.as_path();
     fs::create_dir_all(dir)?;
     for f in fixtures()? {
         let start = Instant::now();
         let scene = synth::render(&f.spec)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        let config = config_toml(&f.spec);
-        let truth = truth_toml(&scene.truth, f.found);
-        // Both files must parse as TOML; catch a formatting slip here, not in a test.
-        config.parse::<toml::Table>()?;
-        truth.parse::<toml::Table>()?;
+        let config = config_toml(&f.spec)?;
+        let truth = truth_toml(&scene.truth, f.found)?;
         write_png(&dir.join(format!("{}.png", f.name)), &scene.image)?;
         fs::write(dir.join(format!("{}.toml", f.name)), config)?;
         fs::write(dir.join(format!("{}.truth.toml", f.name)), truth)?;
