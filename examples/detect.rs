@@ -14,10 +14,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use ab_glyph::FontRef;
 use colormark::{Detection, Detector, FileConfig, Frame};
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{
     draw_cross_mut, draw_hollow_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut,
+    draw_text_mut, text_size,
 };
 use imageproc::rect::Rect;
 use serde::Serialize;
@@ -286,72 +288,33 @@ fn overlay(img: &RgbImage, det: &Detector, cfg: &FileConfig, d: Option<&Detectio
                 draw_hollow_circle_mut(&mut out, (x, y), r, MAGENTA);
             }
             draw_cross_mut(&mut out, MAGENTA, x, y);
-            format!("AZ {:+.5} EL {:+.5} DEG", d.azimuth_deg, d.elevation_deg)
+            format!("az {:+.5}°  el {:+.5}°", d.azimuth_deg, d.elevation_deg)
         }
-        None => "NOT FOUND".to_string(),
+        None => "not found".to_string(),
     };
-    draw_text(&mut out, 8, 8, 3, &text, WHITE);
+    draw_text(&mut out, 8, 8, &text, WHITE);
     out
 }
 
-/// 5×7 glyphs for the few characters the legend uses; rows top to bottom, bit 4 left.
-fn glyph(c: char) -> [u8; 7] {
-    match c {
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
-        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
-        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00],
-        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
-        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'D' => [0x1E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x1E],
-        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
-        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
-        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
-        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
-        'N' => [0x11, 0x19, 0x15, 0x13, 0x11, 0x11, 0x11],
-        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
-        _ => [0; 7],
-    }
-}
+/// The bundled font (examples/assets, with its licence) for the overlay's text.
+static FONT_BYTES: &[u8] = include_bytes!("assets/DejaVuSans.ttf");
+/// Text height on the overlay, pixels.
+const TEXT_PX: f32 = 24.0;
 
-/// Writes `text` at (x, y) with each font pixel `scale` pixels wide, on a dark box
-/// so it reads over any background.
-fn draw_text(img: &mut RgbImage, x: u32, y: u32, scale: u32, text: &str, colour: Rgb<u8>) {
+/// Writes `text` with its top left at (x, y) on a darkened box, so it reads over
+/// any background. Writes nothing if the bundled font does not parse.
+fn draw_text(img: &mut RgbImage, x: i32, y: i32, text: &str, colour: Rgb<u8>) {
+    let Ok(font) = FontRef::try_from_slice(FONT_BYTES) else {
+        return;
+    };
+    let (tw, th) = text_size(TEXT_PX, &font, text);
     let (w, h) = img.dimensions();
-    let n = text.chars().count() as u32;
-    for yy in y.saturating_sub(scale)..(y + 8 * scale).min(h) {
-        for xx in x.saturating_sub(scale)..(x + n * 6 * scale).min(w) {
+    let pad = 4;
+    for yy in (y - pad).max(0) as u32..((y + th as i32 + pad).max(0) as u32).min(h) {
+        for xx in (x - pad).max(0) as u32..((x + tw as i32 + pad).max(0) as u32).min(w) {
             let p = img.get_pixel_mut(xx, yy);
-            p.0 = [p.0[0] / 4, p.0[1] / 4, p.0[2] / 4];
+            p.0 = p.0.map(|c| c / 4);
         }
     }
-    for (i, c) in text.chars().enumerate() {
-        let g = glyph(c);
-        for (row, bits) in g.iter().enumerate() {
-            for col in 0..5u32 {
-                if bits & (0x10 >> col) != 0 {
-                    for dy in 0..scale {
-                        for dx in 0..scale {
-                            let px = x + (i as u32 * 6 + col) * scale + dx;
-                            let py = y + row as u32 * scale + dy;
-                            if px < w && py < h {
-                                img.put_pixel(px, py, colour);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
+    draw_text_mut(img, colour, x, y, TEXT_PX, &font, text);
 }

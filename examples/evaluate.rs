@@ -20,8 +20,6 @@
 //! parallel with rayon. A render or detect error is counted and reported, never a
 //! panic. Writes `OUT_DIR/report.md`, `OUT_DIR/*.png` and `OUT_DIR/scenes.csv`.
 
-#[path = "evaluate/font.rs"]
-mod font;
 #[path = "evaluate/plot.rs"]
 mod plot;
 #[path = "evaluate/report.rs"]
@@ -212,74 +210,72 @@ struct Args {
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
                      [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] OUT_DIR";
 
-fn parse_args() -> Result<Args, Box<dyn Error>> {
-    let mut quick = false;
-    let mut per_point = None;
-    let mut seed = RUN_SEED;
+/// A list of set numbers 1-4 (`--only 1,3`).
+fn parse_only(v: &str) -> Result<Vec<usize>, String> {
     let mut only = Vec::new();
-    let mut motion_full_frame = false;
-    let mut frames = false;
-    let mut replay = None;
+    for part in v.split(',') {
+        let n: usize = part
+            .trim()
+            .parse()
+            .map_err(|e| format!("--only {v}: {e}"))?;
+        if !(1..=4).contains(&n) {
+            return Err(format!("--only {v}: sets are numbered 1-4"));
+        }
+        only.push(n);
+    }
+    Ok(only)
+}
+
+/// `SET:POINT:INDEX` of `--replay`.
+fn parse_replay(v: &str) -> Result<(usize, usize, usize), String> {
+    let n: Vec<usize> = v
+        .split(':')
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("--replay {v}: {e}"))?;
+    let [set, point, index] = n[..] else {
+        return Err(format!("--replay {v}: expected SET:POINT:INDEX"));
+    };
+    Ok((set, point, index))
+}
+
+fn parse_args() -> Result<Args, Box<dyn Error>> {
+    use lexopt::prelude::*;
+    let mut a = Args {
+        quick: false,
+        per_point: None,
+        seed: RUN_SEED,
+        only: Vec::new(),
+        motion_full_frame: false,
+        frames: false,
+        replay: None,
+        out: PathBuf::new(),
+    };
     let mut out = None;
-    let mut it = std::env::args().skip(1);
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--quick" => quick = true,
-            "--scenes" => {
-                let v = it.next().ok_or("--scenes needs a number")?;
-                let n: usize = v.parse().map_err(|e| format!("--scenes {v}: {e}"))?;
+    let mut parser = lexopt::Parser::from_env();
+    while let Some(arg) = parser.next()? {
+        match arg {
+            Long("quick") => a.quick = true,
+            Long("scenes") => {
+                let n: usize = parser.value()?.parse()?;
                 if n == 0 {
                     return Err("--scenes must be at least 1".into());
                 }
-                per_point = Some(n);
+                a.per_point = Some(n);
             }
-            "--seed" => {
-                let v = it.next().ok_or("--seed needs a number")?;
-                seed = v.parse().map_err(|e| format!("--seed {v}: {e}"))?;
-            }
-            "--only" => {
-                let v = it.next().ok_or("--only needs set numbers, e.g. 1,3")?;
-                for part in v.split(',') {
-                    let n: usize = part
-                        .trim()
-                        .parse()
-                        .map_err(|e| format!("--only {v}: {e}"))?;
-                    if !(1..=4).contains(&n) {
-                        return Err(format!("--only {v}: sets are numbered 1-4").into());
-                    }
-                    only.push(n);
-                }
-            }
-            "--motion-full-frame" => motion_full_frame = true,
-            "--frames" => frames = true,
-            "--replay" => {
-                let v = it.next().ok_or("--replay needs SET:POINT:INDEX")?;
-                let n: Vec<usize> = v
-                    .split(':')
-                    .map(str::parse)
-                    .collect::<Result<_, _>>()
-                    .map_err(|e| format!("--replay {v}: {e}"))?;
-                let [set, point, index] = n[..] else {
-                    return Err(format!("--replay {v}: expected SET:POINT:INDEX").into());
-                };
-                replay = Some((set, point, index));
-            }
-            "-h" | "--help" => return Err(USAGE.into()),
-            s if s.starts_with("--") => return Err(format!("unknown option {s}\n{USAGE}").into()),
-            _ if out.is_none() => out = Some(PathBuf::from(a)),
-            _ => return Err(format!("more than one OUT_DIR\n{USAGE}").into()),
+            Long("seed") => a.seed = parser.value()?.parse()?,
+            Long("only") => a.only.extend(parse_only(&parser.value()?.string()?)?),
+            Long("motion-full-frame") => a.motion_full_frame = true,
+            Long("frames") => a.frames = true,
+            Long("replay") => a.replay = Some(parse_replay(&parser.value()?.string()?)?),
+            Short('h') | Long("help") => return Err(USAGE.into()),
+            Value(v) if out.is_none() => out = Some(PathBuf::from(v)),
+            Value(_) => return Err(format!("more than one OUT_DIR\n{USAGE}").into()),
+            _ => return Err(format!("{}\n{USAGE}", arg.unexpected()).into()),
         }
     }
-    Ok(Args {
-        quick,
-        per_point,
-        seed,
-        only,
-        motion_full_frame,
-        frames,
-        replay,
-        out: out.ok_or(USAGE)?,
-    })
+    a.out = out.ok_or(USAGE)?;
+    Ok(a)
 }
 
 /// Renders and detects one scene of the plan, saves its frame and prints the outcome.

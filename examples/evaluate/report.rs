@@ -157,47 +157,150 @@ fn reasons(s: &Stats) -> String {
         .join(", ")
 }
 
-/// Writes everything; returns the names of the files written.
-pub fn write(
-    plan: &Plan,
-    outcomes: &[Outcome],
-    info: &RunInfo,
-    out: &Path,
-) -> Result<Vec<String>, Box<dyn Error>> {
-    let mut files = Vec::new();
+/// The figures' file names.
+const FIG_SIZE: &str = "fig1_detection_vs_marker_size.png";
+const FIG_ANGLE_FLIGHT: &str = "fig2_angle_error_flight.png";
+const FIG_ANGLE_PI: &str = "fig3_angle_error_pi.png";
+const FIG_MOTION: &str = "fig4_detection_vs_motion_blur.png";
+const FIG_OCCLUSION: &str = "fig5_clutter_and_occlusion.png";
 
-    // Statistics.
-    let size_noisy: Vec<Stats> = (0..SIZES_PX.len())
-        .map(|i| Stats::of(group(outcomes, SET_SIZE, i), true))
-        .collect();
-    let size_exact: Vec<Stats> = (0..SIZES_PX.len())
-        .map(|i| Stats::of(group(outcomes, SET_SIZE, i), false))
-        .collect();
-    let acc: Vec<Stats> = (0..2)
-        .map(|i| Stats::of(group(outcomes, SET_ACCURACY, i), true))
-        .collect();
-    let acc_exact: Vec<Stats> = (0..2)
-        .map(|i| Stats::of(group(outcomes, SET_ACCURACY, i), false))
-        .collect();
-    let motion: Vec<Stats> = (0..MOTION_R.len())
-        .map(|i| Stats::of(group(outcomes, SET_MOTION, i), true))
-        .collect();
-    let motion_exact: Vec<Stats> = (0..MOTION_R.len())
-        .map(|i| Stats::of(group(outcomes, SET_MOTION, i), false))
-        .collect();
-    let clutter = Stats::of(set_of(outcomes, SET_CLUTTER), true);
-    let clutter_exact = Stats::of(set_of(outcomes, SET_CLUTTER), false);
-    let hide_one = Stats::of(set_of(outcomes, SET_HIDE_ONE), true);
-    let hide_one_exact = Stats::of(set_of(outcomes, SET_HIDE_ONE), false);
-    let hide_rcm = Stats::of(set_of(outcomes, SET_HIDE_RCM), true);
-    let hide_rcm_exact = Stats::of(set_of(outcomes, SET_HIDE_RCM), false);
-    let all = Stats::of(outcomes.iter(), true);
-    let all_exact = Stats::of(outcomes.iter(), false);
+/// Every statistic the figures and the report read, computed once from the outcomes
+/// (`_exact`: detected with the true pose; otherwise the perturbed pose).
+struct Tally {
+    size_noisy: Vec<Stats>,
+    size_exact: Vec<Stats>,
+    acc_exact: Vec<Stats>,
+    motion: Vec<Stats>,
+    motion_exact: Vec<Stats>,
+    clutter: Stats,
+    clutter_exact: Stats,
+    hide_one: Stats,
+    hide_one_exact: Stats,
+    hide_rcm: Stats,
+    hide_rcm_exact: Stats,
+    all: Stats,
+    all_exact: Stats,
+    size_rates: Vec<f64>,
+    size_rates_exact: Vec<f64>,
+    motion_rates: Vec<f64>,
+    motion_rates_exact: Vec<f64>,
+    flight: Stats,
+    pi: Stats,
+    min_from_8: f64,
+    worst_from_8: f64,
+    clutter_none: f64,
+    rcm_inferred_rate: f64,
+}
 
-    let size_rates: Vec<f64> = size_noisy.iter().map(rate).collect();
-    let size_rates_exact: Vec<f64> = size_exact.iter().map(rate).collect();
-    let motion_rates: Vec<f64> = motion.iter().map(rate).collect();
-    let motion_rates_exact: Vec<f64> = motion_exact.iter().map(rate).collect();
+impl Tally {
+    fn new(outcomes: &[Outcome]) -> Self {
+        let size_noisy: Vec<Stats> = (0..SIZES_PX.len())
+            .map(|i| Stats::of(group(outcomes, SET_SIZE, i), true))
+            .collect();
+        let size_exact: Vec<Stats> = (0..SIZES_PX.len())
+            .map(|i| Stats::of(group(outcomes, SET_SIZE, i), false))
+            .collect();
+        let acc: Vec<Stats> = (0..2)
+            .map(|i| Stats::of(group(outcomes, SET_ACCURACY, i), true))
+            .collect();
+        let acc_exact: Vec<Stats> = (0..2)
+            .map(|i| Stats::of(group(outcomes, SET_ACCURACY, i), false))
+            .collect();
+        let motion: Vec<Stats> = (0..MOTION_R.len())
+            .map(|i| Stats::of(group(outcomes, SET_MOTION, i), true))
+            .collect();
+        let motion_exact: Vec<Stats> = (0..MOTION_R.len())
+            .map(|i| Stats::of(group(outcomes, SET_MOTION, i), false))
+            .collect();
+        let clutter = Stats::of(set_of(outcomes, SET_CLUTTER), true);
+        let clutter_exact = Stats::of(set_of(outcomes, SET_CLUTTER), false);
+        let hide_one = Stats::of(set_of(outcomes, SET_HIDE_ONE), true);
+        let hide_one_exact = Stats::of(set_of(outcomes, SET_HIDE_ONE), false);
+        let hide_rcm = Stats::of(set_of(outcomes, SET_HIDE_RCM), true);
+        let hide_rcm_exact = Stats::of(set_of(outcomes, SET_HIDE_RCM), false);
+        let all = Stats::of(outcomes.iter(), true);
+        let all_exact = Stats::of(outcomes.iter(), false);
+
+        let size_rates: Vec<f64> = size_noisy.iter().map(rate).collect();
+        let size_rates_exact: Vec<f64> = size_exact.iter().map(rate).collect();
+        let motion_rates: Vec<f64> = motion.iter().map(rate).collect();
+        let motion_rates_exact: Vec<f64> = motion_exact.iter().map(rate).collect();
+        let min_from_8 = SIZES_PX
+            .iter()
+            .zip(&size_rates)
+            .filter(|(s, _)| **s >= 8.0)
+            .map(|(_, r)| *r)
+            .fold(f64::INFINITY, f64::min);
+        let worst_from_8 = SIZES_PX
+            .iter()
+            .zip(&size_rates)
+            .filter(|(s, _)| **s >= 8.0)
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(f64::NAN, |(s, _)| *s);
+        let flight = acc.first().cloned().unwrap_or_default();
+        let pi = acc.get(1).cloned().unwrap_or_default();
+        let clutter_none = pct(clutter.missed, clutter.n);
+        let rcm_inferred_rate = pct(hide_rcm.correct_inferred, hide_rcm.n);
+
+        Self {
+            size_noisy,
+            size_exact,
+            acc_exact,
+            motion,
+            motion_exact,
+            clutter,
+            clutter_exact,
+            hide_one,
+            hide_one_exact,
+            hide_rcm,
+            hide_rcm_exact,
+            all,
+            all_exact,
+            size_rates,
+            size_rates_exact,
+            motion_rates,
+            motion_rates_exact,
+            flight,
+            pi,
+            min_from_8,
+            worst_from_8,
+            clutter_none,
+            rcm_inferred_rate,
+        }
+    }
+}
+
+fn med(v: &[f64]) -> f64 {
+    percentile(v, 0.5)
+}
+
+fn p95(v: &[f64]) -> f64 {
+    percentile(v, 0.95)
+}
+
+/// Whether set 3 renders a window of the flight camera rather than its full frame.
+fn motion_window(plan: &Plan) -> bool {
+    plan.sets
+        .get(SET_MOTION)
+        .and_then(|s| s.points.first())
+        .is_some_and(|p| p.2.camera == Camera::FlightWindow)
+}
+
+/// The summary table: each target of the evaluation with what this run measured.
+fn summary_rows(t: &Tally) -> Vec<Row> {
+    let Tally {
+        clutter,
+        hide_one,
+        hide_rcm,
+        all,
+        size_rates,
+        motion_rates,
+        flight,
+        pi,
+        ..
+    } = t;
+    let min_from_8 = t.min_from_8;
+    let worst_from_8 = t.worst_from_8;
     let at_size = |px: f64| {
         SIZES_PX
             .iter()
@@ -212,24 +315,6 @@ pub fn write(
             .and_then(|i| motion_rates.get(i).copied())
             .unwrap_or(f64::NAN)
     };
-    let min_from_8 = SIZES_PX
-        .iter()
-        .zip(&size_rates)
-        .filter(|(s, _)| **s >= 8.0)
-        .map(|(_, r)| *r)
-        .fold(f64::INFINITY, f64::min);
-    let worst_from_8 = SIZES_PX
-        .iter()
-        .zip(&size_rates)
-        .filter(|(s, _)| **s >= 8.0)
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(f64::NAN, |(s, _)| *s);
-    let flight = acc.first().cloned().unwrap_or_default();
-    let pi = acc.get(1).cloned().unwrap_or_default();
-    let med = |v: &[f64]| percentile(v, 0.5);
-    let p95 = |v: &[f64]| percentile(v, 0.95);
-
-    // Summary rows.
     let le = |x: f64, t: f64| (!x.is_nan()).then_some(x <= t);
     let ge = |x: f64, t: f64| (!x.is_nan()).then_some(x >= t);
     let mut rows = vec![
@@ -250,7 +335,7 @@ pub fn write(
             ok: ge(min_from_8, T_SIZE8),
         },
     ];
-    for (name, s) in [("flight", &flight), ("Pi V2", &pi)] {
+    for (name, s) in [("flight", flight), ("Pi V2", pi)] {
         rows.push(Row {
             metric: format!("RCM error at 15 px, {name} camera: median"),
             target: format!("≤ {T_MEDIAN_PX} px"),
@@ -292,8 +377,8 @@ pub fn write(
     rows.push(Row {
         metric: "One non-RCM marker hidden: correct".into(),
         target: format!("≥ {T_HIDE_ONE} %"),
-        measured: f_pct(rate(&hide_one)),
-        ok: ge(rate(&hide_one), T_HIDE_ONE),
+        measured: f_pct(rate(hide_one)),
+        ok: ge(rate(hide_one), T_HIDE_ONE),
     });
     let rcm_inferred_rate = pct(hide_rcm.correct_inferred, hide_rcm.n);
     rows.push(Row {
@@ -302,7 +387,7 @@ pub fn write(
         measured: format!(
             "{} (within 3 px, flagged or not: {})",
             f_pct(rcm_inferred_rate),
-            f_pct(rate(&hide_rcm))
+            f_pct(rate(hide_rcm))
         ),
         ok: ge(rcm_inferred_rate, T_HIDE_RCM),
     });
@@ -321,15 +406,17 @@ pub fn write(
         ok: Some(error_count == 0),
     });
 
-    // Table 4 comparison.
-    let smallest = smallest_detectable(&SIZES_PX, &size_rates, DETECTABLE);
-    let smallest_50 = smallest_detectable(&SIZES_PX, &size_rates, 50.0);
-    let largest_r = largest_tolerated(&MOTION_R, &motion_rates, DETECTABLE);
-    let largest_r_50 = largest_tolerated(&MOTION_R, &motion_rates, 50.0);
-    let pi_converted = p95(&pi.ang_err) * FOV_FLIGHT_DEG / FOV_PI_DEG;
+    rows
+}
 
-    // Plots.
-    let fig_size = "fig1_detection_vs_marker_size.png";
+/// Figure 1: correct detections against marker size.
+fn figure_size(plan: &Plan, t: &Tally, out: &Path) -> Result<(), Box<dyn Error>> {
+    let Tally {
+        size_noisy,
+        size_rates,
+        size_rates_exact,
+        ..
+    } = t;
     let mut c = Chart::new(
         "Correct RCM detections vs marker size (Figs. 11-12)",
         "marker drawing size (px)",
@@ -366,7 +453,7 @@ pub fn write(
             colour: plot::RED,
             points: SIZES_PX
                 .iter()
-                .zip(&size_noisy)
+                .zip(size_noisy)
                 .map(|(s, st)| (*s, pct(st.wrong, st.n)))
                 .collect(),
             dot_radius: 5,
@@ -389,13 +476,16 @@ pub fn write(
         "{} scenes per size; flight camera 1280x720, fx 14493 px",
         plan.sets.get(SET_SIZE).map_or(0, |s| s.per_point)
     );
-    plot::save(&c, &out.join(fig_size))?;
-    files.push(fig_size.to_string());
+    plot::save(&c, &out.join(FIG_SIZE))?;
+    Ok(())
+}
 
-    let mut fig_angle = Vec::new();
+/// Figures 2 and 3: histograms of the angle error with each camera.
+fn figures_angle(t: &Tally, out: &Path) -> Result<(), Box<dyn Error>> {
+    let Tally { flight, pi, .. } = t;
     for (i, (s, cam, file)) in [
-        (&flight, "flight camera", "fig2_angle_error_flight.png"),
-        (&pi, "Pi V2 camera", "fig3_angle_error_pi.png"),
+        (flight, "flight camera", FIG_ANGLE_FLIGHT),
+        (pi, "Pi V2 camera", FIG_ANGLE_PI),
     ]
     .into_iter()
     .enumerate()
@@ -450,11 +540,19 @@ pub fn write(
             over
         );
         plot::save(&c, &out.join(file))?;
-        files.push(file.to_string());
-        fig_angle.push(file);
     }
 
-    let fig_motion = "fig4_detection_vs_motion_blur.png";
+    Ok(())
+}
+
+/// Figure 4: correct detections against motion blur.
+fn figure_motion(plan: &Plan, t: &Tally, out: &Path) -> Result<(), Box<dyn Error>> {
+    let Tally {
+        motion,
+        motion_rates,
+        motion_rates_exact,
+        ..
+    } = t;
     let mut c = Chart::new(
         "Correct RCM detections vs motion blur (Fig. 17)",
         "motion blur strength R = w E / theta (blur = R x 1280 px)",
@@ -491,7 +589,7 @@ pub fn write(
             colour: plot::RED,
             points: MOTION_R
                 .iter()
-                .zip(&motion)
+                .zip(motion)
                 .map(|(r, st)| (*r, pct(st.wrong, st.n)))
                 .collect(),
             dot_radius: 5,
@@ -510,27 +608,27 @@ pub fn write(
         },
     ];
     c.legend = Corner::BottomLeft;
-    let motion_window = plan
-        .sets
-        .get(SET_MOTION)
-        .and_then(|s| s.points.first())
-        .is_some_and(|p| p.2.camera == Camera::FlightWindow);
     c.note = format!(
         "{} scenes per point; 15 px markers; {}",
         plan.sets.get(SET_MOTION).map_or(0, |s| s.per_point),
-        if motion_window {
+        if motion_window(plan) {
             "384x288 window of the flight camera"
         } else {
             "flight camera 1280x720"
         }
     );
-    plot::save(&c, &out.join(fig_motion))?;
-    files.push(fig_motion.to_string());
+    plot::save(&c, &out.join(FIG_MOTION))?;
+    Ok(())
+}
 
-    let fig_occ = "fig5_clutter_and_occlusion.png";
+/// Figure 5: the clutter-only and occlusion sets against their targets.
+fn figure_occlusion(t: &Tally, out: &Path) -> Result<(), Box<dyn Error>> {
+    let Tally { hide_one, .. } = t;
+    let clutter_none = t.clutter_none;
+    let rcm_inferred_rate = t.rcm_inferred_rate;
     let cats: Vec<(&str, f64, f64)> = vec![
         ("clutter: none found", clutter_none, T_CLUTTER),
-        ("1 hidden: correct", rate(&hide_one), T_HIDE_ONE),
+        ("1 hidden: correct", rate(hide_one), T_HIDE_ONE),
         ("RCM hidden: inferred", rcm_inferred_rate, T_HIDE_RCM),
     ];
     let mut c = Chart::new("Clutter-only and occlusion sets", "set", "success (%)");
@@ -560,58 +658,59 @@ pub fn write(
     }
     c.legend = Corner::BottomRight;
     c.note = "bars: success, green = target met, red = not met; black lines: targets".into();
-    plot::save(&c, &out.join(fig_occ))?;
-    files.push(fig_occ.to_string());
+    plot::save(&c, &out.join(FIG_OCCLUSION))?;
+    Ok(())
+}
 
-    // CSV.
+/// The figures, `scenes.csv` and `report.md` under `out`; returns the file names.
+pub fn write(
+    plan: &Plan,
+    outcomes: &[Outcome],
+    info: &RunInfo,
+    out: &Path,
+) -> Result<Vec<String>, Box<dyn Error>> {
+    let t = Tally::new(outcomes);
+    let rows = summary_rows(&t);
+    figure_size(plan, &t, out)?;
+    figures_angle(&t, out)?;
+    figure_motion(plan, &t, out)?;
+    figure_occlusion(&t, out)?;
     let csv = "scenes.csv";
-    let mut t = String::from(
-        "set,point,index,seed,camera,marker_px,truth_u,truth_v,motion_r,blur_px,hide,hidden,pose_err_deg,pose_err_m,render_s,detect_ms,\
-         verdict,px_err,angle_err_deg,markers_matched,rcm_inferred,residual_px,ambiguity,reason,verdict_true_pose,px_err_true_pose,render_error\n",
-    );
-    for o in outcomes {
-        let (v, e, a, m, inf, res, amb, reason) = describe(o, &o.noisy);
-        let (vx, ex, ..) = describe(o, &o.exact);
-        let _ = writeln!(
-            t,
-            "{},{},{},{},{:?},{},{},{},{},{},{:?},{},{},{},{:.3},{:.3},{},{},{},{},{},{},{},{},{},{},{}",
-            o.job.set,
-            o.job.point,
-            o.job.index,
-            o.job.seed,
-            o.job.cond.camera,
-            o.truth.map_or(String::new(), |t| format!("{:.4}", t.marker_px)),
-            o.truth.map_or(String::new(), |t| format!("{:.4}", t.rcm_px[0])),
-            o.truth.map_or(String::new(), |t| format!("{:.4}", t.rcm_px[1])),
-            o.job.cond.motion_r,
-            o.blur_px,
-            o.job.cond.hide,
-            o.hidden.map_or(String::new(), |h| h.to_string()),
-            o.pose_err_deg,
-            o.pose_err_m,
-            o.render_s,
-            o.detect_ms,
-            v,
-            e,
-            a,
-            m,
-            inf,
-            res,
-            amb,
-            reason,
-            vx,
-            ex,
-            o.render_error
-                .as_deref()
-                .unwrap_or("")
-                .replace([',', '\n'], ";"),
-        );
-    }
-    std::fs::write(out.join(csv), t)?;
-    files.push(csv.to_string());
+    write_csv(outcomes, &out.join(csv))?;
+    let mut files: Vec<String> = [
+        FIG_SIZE,
+        FIG_ANGLE_FLIGHT,
+        FIG_ANGLE_PI,
+        FIG_MOTION,
+        FIG_OCCLUSION,
+        csv,
+    ]
+    .map(String::from)
+    .to_vec();
 
-    // The report.
     let mut r = String::new();
+    let r = &mut r;
+    section_run(r, plan, outcomes, info);
+    section_summary(r, &rows);
+    section_table4(r, &t);
+    section_conditions(r)?;
+    section_size(r, &t);
+    section_accuracy(r, &t)?;
+    section_motion(r, plan, &t);
+    section_occlusion(r, &t);
+    section_overall(r, plan, outcomes, &t);
+    section_frames(r, plan, outcomes);
+    let _ = writeln!(r, "## Files\n");
+    for f in &files {
+        let _ = writeln!(r, "- [`{f}`]({f})");
+    }
+    std::fs::write(out.join("report.md"), r.as_str())?;
+    files.insert(0, "report.md".to_string());
+    Ok(files)
+}
+
+/// The title, how the run was made and how long it took.
+fn section_run(r: &mut String, plan: &Plan, outcomes: &[Outcome], info: &RunInfo) {
     let n_total = outcomes.len();
     let _ = writeln!(
         r,
@@ -700,12 +799,14 @@ pub fn write(
         f_num(percentile(&det_ms, 0.5), 2),
         f_num(percentile(&det_ms, 0.95), 2)
     );
+}
 
-    // Summary.
+/// The summary table and the targets not met.
+fn section_summary(r: &mut String, rows: &[Row]) {
     let _ = writeln!(r, "## Summary\n");
     let _ = writeln!(r, "| Metric | Target | Measured | Met? |");
     let _ = writeln!(r, "|---|---|---|---|");
-    for row in &rows {
+    for row in rows {
         let _ = writeln!(
             r,
             "| {} | {} | {} | {} |",
@@ -736,8 +837,23 @@ pub fn write(
         }
         let _ = writeln!(r);
     }
+}
 
-    // Table 4.
+/// This run beside the paper's Table 4.
+fn section_table4(r: &mut String, t: &Tally) {
+    let Tally {
+        size_rates,
+        motion_rates,
+        flight,
+        pi,
+        ..
+    } = t;
+    let smallest = smallest_detectable(&SIZES_PX, size_rates, DETECTABLE);
+    let smallest_50 = smallest_detectable(&SIZES_PX, size_rates, 50.0);
+    let largest_r = largest_tolerated(&MOTION_R, motion_rates, DETECTABLE);
+    let largest_r_50 = largest_tolerated(&MOTION_R, motion_rates, 50.0);
+    let pi_converted = p95(&pi.ang_err) * FOV_FLIGHT_DEG / FOV_PI_DEG;
+
     let _ = writeln!(r, "## Beside the paper's Table 4\n");
     let _ = writeln!(
         r,
@@ -780,10 +896,11 @@ pub fn write(
          rotary-table measurement and the size and blur rows are upper bounds on what real frames give. \"Smallest detectable\" in the paper is where the rate \
          \"declines markedly\"; here it is the ≥ {DETECTABLE} % point.\n"
     );
+}
 
-    // Conditions.
+/// The conditions every set shares.
+fn section_conditions(r: &mut String) -> Result<(), Box<dyn Error>> {
     let k = Camera::Flight.intrinsics()?;
-    let kp = Camera::PiV2.intrinsics()?;
     let pattern = Pattern::grid3x3(scenes::MARKER_M, scenes::PITCH_M)?;
     let cfg = DetectorConfig::new(k, pattern);
     let _ = writeln!(r, "## Conditions\n");
@@ -863,9 +980,18 @@ pub fn write(
         cfg.matching
     );
 
-    // Set 1.
+    Ok(())
+}
+
+/// Set 1: detection rate against marker size.
+fn section_size(r: &mut String, t: &Tally) {
+    let Tally {
+        size_noisy,
+        size_exact,
+        ..
+    } = t;
     let _ = writeln!(r, "## Set 1: detection rate vs marker size (Figs. 11-12)\n");
-    let _ = writeln!(r, "![detection vs marker size]({fig_size})\n");
+    let _ = writeln!(r, "![detection vs marker size]({FIG_SIZE})\n");
     let _ = writeln!(
         r,
         "| Marker (px) | Scenes | Correct, true pose | Correct, perturbed | Wrong, perturbed | Missed, perturbed | Errors | RCM inferred | Median RCM error (px) | Not-found reasons (perturbed) |"
@@ -878,8 +1004,17 @@ pub fn write(
         let _ = writeln!(r, "| {s} | {} |", outcome_cells(n, x));
     }
     let _ = writeln!(r);
+}
 
-    // Set 2.
+/// Set 2: direction accuracy with each camera.
+fn section_accuracy(r: &mut String, t: &Tally) -> Result<(), Box<dyn Error>> {
+    let kp = Camera::PiV2.intrinsics()?;
+    let Tally {
+        acc_exact,
+        flight,
+        pi,
+        ..
+    } = t;
     let _ = writeln!(
         r,
         "## Set 2: direction accuracy at 15 px markers (Figs. 14-15)\n"
@@ -895,22 +1030,14 @@ pub fn write(
         2.0 * (640.0 / kp.fx()).atan().to_degrees(),
         kp.fx() * scenes::MARKER_M / OPERATING_PX
     );
-    let _ = writeln!(
-        r,
-        "![angle error, flight camera]({})\n",
-        fig_angle.first().copied().unwrap_or("")
-    );
-    let _ = writeln!(
-        r,
-        "![angle error, Pi camera]({})\n",
-        fig_angle.get(1).copied().unwrap_or("")
-    );
+    let _ = writeln!(r, "![angle error, flight camera]({FIG_ANGLE_FLIGHT})\n");
+    let _ = writeln!(r, "![angle error, Pi camera]({FIG_ANGLE_PI})\n");
     let _ = writeln!(
         r,
         "| Camera | Scenes | Correct (perturbed) | Correct (true pose) | Wrong | RCM error median / p95 / max (px) | Angle error median / p95 / max (deg) | p95 scaled to 5.1° FOV (deg) |"
     );
     let _ = writeln!(r, "|---|---|---|---|---|---|---|---|");
-    for (i, (s, cam)) in [(&flight, Camera::Flight), (&pi, Camera::PiV2)]
+    for (i, (s, cam)) in [(flight, Camera::Flight), (pi, Camera::PiV2)]
         .into_iter()
         .enumerate()
     {
@@ -938,7 +1065,16 @@ pub fn write(
     }
     let _ = writeln!(r);
 
-    // Set 3.
+    Ok(())
+}
+
+/// Set 3: detection rate against motion blur.
+fn section_motion(r: &mut String, plan: &Plan, t: &Tally) {
+    let Tally {
+        motion,
+        motion_exact,
+        ..
+    } = t;
     let _ = writeln!(r, "## Set 3: detection rate vs motion blur (Fig. 17)\n");
     let _ = writeln!(
         r,
@@ -946,7 +1082,7 @@ pub fn write(
          flight camera's width) in a uniformly random direction, on top of every other condition. \
          Plain `detect` (no angular-rate hint).\n"
     );
-    if motion_window {
+    if motion_window(plan) {
         let _ = writeln!(
             r,
             "**Deviation:** these frames are a {}×{} px window of the flight camera's frame (same fx, \
@@ -960,7 +1096,7 @@ pub fn write(
             scenes::WINDOW_CLUTTER_DENSITY
         );
     }
-    let _ = writeln!(r, "![detection vs motion blur]({fig_motion})\n");
+    let _ = writeln!(r, "![detection vs motion blur]({FIG_MOTION})\n");
     let _ = writeln!(
         r,
         "| R | Blur (px) | Scenes | Correct, true pose | Correct, perturbed | Wrong | Missed | Errors | RCM inferred | Median RCM error (px) | Not-found reasons |"
@@ -978,8 +1114,20 @@ pub fn write(
         );
     }
     let _ = writeln!(r);
+}
 
-    // Set 4.
+/// Set 4: clutter only and occlusion.
+fn section_occlusion(r: &mut String, t: &Tally) {
+    let Tally {
+        clutter,
+        clutter_exact,
+        hide_one,
+        hide_one_exact,
+        hide_rcm,
+        hide_rcm_exact,
+        ..
+    } = t;
+    let rcm_inferred_rate = t.rcm_inferred_rate;
     let _ = writeln!(r, "## Set 4: clutter only and occlusion\n");
     let _ = writeln!(
         r,
@@ -995,16 +1143,16 @@ pub fn write(
         scenes::HEAVY_LARGE.0,
         scenes::HEAVY_LARGE.1
     );
-    let _ = writeln!(r, "![clutter and occlusion]({fig_occ})\n");
+    let _ = writeln!(r, "![clutter and occlusion]({FIG_OCCLUSION})\n");
     let _ = writeln!(
         r,
         "| Set | Scenes | Not found | Correct (≤ 3 px) | Wrong | Flagged `rcm_inferred` | Errors | Same, true pose: correct / wrong | Not-found reasons |"
     );
     let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|");
     for (name, s, x) in [
-        ("Clutter only", &clutter, &clutter_exact),
-        ("One non-RCM marker hidden", &hide_one, &hide_one_exact),
-        ("RCM hidden", &hide_rcm, &hide_rcm_exact),
+        ("Clutter only", clutter, clutter_exact),
+        ("One non-RCM marker hidden", hide_one, hide_one_exact),
+        ("RCM hidden", hide_rcm, hide_rcm_exact),
     ] {
         let _ = writeln!(
             r,
@@ -1031,15 +1179,18 @@ pub fn write(
         hide_rcm.n,
         f_pct(rcm_inferred_rate)
     );
+}
 
-    // Overall.
+/// Wrong detections and errors over every set.
+fn section_overall(r: &mut String, plan: &Plan, outcomes: &[Outcome], t: &Tally) {
+    let Tally { all, all_exact, .. } = t;
     let _ = writeln!(r, "## Wrong detections and errors over all sets\n");
     let _ = writeln!(
         r,
         "| Pose given | Scenes | Correct | Wrong | Missed | Errors | Wrong rate |"
     );
     let _ = writeln!(r, "|---|---|---|---|---|---|---|");
-    for (name, s) in [("perturbed", &all), ("true", &all_exact)] {
+    for (name, s) in [("perturbed", all), ("true", all_exact)] {
         let _ = writeln!(
             r,
             "| {name} | {} | {} | {} | {} | {} | {} |",
@@ -1111,8 +1262,14 @@ pub fn write(
         }
         let _ = writeln!(r);
     }
+}
 
-    if plan.frames {
+/// Links to the first frame of every point, when `--frames` saved them.
+fn section_frames(r: &mut String, plan: &Plan, outcomes: &[Outcome]) {
+    if !plan.frames {
+        return;
+    }
+    {
         let _ = writeln!(r, "## Example frames\n");
         let _ = writeln!(
             r,
@@ -1138,13 +1295,85 @@ pub fn write(
         }
         let _ = writeln!(r);
     }
-    let _ = writeln!(r, "## Files\n");
-    for f in &files {
-        let _ = writeln!(r, "- [`{f}`]({f})");
+}
+
+/// The columns of `scenes.csv`, one row per scene.
+const CSV_HEADER: [&str; 27] = [
+    "set",
+    "point",
+    "index",
+    "seed",
+    "camera",
+    "marker_px",
+    "truth_u",
+    "truth_v",
+    "motion_r",
+    "blur_px",
+    "hide",
+    "hidden",
+    "pose_err_deg",
+    "pose_err_m",
+    "render_s",
+    "detect_ms",
+    "verdict",
+    "px_err",
+    "angle_err_deg",
+    "markers_matched",
+    "rcm_inferred",
+    "residual_px",
+    "ambiguity",
+    "reason",
+    "verdict_true_pose",
+    "px_err_true_pose",
+    "render_error",
+];
+
+/// Every scene's conditions and outcomes (perturbed pose, and the verdict and error
+/// with the true pose) as `scenes.csv`. Free text loses its commas and line breaks
+/// so that the file also splits on plain commas.
+fn write_csv(outcomes: &[Outcome], path: &Path) -> Result<(), Box<dyn Error>> {
+    let mut w = csv::Writer::from_path(path)?;
+    w.write_record(CSV_HEADER)?;
+    let opt4 = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:.4}"));
+    for o in outcomes {
+        let (v, e, a, m, inf, res, amb, reason) = describe(o, &o.noisy);
+        let (vx, ex, ..) = describe(o, &o.exact);
+        let record: [String; 27] = [
+            o.job.set.to_string(),
+            o.job.point.to_string(),
+            o.job.index.to_string(),
+            o.job.seed.to_string(),
+            format!("{:?}", o.job.cond.camera),
+            opt4(o.truth.map(|t| t.marker_px)),
+            opt4(o.truth.map(|t| t.rcm_px[0])),
+            opt4(o.truth.map(|t| t.rcm_px[1])),
+            o.job.cond.motion_r.to_string(),
+            o.blur_px.to_string(),
+            format!("{:?}", o.job.cond.hide),
+            o.hidden.map_or(String::new(), |h| h.to_string()),
+            o.pose_err_deg.to_string(),
+            o.pose_err_m.to_string(),
+            format!("{:.3}", o.render_s),
+            format!("{:.3}", o.detect_ms),
+            v.to_string(),
+            e,
+            a,
+            m,
+            inf,
+            res,
+            amb,
+            reason,
+            vx.to_string(),
+            ex,
+            o.render_error
+                .as_deref()
+                .unwrap_or("")
+                .replace([',', '\n'], ";"),
+        ];
+        w.write_record(&record)?;
     }
-    std::fs::write(out.join("report.md"), r)?;
-    files.insert(0, "report.md".to_string());
-    Ok(files)
+    w.flush()?;
+    Ok(())
 }
 
 type Described = (
