@@ -14,7 +14,7 @@
 //! scene (the `set`, `point` and `index` columns of `scenes.csv`), writes its frame
 //! to `OUT_DIR/replay_SET_POINT_INDEX.png`, prints the outcome and writes no report.
 //!
-//! Every scene is drawn from its own seed (SplitMix64 of the run seed, the set, the
+//! Every scene is drawn from its own seed (a hash of the run seed, the set, the
 //! point and the scene index), so a run is reproducible and a `--quick` run is the
 //! first scenes of each point of the full run. Scenes are rendered and detected in
 //! parallel with rayon. A render or detect error is counted and reported, never a

@@ -760,7 +760,7 @@ fn section_run(r: &mut String, plan: &Plan, outcomes: &[Outcome], info: &RunInfo
     }
     let _ = writeln!(
         r,
-        "- Run seed: {} (every scene has its own SplitMix64 seed, listed in `scenes.csv`)",
+        "- Run seed: {} (every scene has its own seed, listed in `scenes.csv`)",
         plan.seed
     );
     let _ = writeln!(r, "- Scenes per set:");

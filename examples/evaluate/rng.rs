@@ -1,10 +1,12 @@
-//! SplitMix64 (Steele, Lea & Flood 2014): a tiny deterministic generator, so that
-//! every scene of a run is reproducible from its seed without a `rand` dependency.
+//! Every scene's own seed, hashed from the run seed and the scene's place in the
+//! plan, and the seeded stream (fastrand) its random conditions are drawn from, so
+//! every scene of a run is reproducible from its seed alone.
 
-/// SplitMix64 state.
-pub struct SplitMix64(u64);
+/// A seeded stream of random numbers with the draws the evaluation needs.
+pub struct Stream(fastrand::Rng);
 
-/// SplitMix64's output function: a bijective avalanche of 64 bits.
+/// Stream's output function (Steele, Lea & Flood 2014): a bijective
+/// avalanche of 64 bits, used to hash seeds.
 pub fn mix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -20,21 +22,20 @@ pub fn scene_seed(run_seed: u64, set: u64, point: u64, index: u64) -> u64 {
     )
 }
 
-impl SplitMix64 {
-    /// A generator from `seed`.
+impl Stream {
+    /// A stream from `seed`.
     pub fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(fastrand::Rng::with_seed(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        mix(self.0)
+        self.0.u64(..)
     }
 
-    /// Uniform in [0, 1) with 53 random bits.
+    /// Uniform in [0, 1).
     pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        self.0.f64()
     }
 
     /// Uniform in [lo, hi).
@@ -47,7 +48,7 @@ impl SplitMix64 {
         if hi <= lo {
             return lo;
         }
-        lo + self.next_u64() % (hi - lo + 1)
+        self.0.u64(lo..=hi)
     }
 
     /// A direction uniform on the unit sphere.
@@ -65,8 +66,8 @@ mod tests {
 
     #[test]
     fn deterministic_and_in_range() {
-        let mut a = SplitMix64::new(7);
-        let mut b = SplitMix64::new(7);
+        let mut a = Stream::new(7);
+        let mut b = Stream::new(7);
         for _ in 0..1000 {
             let x = a.range(2.0, 3.0);
             assert_eq!(x, b.range(2.0, 3.0));

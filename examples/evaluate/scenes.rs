@@ -7,7 +7,7 @@ use colormark::synth::{self, Background, Clutter, MotionBlur, SceneSpec, MARKER_
 use colormark::{Detection, Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
 use nalgebra::{Point2, Rotation3, Unit, Vector3};
 
-use super::rng::SplitMix64;
+use super::rng::Stream;
 
 /// Error type of scene preparation; `Send` so that rayon workers can carry it.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
@@ -291,7 +291,7 @@ fn project_all(k: &Intrinsics, pose: &Pose, pattern: &Pattern) -> Result<Vec<[f6
 
 /// The perturbed pose: attitude turned by a random angle in [0, `POSE_ERR_DEG`]
 /// about a random axis, position moved by [0, `POSE_ERR_M`] in a random direction.
-fn perturb(pose: &Pose, rng: &mut SplitMix64) -> Result<(Pose, f64, f64), BoxError> {
+fn perturb(pose: &Pose, rng: &mut Stream) -> Result<(Pose, f64, f64), BoxError> {
     let axis = Unit::new_normalize(Vector3::from(rng.unit_vector()));
     let angle = rng.range(0.0, POSE_ERR_DEG);
     let dir = Vector3::from(rng.unit_vector());
@@ -314,7 +314,7 @@ pub struct Prepared {
 /// Draws the scene of `job` from its seed.
 pub fn prepare(job: &Job, pattern: &Pattern) -> Result<Prepared, BoxError> {
     let c = job.cond;
-    let mut rng = SplitMix64::new(job.seed);
+    let mut rng = Stream::new(job.seed);
     let k = c.camera.intrinsics()?;
     let (w, h) = (f64::from(k.width()), f64::from(k.height()));
     let m = rng.range(c.marker_px.0, c.marker_px.1.max(c.marker_px.0));

@@ -3,7 +3,7 @@
 use image::RgbImage;
 
 use super::coverage::{for_each_coverage, Pt};
-use super::rng::{hash2, SplitMix64};
+use super::rng::{hash2, Stream};
 use crate::error::{Error, Result};
 
 /// Calls `f(y, row)` for every `row_len`-long row of `data`: rows in parallel with
@@ -70,7 +70,7 @@ impl Canvas {
         }
         for_each_row(&mut self.data, row_len, |y, row| {
             // One stream per row keeps the result independent of thread count.
-            let mut rng = SplitMix64::new(hash2(seed, y as i64, 0x6e6f697365));
+            let mut rng = Stream::new(hash2(seed, y as i64, 0x6e6f697365));
             for p in row.iter_mut() {
                 *p *= g;
                 if sigma > 0.0 {

@@ -2,7 +2,7 @@
 
 use super::canvas::Canvas;
 use super::coverage::Pt;
-use super::rng::SplitMix64;
+use super::rng::Stream;
 use super::{equal_area_scale, ngon, to_f32, Clutter, DISC_SIDES};
 
 /// Size of large clutter objects in pixels.
@@ -13,7 +13,7 @@ const LARGE_OBJECT_PX: (f64, f64) = (40.0, 150.0);
 const PLACEMENT_ATTEMPTS: usize = 64;
 
 pub(super) fn paint_clutter(canvas: &mut Canvas, c: &Clutter) {
-    let mut rng = SplitMix64::new(c.seed);
+    let mut rng = Stream::new(c.seed);
     let (w, h) = (canvas.width as f64, canvas.height as f64);
     let base = to_f32(c.rgb);
     let jobs =

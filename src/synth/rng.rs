@@ -1,22 +1,23 @@
-//! Deterministic randomness for layout, noise and terrain.
+//! Deterministic randomness for layout, noise and terrain: seeded streams and
+//! position hashes.
 
-/// SplitMix64 (Steele, Lea & Flood 2014): tiny, fast and good enough for layout
-/// and noise; keeps the library free of a `rand` dependency.
-pub(super) struct SplitMix64(u64);
+/// A seeded stream of random numbers for layout and noise: fastrand's generator
+/// (wyrand) with the few draws the renderer needs. One seed gives one stream on
+/// every platform, so a scene is reproducible from its spec.
+pub(super) struct Stream(fastrand::Rng);
 
-impl SplitMix64 {
+impl Stream {
     pub(super) fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(fastrand::Rng::with_seed(seed))
     }
 
     pub(super) fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        mix(self.0)
+        self.0.u64(..)
     }
 
-    /// Uniform in [0, 1) with 53 random bits.
+    /// Uniform in [0, 1).
     pub(super) fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        self.0.f64()
     }
 
     pub(super) fn range(&mut self, lo: f64, hi: f64) -> f64 {
@@ -30,6 +31,9 @@ impl SplitMix64 {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 }
+
+// Stateless hashes: seeds for per-row streams and values at lattice nodes, so
+// that a value depends on its position alone (not on the order rows are drawn in).
 
 /// SplitMix64's output function: a bijective avalanche of 64 bits.
 pub(super) fn mix(mut z: u64) -> u64 {

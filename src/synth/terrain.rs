@@ -1,7 +1,7 @@
 //! Procedural terrain: warped fields, woods, hedges and roads.
 
 use super::canvas::{for_each_row, Canvas};
-use super::rng::{hash2, unit, SplitMix64};
+use super::rng::{hash2, unit, Stream};
 
 /// Field colours with their relative frequencies: muted greens, browns and
 /// greys, and a rare ochre (hue ≈ 32°, outside a 340°-20° red gamut even
@@ -29,7 +29,7 @@ struct Lattice {
 }
 
 impl Lattice {
-    fn new(width: usize, height: usize, cell: f64, rng: &mut SplitMix64) -> Self {
+    fn new(width: usize, height: usize, cell: f64, rng: &mut Stream) -> Self {
         // One spare node each side so that warped coordinates stay on it.
         let nx = (width as f64 / cell).ceil() as usize + 3;
         let ny = (height as f64 / cell).ceil() as usize + 3;
@@ -79,8 +79,8 @@ struct Terrain {
 
 impl Terrain {
     fn new(width: usize, height: usize, seed: u64) -> Self {
-        let mut rng = SplitMix64::new(seed ^ 0x7465_7272_6169_6e00);
-        let lattice = |cell: f64, rng: &mut SplitMix64| Lattice::new(width, height, cell, rng);
+        let mut rng = Stream::new(seed ^ 0x7465_7272_6169_6e00);
+        let lattice = |cell: f64, rng: &mut Stream| Lattice::new(width, height, cell, rng);
         let warp = (lattice(260.0, &mut rng), lattice(260.0, &mut rng));
         let wood = lattice(230.0, &mut rng);
         let tone = lattice(150.0, &mut rng);
