@@ -9,17 +9,22 @@
 //! is 1. `elapsed_ms` times `Detector::detect` alone, not decoding.
 
 use std::collections::HashMap;
-use std::fmt::Write as _;
+use std::io;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use ab_glyph::FontRef;
 use colormark::{Detection, Detector, FileConfig, Frame};
 use image::{Rgb, RgbImage};
 use imageproc::drawing::{
     draw_cross_mut, draw_hollow_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut,
+    draw_text_mut, text_size,
 };
 use imageproc::rect::Rect;
+use serde::Serialize;
+
+const USAGE: &str = "usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...";
 
 struct Args {
     config: Option<PathBuf>,
@@ -28,73 +33,116 @@ struct Args {
 }
 
 fn parse_args() -> Result<Args, String> {
+    use lexopt::prelude::*;
     let mut a = Args {
         config: None,
         overlay: None,
         images: Vec::new(),
     };
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        match arg.as_str() {
-            "--config" => a.config = Some(it.next().ok_or("--config needs a file")?.into()),
-            "--overlay" => a.overlay = Some(it.next().ok_or("--overlay needs a directory")?.into()),
-            "-h" | "--help" => {
-                return Err("usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...".into())
-            }
-            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
-            _ => a.images.push(arg),
+    let mut parser = lexopt::Parser::from_env();
+    while let Some(arg) = parser.next().map_err(|e| e.to_string())? {
+        match arg {
+            Long("config") => a.config = Some(parser.value().map_err(|e| e.to_string())?.into()),
+            Long("overlay") => a.overlay = Some(parser.value().map_err(|e| e.to_string())?.into()),
+            Short('h') | Long("help") => return Err(USAGE.into()),
+            Value(v) => a.images.push(v.string().map_err(|e| e.to_string())?),
+            _ => return Err(arg.unexpected().to_string()),
         }
     }
     if a.images.is_empty() {
-        return Err("usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...".into());
+        return Err(USAGE.into());
     }
     Ok(a)
 }
 
-/// JSON string literal.
-fn js(s: &str) -> String {
-    let mut o = String::with_capacity(s.len() + 2);
-    o.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push_str("\\n"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(o, "\\u{:04x}", c as u32);
-            }
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
+/// One output line for a found pattern; fields in the order of the contract.
+#[derive(Serialize)]
+struct FoundLine<'a> {
+    image: &'a str,
+    found: bool,
+    rcm_px: [f64; 2],
+    azimuth_deg: f64,
+    elevation_deg: f64,
+    markers_matched: usize,
+    match_error_px: f64,
+    elapsed_ms: f64,
+    rcm_inferred: bool,
+    residual_px: f64,
+    ambiguity: f64,
+    blur_merged: bool,
 }
 
-/// JSON number (null when not finite, which a detection never produces).
-fn jn(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x}")
-    } else {
-        "null".into()
+/// One output line for an image without the pattern.
+#[derive(Serialize)]
+struct NotFoundLine<'a> {
+    image: &'a str,
+    found: bool,
+    reason: &'a str,
+}
+
+/// serde_json's compact output with the contract's spacing (`"key": value, ...`)
+/// and numbers as Rust prints them (`0`, not `0.0`; no exponents), so the lines
+/// stay the same text they have always been.
+struct LineFormatter;
+
+impl serde_json::ser::Formatter for LineFormatter {
+    fn begin_object_key<W: ?Sized + io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> io::Result<()> {
+        if first {
+            Ok(())
+        } else {
+            w.write_all(b", ")
+        }
+    }
+    fn begin_object_value<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
+        w.write_all(b": ")
+    }
+    fn begin_array_value<W: ?Sized + io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> io::Result<()> {
+        if first {
+            Ok(())
+        } else {
+            w.write_all(b", ")
+        }
+    }
+    fn write_f64<W: ?Sized + io::Write>(&mut self, w: &mut W, value: f64) -> io::Result<()> {
+        // Only finite values get here: serde_json writes `null` for the others.
+        write!(w, "{value}")
+    }
+}
+
+/// `value` as one JSON line.
+fn json_line(value: &impl Serialize) -> String {
+    let mut out = Vec::new();
+    let mut ser = serde_json::Serializer::with_formatter(&mut out, LineFormatter);
+    match value.serialize(&mut ser) {
+        Ok(()) => String::from_utf8_lossy(&out).into_owned(),
+        // Serialising these structs into memory cannot fail; say so if it ever does.
+        Err(e) => format!("{{\"error\": \"{e}\"}}"),
     }
 }
 
 fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
-    format!(
-        "{{\"image\": {}, \"found\": true, \"rcm_px\": [{}, {}], \"azimuth_deg\": {}, \"elevation_deg\": {}, \"markers_matched\": {}, \"match_error_px\": {}, \"elapsed_ms\": {}, \"rcm_inferred\": {}, \"residual_px\": {}, \"ambiguity\": {}, \"blur_merged\": {}}}",
-        js(image),
-        jn(d.rcm_px[0]),
-        jn(d.rcm_px[1]),
-        jn(d.azimuth_deg),
-        jn(d.elevation_deg),
-        d.markers_matched,
-        jn(d.match_error_px),
-        jn(elapsed_ms),
-        d.rcm_inferred,
-        jn(d.residual_px),
-        jn(d.ambiguity),
-        d.blur_merged
-    )
+    json_line(&FoundLine {
+        image,
+        found: true,
+        rcm_px: d.rcm_px,
+        azimuth_deg: d.azimuth_deg,
+        elevation_deg: d.elevation_deg,
+        markers_matched: d.markers_matched,
+        match_error_px: d.match_error_px,
+        elapsed_ms,
+        rcm_inferred: d.rcm_inferred,
+        residual_px: d.residual_px,
+        ambiguity: d.ambiguity,
+        blur_merged: d.blur_merged,
+    })
 }
 
 fn main() -> ExitCode {
@@ -160,11 +208,12 @@ fn main() -> ExitCode {
             Ok(Ok(d)) => println!("{}", found_json(image, d, elapsed_ms)),
             Ok(Err(reason)) => {
                 let reason = reason.to_string();
-                println!(
-                    "{{\"image\": {}, \"found\": false, \"reason\": {}}}",
-                    js(image),
-                    js(&reason)
-                );
+                let line = NotFoundLine {
+                    image,
+                    found: false,
+                    reason: &reason,
+                };
+                println!("{}", json_line(&line));
             }
             Err(e) => {
                 eprintln!("error: {image}: {e} (config {})", cfg_path.display());
@@ -237,72 +286,33 @@ fn overlay(img: &RgbImage, det: &Detector, cfg: &FileConfig, d: Option<&Detectio
                 draw_hollow_circle_mut(&mut out, (x, y), r, MAGENTA);
             }
             draw_cross_mut(&mut out, MAGENTA, x, y);
-            format!("AZ {:+.5} EL {:+.5} DEG", d.azimuth_deg, d.elevation_deg)
+            format!("az {:+.5}°  el {:+.5}°", d.azimuth_deg, d.elevation_deg)
         }
-        None => "NOT FOUND".to_string(),
+        None => "not found".to_string(),
     };
-    draw_text(&mut out, 8, 8, 3, &text, WHITE);
+    draw_text(&mut out, 8, 8, &text, WHITE);
     out
 }
 
-/// 5×7 glyphs for the few characters the legend uses; rows top to bottom, bit 4 left.
-fn glyph(c: char) -> [u8; 7] {
-    match c {
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
-        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
-        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00],
-        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
-        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'D' => [0x1E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x1E],
-        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
-        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
-        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
-        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
-        'N' => [0x11, 0x19, 0x15, 0x13, 0x11, 0x11, 0x11],
-        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
-        _ => [0; 7],
-    }
-}
+/// The bundled font (examples/assets, with its licence) for the overlay's text.
+static FONT_BYTES: &[u8] = include_bytes!("assets/DejaVuSans.ttf");
+/// Text height on the overlay, pixels.
+const TEXT_PX: f32 = 24.0;
 
-/// Writes `text` at (x, y) with each font pixel `scale` pixels wide, on a dark box
-/// so it reads over any background.
-fn draw_text(img: &mut RgbImage, x: u32, y: u32, scale: u32, text: &str, colour: Rgb<u8>) {
+/// Writes `text` with its top left at (x, y) on a darkened box, so it reads over
+/// any background. Writes nothing if the bundled font does not parse.
+fn draw_text(img: &mut RgbImage, x: i32, y: i32, text: &str, colour: Rgb<u8>) {
+    let Ok(font) = FontRef::try_from_slice(FONT_BYTES) else {
+        return;
+    };
+    let (tw, th) = text_size(TEXT_PX, &font, text);
     let (w, h) = img.dimensions();
-    let n = text.chars().count() as u32;
-    for yy in y.saturating_sub(scale)..(y + 8 * scale).min(h) {
-        for xx in x.saturating_sub(scale)..(x + n * 6 * scale).min(w) {
+    let pad = 4;
+    for yy in (y - pad).max(0) as u32..((y + th as i32 + pad).max(0) as u32).min(h) {
+        for xx in (x - pad).max(0) as u32..((x + tw as i32 + pad).max(0) as u32).min(w) {
             let p = img.get_pixel_mut(xx, yy);
-            p.0 = [p.0[0] / 4, p.0[1] / 4, p.0[2] / 4];
+            p.0 = p.0.map(|c| c / 4);
         }
     }
-    for (i, c) in text.chars().enumerate() {
-        let g = glyph(c);
-        for (row, bits) in g.iter().enumerate() {
-            for col in 0..5u32 {
-                if bits & (0x10 >> col) != 0 {
-                    for dy in 0..scale {
-                        for dx in 0..scale {
-                            let px = x + (i as u32 * 6 + col) * scale + dx;
-                            let py = y + row as u32 * scale + dy;
-                            if px < w && py < h {
-                                img.put_pixel(px, py, colour);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
+    draw_text_mut(img, colour, x, y, TEXT_PX, &font, text);
 }

@@ -260,7 +260,7 @@ impl<'a> Frame<'a> {
         Self::new(data, width, height, stride, PixelFormat::Rgb8)
     }
 
-    /// A view of an [`image::RgbImage`].
+    /// A view of an [`image::RgbImage`] (feature `image`).
     ///
     /// # Errors
     /// A zero or oversized side.
