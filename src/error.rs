@@ -86,6 +86,16 @@ pub enum Error {
         /// The bad value.
         value: f64,
     },
+    /// A navigation input outside its physical range (see [`crate::nav`]).
+    #[error("navigation input `{field}` = {value} is out of range: expected {range}")]
+    NavOutOfRange {
+        /// The input's name, as the `[nav]` config key.
+        field: &'static str,
+        /// The bad value (for a vector, its norm or the offending component).
+        value: f64,
+        /// The accepted range, in words.
+        range: &'static str,
+    },
     /// A pattern with fewer markers than matching needs.
     #[error("a pattern needs at least {min} markers, got {count}")]
     TooFewMarkers {
