@@ -1,0 +1,150 @@
+//! What an antenna mount and a flight log need beyond the paper's angles: the
+//! ray to the RCM in camera and world frames, pan and tilt for an
+//! azimuth-over-elevation mount, and the range.
+//!
+//! The paper's Eq. 7-8 take the two image axes separately:
+//! `azimuth = atan((x − cx)/fx)`, `elevation = atan((cy − y)/fy)`. A mount that
+//! turns in azimuth and then tilts in elevation needs the angles of the ray
+//! itself: `pan = atan2(x, z)`, `tilt = atan2(−y, hypot(x, z))` for the ray
+//! (x, y, z) in camera coordinates. The pans agree; the tilts differ off-axis,
+//! because after the pan the ray is nearer the axis than its image row says: at
+//! 30° off-axis on both image axes Eq. 8 gives 30° and the mount's tilt is
+//! 26.57° (3.4° apart). At the corner of the paper's 5° lens (2.5° on both
+//! axes) they differ by 0.002°.
+
+use nalgebra::Vector3;
+
+use crate::camera::{Intrinsics, Pose};
+
+/// Where the RCM is, as a mount and a log use it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pointing {
+    /// Unit vector from the camera centre toward the RCM, camera frame
+    /// (x right, y down, z forward).
+    pub ray_camera: [f64; 3],
+    /// The same ray in the world frame (station NED for poses from navigation).
+    pub ray_world: [f64; 3],
+    /// Pan and tilt of an azimuth-over-elevation mount aligned with the camera,
+    /// degrees: pan positive right, tilt positive up.
+    pub pan_tilt_deg: [f64; 2],
+    /// The pose's distance from the camera centre to the RCM, metres.
+    pub range_m: f64,
+}
+
+impl Pointing {
+    /// The pointing of an (undistorted) RCM `pixel` seen from `pose`, whose RCM
+    /// lies at `rcm_world` (the pattern's marker 0).
+    ///
+    /// Returns `None` when the numbers cannot give a direction (a non-finite
+    /// pixel); a detection's pixel is always finite.
+    pub fn new(
+        intrinsics: &Intrinsics,
+        pose: &Pose,
+        pixel: [f64; 2],
+        rcm_world: &Vector3<f64>,
+    ) -> Option<Self> {
+        let ray = ray_camera(intrinsics, pixel)?;
+        let world = pose.rotation().transpose() * ray;
+        Some(Self {
+            ray_camera: ray.into(),
+            ray_world: world.into(),
+            pan_tilt_deg: pan_tilt_deg(&ray),
+            range_m: (rcm_world - pose.position()).norm(),
+        })
+    }
+}
+
+/// The unit ray through `pixel` in camera coordinates, `K⁻¹·(u, v, 1)`
+/// normalised; `None` for a non-finite pixel.
+pub fn ray_camera(intrinsics: &Intrinsics, pixel: [f64; 2]) -> Option<Vector3<f64>> {
+    let v = Vector3::new(
+        (pixel[0] - intrinsics.cx()) / intrinsics.fx(),
+        (pixel[1] - intrinsics.cy()) / intrinsics.fy(),
+        1.0,
+    );
+    let n = v.norm();
+    (n.is_finite() && n > 0.0).then(|| v / n)
+}
+
+/// Pan and tilt in degrees of a camera-frame ray for an azimuth-over-elevation
+/// mount aligned with the camera: `pan = atan2(x, z)` (positive right),
+/// `tilt = atan2(−y, hypot(x, z))` (positive up).
+pub fn pan_tilt_deg(ray: &Vector3<f64>) -> [f64; 2] {
+    [
+        ray.x.atan2(ray.z).to_degrees(),
+        (-ray.y).atan2(ray.x.hypot(ray.z)).to_degrees(),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::direction;
+
+    /// Angles from a handful of trigonometric calls agree to rounding.
+    const EXACT_DEG: f64 = 1e-9;
+
+    fn camera() -> Intrinsics {
+        // A 90°-wide 1000-px camera: fx = 500 px puts the edge at 45°.
+        match Intrinsics::new(1001, 1001, 500.0, 500.0, 500.0, 500.0) {
+            Ok(k) => k,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn on_axis_everything_is_zero() {
+        let k = camera();
+        let r = ray_camera(&k, [500.0, 500.0]).unwrap_or_else(|| panic!("ray"));
+        assert_eq!(r, Vector3::new(0.0, 0.0, 1.0));
+        assert_eq!(pan_tilt_deg(&r), [0.0, 0.0]);
+    }
+
+    #[test]
+    fn thirty_degrees_off_both_axes() {
+        // x = z·tan 30°, y = −z·tan 30° (up): Eq. 7-8 give (30°, 30°); the
+        // mount pans 30° and tilts atan(tan 30° · cos 30°) = atan(0.5) = 26.565°.
+        let k = camera();
+        let t = 30f64.to_radians().tan();
+        let px = [500.0 + 500.0 * t, 500.0 - 500.0 * t];
+        let (az, el) = direction::angles_deg(&k, px);
+        assert!((az - 30.0).abs() < EXACT_DEG && (el - 30.0).abs() < EXACT_DEG);
+        let r = ray_camera(&k, px).unwrap_or_else(|| panic!("ray"));
+        let [pan, tilt] = pan_tilt_deg(&r);
+        assert!((pan - 30.0).abs() < EXACT_DEG, "pan {pan}");
+        assert!(
+            (tilt - 0.5f64.atan().to_degrees()).abs() < EXACT_DEG,
+            "tilt {tilt}"
+        );
+        assert!((r.norm() - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn pure_tilt_matches_elevation() {
+        // On the vertical through the centre the two definitions coincide.
+        let k = camera();
+        let px = [500.0, 500.0 - 500.0 * 20f64.to_radians().tan()];
+        let r = ray_camera(&k, px).unwrap_or_else(|| panic!("ray"));
+        let [pan, tilt] = pan_tilt_deg(&r);
+        let (_, el) = direction::angles_deg(&k, px);
+        assert!(pan.abs() < EXACT_DEG && (tilt - el).abs() < EXACT_DEG);
+    }
+
+    #[test]
+    fn world_ray_points_at_the_rcm() {
+        // A camera 100 m south of the RCM looking north at it: the ray through
+        // the RCM's projection is the world direction from camera to RCM.
+        let k = camera();
+        let rcm = Vector3::new(3.0, -4.0, 2.0);
+        let pose = Pose::look_at([-100.0, 0.0, 0.0], [0.0; 3], [0.0, 0.0, -1.0], 0.0)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let px = k
+            .project(&pose.to_camera(&rcm))
+            .unwrap_or_else(|| panic!("in view"));
+        let p = Pointing::new(&k, &pose, [px.x, px.y], &rcm).unwrap_or_else(|| panic!("p"));
+        let want = (rcm - pose.position()).normalize();
+        assert!((Vector3::from(p.ray_world) - want).amax() < 1e-12);
+        assert!((p.range_m - (rcm - pose.position()).norm()).abs() < 1e-12);
+        assert!(ray_camera(&k, [f64::NAN, 0.0]).is_none());
+    }
+}
