@@ -27,6 +27,9 @@
 //! Geodesy (geodetic ↔ ECEF ↔ local NED on WGS84) comes from the `map_3d`
 //! crate.
 
+// Floating-point matrix and vector arithmetic (nalgebra): nothing here
+// overflows or wraps, non-finite results are checked where they matter.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 use map_3d::Ellipsoid;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 

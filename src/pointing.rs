@@ -12,6 +12,9 @@
 //! 26.57° (3.4° apart). At the corner of the paper's 5° lens (2.5° on both
 //! axes) they differ by 0.002°.
 
+// Floating-point matrix and vector arithmetic (nalgebra): nothing here
+// overflows or wraps, non-finite results are checked where they matter.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 use nalgebra::Vector3;
 
 use crate::camera::{Intrinsics, Pose};
