@@ -96,6 +96,14 @@ pub enum Error {
         /// The accepted range, in words.
         range: &'static str,
     },
+    /// Lens distortion coefficients that no model takes (see [`crate::distortion`]).
+    #[error("camera `{field}`: {reason}")]
+    InvalidDistortion {
+        /// The config key.
+        field: &'static str,
+        /// What is wrong, in words.
+        reason: &'static str,
+    },
     /// A pattern with fewer markers than matching needs.
     #[error("a pattern needs at least {min} markers, got {count}")]
     TooFewMarkers {

@@ -21,6 +21,7 @@ pub mod classify;
 pub mod config;
 pub mod detector;
 pub mod direction;
+pub mod distortion;
 pub mod error;
 pub mod frame;
 pub mod gamut;
@@ -38,6 +39,7 @@ pub use camera::{Intrinsics, Pose};
 #[cfg(feature = "config")]
 pub use config::FileConfig;
 pub use detector::{Detection, Detector, DetectorConfig, NotFound};
+pub use distortion::Distortion;
 pub use error::{Error, Result};
 pub use frame::{Frame, PixelFormat};
 pub use gamut::{Gamut, Preset};
