@@ -268,7 +268,9 @@ fn fisheye_theta(k: &[f64; 4], td: f64) -> Option<f64> {
         let t2 = theta * theta;
         let f = fisheye_theta_d(k, theta) - td;
         if f.abs() <= UNDISTORT_TOLERANCE {
-            return (theta >= 0.0 && theta < std::f64::consts::PI).then_some(theta);
+            return (0.0..std::f64::consts::PI)
+                .contains(&theta)
+                .then_some(theta);
         }
         let df = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
         if !(df.is_finite() && df > 1e-9) {
