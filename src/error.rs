@@ -104,6 +104,16 @@ pub enum Error {
         /// What is wrong, in words.
         reason: &'static str,
     },
+    /// A calibration file that cannot be used (see [`crate::calibration`]).
+    #[error("calibration file {file}: `{key}` {reason}")]
+    Calibration {
+        /// The file, as given.
+        file: String,
+        /// The key at fault (empty when the file is not YAML at all).
+        key: String,
+        /// What is wrong, in words.
+        reason: String,
+    },
     /// A pattern with fewer markers than matching needs.
     #[error("a pattern needs at least {min} markers, got {count}")]
     TooFewMarkers {

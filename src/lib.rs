@@ -15,6 +15,8 @@
 )]
 
 pub mod blobs;
+#[cfg(feature = "config")]
+pub mod calibration;
 pub mod camera;
 pub mod classify;
 #[cfg(feature = "config")]
