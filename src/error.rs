@@ -98,6 +98,34 @@ pub enum Error {
         /// The bad value.
         value: f64,
     },
+    /// A navigation input outside its physical range (see [`crate::Nav`]).
+    #[error("navigation input `{field}` = {value} is out of range: expected {range}")]
+    NavOutOfRange {
+        /// The input's name, as the `[nav]` config key.
+        field: &'static str,
+        /// The bad value (for a vector, its norm or the offending component).
+        value: f64,
+        /// The accepted range, in words.
+        range: &'static str,
+    },
+    /// Lens distortion coefficients that no model takes (see [`crate::Distortion`]).
+    #[error("camera `{field}`: {reason}")]
+    InvalidDistortion {
+        /// The config key.
+        field: &'static str,
+        /// What is wrong, in words.
+        reason: &'static str,
+    },
+    /// A calibration file that cannot be used (see [`crate::Calibration`]).
+    #[error("calibration file {file}: `{key}` {reason}")]
+    Calibration {
+        /// The file, as given.
+        file: String,
+        /// The key at fault (empty when the file is not YAML at all).
+        key: String,
+        /// What is wrong, in words.
+        reason: String,
+    },
     /// A pattern with fewer markers than matching needs.
     #[error("a pattern needs at least {min} markers, got {count}")]
     TooFewMarkers {

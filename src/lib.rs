@@ -16,6 +16,8 @@
 )]
 
 mod blobs;
+#[cfg(feature = "config")]
+mod calibration;
 mod camera;
 mod classify;
 #[cfg(feature = "config")]
@@ -23,6 +25,7 @@ mod config;
 mod detection;
 mod detector;
 mod direction;
+mod distortion;
 mod error;
 mod fit;
 mod frame;
@@ -30,7 +33,10 @@ mod gamut;
 #[cfg(feature = "image")]
 pub mod image_io;
 mod matching;
+#[cfg(feature = "nav")]
+mod nav;
 mod pattern;
+mod pointing;
 mod predict;
 mod recover;
 mod refine;
@@ -45,6 +51,8 @@ mod track;
 pub use nalgebra;
 
 pub use blobs::Blob;
+#[cfg(feature = "config")]
+pub use calibration::{parse as parse_calibration, Calibration};
 pub use camera::{
     centre, project, Intrinsics, Pose, MAX_ANGLE_DEG, MAX_FOCAL_LENGTH_MM, MAX_FOCAL_PX,
     MAX_PIXEL_SIZE_MM, MAX_POSITION_M, MAX_SIDE, MIN_DEPTH_M, MIN_FOCAL_LENGTH_MM, MIN_FOCAL_PX,
@@ -55,14 +63,18 @@ pub use config::FileConfig;
 pub use detection::{Detection, NotFound, Outcome};
 pub use detector::{Detector, DetectorConfig};
 pub use direction::{angle_from_sensor_deg, angles_deg, angles_from_sensor_deg, pixels_to_deg};
+pub use distortion::{Distortion, MAX_COEFFICIENT, UNDISTORT_TOLERANCE};
 pub use error::{Error, Result};
 pub use frame::{Frame, PixelFormat};
 pub use gamut::{equalisation_lut, rgb_to_hsv, Gamut, Preset, MAX_GAMUTS};
 pub use matching::{MatchParams, MAX_BLOBS_LIMIT};
+#[cfg(feature = "nav")]
+pub use nav::{Attitude, Geodetic, Nav, UavPosition, QUATERNION_NORM_TOLERANCE};
 pub use pattern::{
     Pattern, DUPLICATE_DISTANCE_M, MAX_MARKERS, MAX_MARKER_SIZE_M, MAX_PITCH_M, MIN_MARKERS,
     MIN_MARKER_SIZE_M, MIN_PITCH_M,
 };
+pub use pointing::{pan_tilt_deg, ray_camera, Pointing};
 
 /// The stages one at a time, for benches and fuzzing: not a stable API.
 #[cfg(feature = "internals")]
