@@ -17,6 +17,13 @@
 //! # or euler_deg = [psi, theta, phi], each -360 ..= 360
 //! position = [0.0, 0.0, -2000.0]  # camera centre, metres, each -1e7 ..= 1e7
 //!
+//! # or, instead of [pose], the pose from navigation (feature `nav`, see `Nav`):
+//! # [nav]
+//! # station = [35.6812, 139.7671, 40.0]   # WGS84 lat_deg, lon_deg, height_m of the pattern's origin
+//! # uav = [35.6950, 139.7600, 640.0]      # the camera centre, same form; or uav_ned = [n, e, d] metres
+//! # attitude_deg = [roll, pitch, yaw]     # body in the UAV's NED; or attitude_quat = [w, x, y, z]
+//! # mount_deg = [0.0, -90.0, 0.0]         # camera on the body, default [0, 0, 0]
+//!
 //! [pattern]
 //! marker_size = 2.0   # metres, 1e-3 ..= 1e3
 //! markers = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [-4.0, 0.0, 0.0]]  # the first is the RCM; -1e7 ..= 1e7 m
@@ -51,6 +58,8 @@ use crate::error::{Error, Result};
 use crate::gamut::MAX_GAMUTS;
 use crate::gamut::{Gamut, Preset};
 use crate::matching::MatchParams;
+#[cfg(feature = "nav")]
+use crate::nav::{Attitude, Geodetic, Nav, UavPosition};
 use crate::pattern::Pattern;
 
 /// A parsed configuration file: the detector's configuration and the pose to use.
@@ -58,15 +67,20 @@ use crate::pattern::Pattern;
 pub struct FileConfig {
     /// The detector configuration.
     pub detector: DetectorConfig,
-    /// The camera pose of `[pose]`.
+    /// The camera pose of `[pose]`, or the one `[nav]` gives.
     pub pose: Pose,
+    /// The navigation solution of `[nav]` (`None` with `[pose]`): its station
+    /// and mount are the defaults of [`FileConfig::pose_from_record`].
+    #[cfg(feature = "nav")]
+    pub nav: Option<Nav>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawFile {
     camera: RawCamera,
-    pose: RawPose,
+    pose: Option<RawPose>,
+    nav: Option<RawNav>,
     pattern: RawPattern,
     color: Option<RawColor>,
     matching: Option<RawMatching>,
@@ -99,6 +113,36 @@ struct RawPose {
     /// (ψ, θ, φ) degrees, see [`Pose::from_euler_deg`].
     euler_deg: Option<[f64; 3]>,
     position: [f64; 3],
+}
+
+/// `[nav]`: the keys of [`Nav`]. Always read, so that a build without the
+/// `nav` feature says why it refuses the section rather than "unknown field".
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[cfg_attr(not(feature = "nav"), allow(dead_code))]
+struct RawNav {
+    station: [f64; 3],
+    uav: Option<[f64; 3]>,
+    uav_ned: Option<[f64; 3]>,
+    attitude_deg: Option<[f64; 3]>,
+    attitude_quat: Option<[f64; 4]>,
+    mount_deg: Option<[f64; 3]>,
+}
+
+/// One pose record (a line of a stream's poses file): the keys of `[pose]` or
+/// those of `[nav]`, where `station` and `mount_deg` may be left to the config.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRecord {
+    rotation: Option<[[f64; 3]; 3]>,
+    euler_deg: Option<[f64; 3]>,
+    position: Option<[f64; 3]>,
+    station: Option<[f64; 3]>,
+    uav: Option<[f64; 3]>,
+    uav_ned: Option<[f64; 3]>,
+    attitude_deg: Option<[f64; 3]>,
+    attitude_quat: Option<[f64; 4]>,
+    mount_deg: Option<[f64; 3]>,
 }
 
 #[derive(Deserialize)]
@@ -256,6 +300,71 @@ fn matching(m: Option<&RawMatching>, markers: usize) -> MatchParams {
     }
 }
 
+/// `[pose]`: a rotation (matrix rows or Euler angles) and a position.
+fn pose(p: &RawPose) -> Result<Pose> {
+    match (p.rotation, p.euler_deg) {
+        (Some(r), None) => Pose::from_rows(r, p.position),
+        // The angles' own names (psi, theta, phi) say which entry of the key.
+        (None, Some(e)) => {
+            Pose::from_euler_deg(e[0], e[1], e[2], p.position).map_err(|e| match e {
+                Error::OutOfRange { field, .. } | Error::NonFinite { field, .. }
+                    if field != "position" =>
+                {
+                    Error::Config {
+                        message: format!("[pose]: `euler_deg`: {e}"),
+                    }
+                }
+                e => e,
+            })
+        }
+        (Some(_), Some(_)) => {
+            return Err(conflict(
+                "[pose]: give either `rotation` or `euler_deg`, not both",
+            ))
+        }
+        (None, None) => return Err(conflict("[pose]: missing `rotation` (or `euler_deg`)")),
+    }
+    .map_err(|e| in_section("pose", e))
+}
+
+/// `[nav]`: the navigation solution and the pose it gives (Section "frames" of
+/// [`Nav`]); exactly one of `uav`/`uav_ned` and of `attitude_deg`/`attitude_quat`.
+#[cfg(feature = "nav")]
+fn nav_pose(n: &RawNav) -> Result<(Pose, Nav)> {
+    let [lat, lon, h] = n.station;
+    let uav = match (n.uav, n.uav_ned) {
+        (Some([lat, lon, h]), None) => UavPosition::Geodetic(Geodetic::new(lat, lon, h)),
+        (None, Some(ned)) => UavPosition::Ned(ned),
+        (Some(_), Some(_)) => {
+            return Err(conflict("[nav]: give either `uav` or `uav_ned`, not both"))
+        }
+        (None, None) => return Err(conflict("[nav]: missing `uav` (or `uav_ned`)")),
+    };
+    let attitude = match (n.attitude_deg, n.attitude_quat) {
+        (Some(a), None) => Attitude::EulerDeg(a),
+        (None, Some(q)) => Attitude::Quaternion(q),
+        (Some(_), Some(_)) => {
+            return Err(conflict(
+                "[nav]: give either `attitude_deg` or `attitude_quat`, not both",
+            ))
+        }
+        (None, None) => {
+            return Err(conflict(
+                "[nav]: missing `attitude_deg` (or `attitude_quat`)",
+            ))
+        }
+    };
+    let nav = Nav::new(Geodetic::new(lat, lon, h), uav, attitude)
+        .with_mount_deg(n.mount_deg.unwrap_or([0.0; 3]));
+    let pose = nav.pose().map_err(|e| in_section("nav", e))?;
+    Ok((pose, nav))
+}
+
+#[cfg(not(feature = "nav"))]
+fn nav_pose(_: &RawNav) -> Result<(Pose, ())> {
+    Err(conflict("[nav] needs the crate's `nav` feature"))
+}
+
 impl FileConfig {
     /// Parses a configuration from TOML text.
     ///
@@ -268,29 +377,25 @@ impl FileConfig {
             message: e.message().to_string() + &span_note(text, e.span()),
         })?;
         let intrinsics = camera(&raw.camera)?;
-        let pose = match (raw.pose.rotation, raw.pose.euler_deg) {
-            (Some(r), None) => Pose::from_rows(r, raw.pose.position),
-            // The angles' own names (psi, theta, phi) say which entry of the key.
-            (None, Some(e)) => {
-                Pose::from_euler_deg(e[0], e[1], e[2], raw.pose.position).map_err(|e| match e {
-                    Error::OutOfRange { field, .. } | Error::NonFinite { field, .. }
-                        if field != "position" =>
-                    {
-                        Error::Config {
-                            message: format!("[pose]: `euler_deg`: {e}"),
-                        }
-                    }
-                    e => e,
-                })
+        let (pose, nav) = match (&raw.pose, &raw.nav) {
+            (Some(p), None) => (pose(p)?, None),
+            (None, Some(n)) => {
+                let (pose, nav) = nav_pose(n)?;
+                (pose, Some(nav))
             }
             (Some(_), Some(_)) => {
                 return Err(conflict(
-                    "[pose]: give either `rotation` or `euler_deg`, not both",
+                    "give either a [pose] or a [nav] section, not both",
                 ))
             }
-            (None, None) => return Err(conflict("[pose]: missing `rotation` (or `euler_deg`)")),
-        }
-        .map_err(|e| in_section("pose", e))?;
+            (None, None) => {
+                return Err(conflict(
+                    "missing the camera pose: a [pose] section (or [nav])",
+                ))
+            }
+        };
+        #[cfg(not(feature = "nav"))]
+        let _: Option<()> = nav;
         let pattern = Pattern::new(&raw.pattern.markers, raw.pattern.marker_size)
             .map_err(|e| in_section("pattern", e))?;
         let gamut = parse_gamut(raw.color.as_ref())?;
@@ -362,7 +467,83 @@ impl FileConfig {
                 threads,
             },
             pose,
+            #[cfg(feature = "nav")]
+            nav,
         })
+    }
+
+    /// The pose of one record holding the keys of `[pose]` (`rotation` or
+    /// `euler_deg`, and `position`) or those of `[nav]` (`uav` or `uav_ned`,
+    /// `attitude_deg` or `attitude_quat`, and optionally `station` and
+    /// `mount_deg`, which default to this config's `[nav]`; without a `[nav]`
+    /// section `station` is needed and the mount is `[0, 0, 0]`). This is what a
+    /// stream's poses file gives for each frame, e.g. a JSON object read with
+    /// `serde_json` (its other keys removed first: unknown keys are errors).
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the key for unknown, missing, conflicting or
+    /// mistyped keys; the crate's validation errors, prefixed by the section,
+    /// for invalid values.
+    pub fn pose_from_record<'de, D: serde::Deserializer<'de>>(&self, record: D) -> Result<Pose> {
+        let r = RawRecord::deserialize(record).map_err(|e| Error::Config {
+            message: e.to_string(),
+        })?;
+        let pose_keys = r.rotation.is_some() || r.euler_deg.is_some() || r.position.is_some();
+        let nav_keys = r.station.is_some()
+            || r.uav.is_some()
+            || r.uav_ned.is_some()
+            || r.attitude_deg.is_some()
+            || r.attitude_quat.is_some()
+            || r.mount_deg.is_some();
+        match (pose_keys, nav_keys) {
+            (true, true) => Err(conflict(
+                "give either the [pose] keys (rotation or euler_deg, position) or the [nav] keys, not both",
+            )),
+            (false, false) => Err(conflict(
+                "missing the pose: `rotation` (or `euler_deg`) and `position`, or the [nav] keys",
+            )),
+            (true, false) => {
+                let Some(position) = r.position else {
+                    return Err(conflict("[pose]: missing `position`"));
+                };
+                pose(&RawPose {
+                    rotation: r.rotation,
+                    euler_deg: r.euler_deg,
+                    position,
+                })
+            }
+            (false, true) => self.record_nav_pose(&r),
+        }
+    }
+
+    #[cfg(feature = "nav")]
+    fn record_nav_pose(&self, r: &RawRecord) -> Result<Pose> {
+        let station =
+            match (r.station, self.nav) {
+                (Some(s), _) => s,
+                (None, Some(n)) => [n.station.lat_deg, n.station.lon_deg, n.station.height_m],
+                (None, None) => return Err(conflict(
+                    "[nav]: missing `station` (the config has no [nav] section to take it from)",
+                )),
+            };
+        let mount_deg = r
+            .mount_deg
+            .or(self.nav.map(|n| n.mount_deg))
+            .unwrap_or([0.0; 3]);
+        nav_pose(&RawNav {
+            station,
+            uav: r.uav,
+            uav_ned: r.uav_ned,
+            attitude_deg: r.attitude_deg,
+            attitude_quat: r.attitude_quat,
+            mount_deg: Some(mount_deg),
+        })
+        .map(|(pose, _)| pose)
+    }
+
+    #[cfg(not(feature = "nav"))]
+    fn record_nav_pose(&self, _: &RawRecord) -> Result<Pose> {
+        Err(conflict("[nav] keys need the crate's `nav` feature"))
     }
 
     /// Reads and parses a configuration file.
@@ -541,5 +722,147 @@ preset = "red"
             m.starts_with("[pose]: `euler_deg`") && m.contains("`theta`"),
             "{m}"
         );
+    }
+
+    /// GOOD with its `[pose]` replaced by `nav` (a `[nav]` section's body).
+    #[cfg(feature = "nav")]
+    fn with_nav(nav: &str) -> String {
+        GOOD.replace(
+            "[pose]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\nposition = [0.0, 0.0, -2000.0]",
+            &format!("[nav]\n{nav}"),
+        )
+    }
+
+    /// A camera 2000 m straight above the station looking down, from its keys.
+    #[cfg(feature = "nav")]
+    const DOWN: &str = "station = [35.6812, 139.7671, 40.0]\nuav_ned = [0.0, 0.0, -2000.0]\n\
+                        attitude_deg = [0.0, 0.0, 0.0]\nmount_deg = [0.0, -90.0, 0.0]";
+
+    #[cfg(feature = "nav")]
+    #[test]
+    fn nav_section_gives_the_pose_from_navigation() {
+        let c = FileConfig::parse(&with_nav(DOWN)).unwrap();
+        let nav = c.nav.unwrap();
+        assert_eq!(nav.mount_deg, [0.0, -90.0, 0.0]);
+        assert_eq!(c.pose, Pose::from_nav(&nav).unwrap());
+        // Looking down with the body level and heading north: the optical axis
+        // is world down, image right east, image down south (the mount's down
+        // after pitching forward to down).
+        let r = c.pose.rotation();
+        let axis = r.row(2);
+        assert!((axis[2] - 1.0).abs() < 1e-12, "optical axis {axis}");
+        assert!((r.row(0)[1] - 1.0).abs() < 1e-12 && (r.row(1)[0] + 1.0).abs() < 1e-12);
+        assert!((c.pose.position().z + 2000.0).abs() < 1e-9);
+        // The same pose from a quaternion: the identity is level, heading north.
+        let quat = DOWN.replace(
+            "attitude_deg = [0.0, 0.0, 0.0]",
+            "attitude_quat = [1.0, 0.0, 0.0, 0.0]",
+        );
+        assert_eq!(FileConfig::parse(&with_nav(&quat)).unwrap().pose, c.pose);
+        // `mount_deg` defaults to zero: a forward-looking camera.
+        let fwd = DOWN.replace("\nmount_deg = [0.0, -90.0, 0.0]", "");
+        let c = FileConfig::parse(&with_nav(&fwd)).unwrap();
+        assert!(
+            (c.pose.rotation().row(2)[0] - 1.0).abs() < 1e-12,
+            "looks north"
+        );
+        // A geodetic UAV position: 2000 m above the station's point.
+        let geo = DOWN.replace(
+            "uav_ned = [0.0, 0.0, -2000.0]",
+            "uav = [35.6812, 139.7671, 2040.0]",
+        );
+        let g = FileConfig::parse(&with_nav(&geo)).unwrap();
+        assert!((g.pose.position().z + 2000.0).abs() < 1e-6);
+    }
+
+    #[cfg(feature = "nav")]
+    #[test]
+    fn nav_errors_name_the_key() {
+        let both = format!("{}\n[nav]\n{DOWN}\n", GOOD);
+        let m = err(&both);
+        assert!(m.contains("[pose]") && m.contains("[nav]"), "{m}");
+        let neither = GOOD.replace(
+            "[pose]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\nposition = [0.0, 0.0, -2000.0]",
+            "",
+        );
+        assert!(err(&neither).contains("[pose]"));
+        // (replace, by, what the message must contain)
+        let cases = [
+            (
+                "uav_ned = [0.0, 0.0, -2000.0]",
+                "uav_ned = [0.0, 0.0, -2000.0]\nuav = [35.0, 139.0, 10.0]",
+                "`uav_ned`",
+            ),
+            ("uav_ned = [0.0, 0.0, -2000.0]", "", "`uav`"),
+            (
+                "attitude_deg = [0.0, 0.0, 0.0]",
+                "attitude_deg = [0.0, 0.0, 0.0]\nattitude_quat = [1.0, 0.0, 0.0, 0.0]",
+                "`attitude_quat`",
+            ),
+            ("attitude_deg = [0.0, 0.0, 0.0]", "", "`attitude_deg`"),
+            ("station = [35.6812, 139.7671, 40.0]", "", "station"),
+            (
+                "station = [35.6812, 139.7671, 40.0]",
+                "station = [95.0, 139.7671, 40.0]",
+                "nav.station",
+            ),
+            (
+                "attitude_deg = [0.0, 0.0, 0.0]",
+                "attitude_quat = [2.0, 0.0, 0.0, 0.0]",
+                "nav.attitude_quat",
+            ),
+            (
+                "mount_deg = [0.0, -90.0, 0.0]",
+                "mount_deg = [0.0, nan, 0.0]",
+                "nav.mount_deg",
+            ),
+            (
+                "mount_deg = [0.0, -90.0, 0.0]",
+                "mount = [0.0, 0.0, 0.0]",
+                "mount",
+            ),
+            (
+                "uav_ned = [0.0, 0.0, -2000.0]",
+                "uav_ned = [0.0, 0.0]",
+                "uav_ned",
+            ),
+        ];
+        for (from, to, key) in cases {
+            let m = err(&with_nav(&DOWN.replace(from, to)));
+            assert!(m.contains(key), "{to}: {m}");
+        }
+    }
+
+    #[cfg(feature = "nav")]
+    #[test]
+    fn pose_records_take_either_keys() {
+        let pose_cfg = FileConfig::parse(GOOD).unwrap();
+        let nav_cfg = FileConfig::parse(&with_nav(DOWN)).unwrap();
+        let rec = serde_json::json!({
+            "rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            "position": [0.0, 0.0, -2000.0],
+        });
+        assert_eq!(pose_cfg.pose_from_record(&rec).unwrap(), pose_cfg.pose);
+        // Station and mount from the config's [nav].
+        let rec =
+            serde_json::json!({"uav_ned": [0.0, 0.0, -2000.0], "attitude_deg": [0.0, 0.0, 0.0]});
+        assert_eq!(nav_cfg.pose_from_record(&rec).unwrap(), nav_cfg.pose);
+        let moved =
+            serde_json::json!({"uav_ned": [10.0, 0.0, -2000.0], "attitude_deg": [0.0, 0.0, 0.0]});
+        let p = nav_cfg.pose_from_record(&moved).unwrap();
+        assert!((p.position().x - 10.0).abs() < 1e-12);
+        // Without [nav], a nav record needs its station.
+        let record_err = |c: &FileConfig, v: serde_json::Value| match c.pose_from_record(&v) {
+            Err(Error::Config { message }) => message,
+            other => panic!("expected a config error, got {other:?}"),
+        };
+        assert!(record_err(&pose_cfg, rec.clone()).contains("`station`"));
+        let mixed = serde_json::json!({"position": [0.0, 0.0, -1.0], "uav_ned": [0.0, 0.0, -1.0]});
+        assert!(record_err(&nav_cfg, mixed).contains("not both"));
+        let unknown = serde_json::json!({"uav_ned": [0.0, 0.0, -1.0], "speed": 3.0});
+        assert!(record_err(&nav_cfg, unknown).contains("speed"));
+        let no_position = serde_json::json!({"euler_deg": [0.0, 0.0, 0.0]});
+        assert!(record_err(&pose_cfg, no_position).contains("`position`"));
+        assert!(record_err(&pose_cfg, serde_json::json!({})).contains("missing"));
     }
 }

@@ -332,3 +332,74 @@ fn missing_sidecar_config() {
     fs::remove_file(&toml).unwrap();
     bad_between_good(&s, &png, &toml, &[]);
 }
+
+/// The `flight_14px` scene posed by a `[nav]` section: the camera 1999 m
+/// straight above the station, level and heading north, mounted looking down.
+/// Image right is then east and image down south, so the fixture's markers,
+/// (image right, image up) metres, become (north, east) = (up, right).
+fn nav_sidecar(scratch: &Scratch, name: &str) -> PathBuf {
+    let png = scratch.fixture("flight_14px", name);
+    let toml = scratch.path(&format!("{name}.toml"));
+    let text = fs::read_to_string(&toml).expect("read sidecar");
+    let mut out = String::new();
+    let mut in_pose = false;
+    for line in text.lines() {
+        if line.starts_with('[') {
+            in_pose = line == "[pose]";
+            if in_pose {
+                out.push_str(
+                    "[nav]\nstation = [35.6812, 139.7671, 40.0]\nuav_ned = [0.0, 0.0, -1999.0]\n\
+                     attitude_deg = [0.0, 0.0, 0.0]\nmount_deg = [0.0, -90.0, 0.0]\n",
+                );
+                continue;
+            }
+        }
+        if in_pose {
+            continue;
+        }
+        if let Some(list) = line.strip_prefix("markers = ") {
+            let markers: Vec<[f64; 3]> = serde_json::from_str(list).expect("markers");
+            let swapped: Vec<[f64; 3]> = markers.iter().map(|m| [m[1], m[0], m[2]]).collect();
+            out.push_str(&format!("markers = {swapped:?}\n"));
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    fs::write(&toml, out).expect("write sidecar");
+    png
+}
+
+/// The fixture's own truth: the RCM pixel and the matched markers.
+fn flight_truth() -> toml::Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/flight_14px.truth.toml");
+    toml::from_str(&fs::read_to_string(path).expect("truth")).expect("truth parses")
+}
+
+/// The fixtures' acceptance tolerance (examples/check_truth.rs).
+const TRUTH_TOLERANCE_PX: f64 = 0.5;
+
+#[test]
+fn nav_section_in_a_sidecar() {
+    let s = Scratch::new("nav");
+    let png = nav_sidecar(&s, "nav");
+    let out = run_detect(&[&png]);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    let v: serde_json::Value = serde_json::from_str(&out.stdout[0]).expect("a JSON line");
+    assert_eq!(v["found"], true, "{}", out.stdout[0]);
+    let truth = flight_truth();
+    let t = truth["rcm_px"].as_array().unwrap();
+    let (dx, dy) = (
+        v["rcm_px"][0].as_f64().unwrap() - t[0].as_float().unwrap(),
+        v["rcm_px"][1].as_f64().unwrap() - t[1].as_float().unwrap(),
+    );
+    assert!(dx.hypot(dy) <= TRUTH_TOLERANCE_PX, "{}", out.stdout[0]);
+    assert_eq!(v["markers_matched"], 9, "{}", out.stdout[0]);
+
+    // A [nav] error names the key.
+    let bad = nav_sidecar(&s, "bad_nav");
+    let toml = s.path("bad_nav.toml");
+    let text = fs::read_to_string(&toml).unwrap();
+    fs::write(&toml, text.replace("attitude_deg", "atitude_deg")).unwrap();
+    bad_between_good(&s, &bad, &toml, &["atitude_deg"]);
+}
