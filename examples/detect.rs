@@ -9,7 +9,6 @@
 //! is 1. `elapsed_ms` times `Detector::detect` alone, not decoding.
 
 use std::collections::HashMap;
-use std::io;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -23,6 +22,9 @@ use imageproc::drawing::{
 };
 use imageproc::rect::Rect;
 use serde::Serialize;
+
+#[path = "common/lines.rs"]
+mod lines;
 
 const USAGE: &str = "usage: detect [--config FILE.toml] [--overlay DIR] IMAGE...";
 
@@ -55,94 +57,12 @@ fn parse_args() -> Result<Args, String> {
     Ok(a)
 }
 
-/// One output line for a found pattern; fields in the order of the contract.
+/// One output line: the image, then the keys of its outcome.
 #[derive(Serialize)]
-struct FoundLine<'a> {
+struct Line<'a> {
     image: &'a str,
-    found: bool,
-    rcm_px: [f64; 2],
-    azimuth_deg: f64,
-    elevation_deg: f64,
-    markers_matched: usize,
-    match_error_px: f64,
-    elapsed_ms: f64,
-    rcm_inferred: bool,
-    residual_px: f64,
-    ambiguity: f64,
-    blur_merged: bool,
-}
-
-/// One output line for an image without the pattern.
-#[derive(Serialize)]
-struct NotFoundLine<'a> {
-    image: &'a str,
-    found: bool,
-    reason: &'a str,
-}
-
-/// serde_json's compact output with the contract's spacing (`"key": value, ...`)
-/// and numbers as Rust prints them (`0`, not `0.0`; no exponents), so the lines
-/// stay the same text they have always been.
-struct LineFormatter;
-
-impl serde_json::ser::Formatter for LineFormatter {
-    fn begin_object_key<W: ?Sized + io::Write>(
-        &mut self,
-        w: &mut W,
-        first: bool,
-    ) -> io::Result<()> {
-        if first {
-            Ok(())
-        } else {
-            w.write_all(b", ")
-        }
-    }
-    fn begin_object_value<W: ?Sized + io::Write>(&mut self, w: &mut W) -> io::Result<()> {
-        w.write_all(b": ")
-    }
-    fn begin_array_value<W: ?Sized + io::Write>(
-        &mut self,
-        w: &mut W,
-        first: bool,
-    ) -> io::Result<()> {
-        if first {
-            Ok(())
-        } else {
-            w.write_all(b", ")
-        }
-    }
-    fn write_f64<W: ?Sized + io::Write>(&mut self, w: &mut W, value: f64) -> io::Result<()> {
-        // Only finite values get here: serde_json writes `null` for the others.
-        write!(w, "{value}")
-    }
-}
-
-/// `value` as one JSON line.
-fn json_line(value: &impl Serialize) -> String {
-    let mut out = Vec::new();
-    let mut ser = serde_json::Serializer::with_formatter(&mut out, LineFormatter);
-    match value.serialize(&mut ser) {
-        Ok(()) => String::from_utf8_lossy(&out).into_owned(),
-        // Serialising these structs into memory cannot fail; say so if it ever does.
-        Err(e) => format!("{{\"error\": \"{e}\"}}"),
-    }
-}
-
-fn found_json(image: &str, d: &Detection, elapsed_ms: f64) -> String {
-    json_line(&FoundLine {
-        image,
-        found: true,
-        rcm_px: d.rcm_px,
-        azimuth_deg: d.azimuth_deg,
-        elevation_deg: d.elevation_deg,
-        markers_matched: d.markers_matched,
-        match_error_px: d.match_error_px,
-        elapsed_ms,
-        rcm_inferred: d.rcm_inferred,
-        residual_px: d.residual_px,
-        ambiguity: d.ambiguity,
-        blur_merged: d.blur_merged,
-    })
+    #[serde(flatten)]
+    keys: lines::Keys,
 }
 
 fn main() -> ExitCode {
@@ -205,15 +125,9 @@ fn main() -> ExitCode {
         let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
         let det_ref: &Detector = det;
         match &result {
-            Ok(Ok(d)) => println!("{}", found_json(image, d, elapsed_ms)),
-            Ok(Err(reason)) => {
-                let reason = reason.to_string();
-                let line = NotFoundLine {
-                    image,
-                    found: false,
-                    reason: &reason,
-                };
-                println!("{}", json_line(&line));
+            Ok(outcome) => {
+                let keys = lines::keys(det_ref, &cfg.pose, outcome, elapsed_ms);
+                println!("{}", lines::json_line(&Line { image, keys }));
             }
             Err(e) => {
                 eprintln!("error: {image}: {e} (config {})", cfg_path.display());

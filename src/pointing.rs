@@ -6,6 +6,9 @@
 use nalgebra::Vector3;
 
 use crate::camera::{Intrinsics, Pose};
+use crate::detection::Detection;
+use crate::detector::Detector;
+use crate::error::{Error, Result};
 
 /// Where the RCM is, as a mount and a log use it.
 ///
@@ -57,6 +60,60 @@ impl Pointing {
             range_m: (rcm_world - pose.position()).norm(),
         })
     }
+}
+
+impl Detection {
+    /// This detection's [`Pointing`] seen from `pose` by camera `intrinsics`,
+    /// the RCM being at `rcm_world` (the pattern's marker 0); see also
+    /// [`Detector::pointing`], which takes the camera and the pattern from the
+    /// detector.
+    pub fn pointing(
+        &self,
+        intrinsics: &Intrinsics,
+        pose: &Pose,
+        rcm_world: &Vector3<f64>,
+    ) -> Option<Pointing> {
+        Pointing::new(intrinsics, pose, self.rcm_px, rcm_world)
+    }
+}
+
+impl Detector {
+    /// Eq. (4)-(5) for the RCM alone: where `pose` puts the RCM in the image,
+    /// the pixel the detector's prediction starts from. Its difference to a
+    /// detection's `rcm_px` is the navigation's pointing error.
+    ///
+    /// # Errors
+    /// A pose that puts the RCM behind the camera, as [`Detector::detect`].
+    pub fn predicted_rcm_px(&self, pose: &Pose) -> Result<[f64; 2]> {
+        let config = self.config();
+        let rcm = rcm_world(self);
+        let cam = pose.to_camera(&rcm);
+        match config.intrinsics.project(&cam) {
+            Some(p) => Ok([p.x, p.y]),
+            None if !cam.z.is_finite() => Err(Error::NonFinite {
+                field: "pose",
+                value: cam.z,
+            }),
+            None => Err(Error::RcmBehindCamera { depth_m: cam.z }),
+        }
+    }
+
+    /// The [`Pointing`] of `detection` seen from `pose`, with the detector's
+    /// camera and pattern (the RCM is marker 0).
+    pub fn pointing(&self, detection: &Detection, pose: &Pose) -> Option<Pointing> {
+        detection.pointing(&self.config().intrinsics, pose, &rcm_world(self))
+    }
+}
+
+/// The pattern's RCM (marker 0), world frame. A pattern has at least three
+/// markers; the origin stands in should that ever not hold.
+fn rcm_world(det: &Detector) -> Vector3<f64> {
+    det.config()
+        .pattern
+        .markers()
+        .first()
+        .copied()
+        .unwrap_or_else(Vector3::zeros)
 }
 
 /// The unit ray through `pixel` in camera coordinates, `K⁻¹·(u, v, 1)`
@@ -151,5 +208,45 @@ mod tests {
         assert!((Vector3::from(p.ray_world) - want).amax() < 1e-12);
         assert!((p.range_m - (rcm - pose.position()).norm()).abs() < 1e-12);
         assert!(ray_camera(&k, [f64::NAN, 0.0]).is_none());
+    }
+
+    #[test]
+    fn detector_helpers_use_its_camera_and_pattern() {
+        let k = camera();
+        let pattern = crate::Pattern::grid3x3(2.0, 4.0).unwrap_or_else(|e| panic!("{e}"));
+        let det = Detector::new(crate::DetectorConfig::new(k, pattern.clone()))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let pose = Pose::look_at([-100.0, 30.0, -20.0], [0.0; 3], [0.0, 0.0, -1.0], 0.0)
+            .unwrap_or_else(|e| panic!("{e}"));
+        // Looking at the RCM: it is predicted at the principal point.
+        let px = det
+            .predicted_rcm_px(&pose)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            (px[0] - 500.0).abs() < 1e-9 && (px[1] - 500.0).abs() < 1e-9,
+            "{px:?}"
+        );
+        let d = Detection::new([520.0, 480.0], 0.0, 0.0, &[]).unwrap_or_else(|e| panic!("{e}"));
+        let p = det
+            .pointing(&d, &pose)
+            .unwrap_or_else(|| panic!("pointing"));
+        let rcm = pattern.markers()[0];
+        assert_eq!(Some(p), Pointing::new(&k, &pose, d.rcm_px, &rcm));
+        assert!(
+            p.pan_tilt_deg[0] > 0.0 && p.pan_tilt_deg[1] > 0.0,
+            "right and up"
+        );
+        // Behind the camera: an error, as `detect` gives.
+        let away = Pose::look_at(
+            [-100.0, 0.0, 0.0],
+            [-200.0, 0.0, 0.0],
+            [0.0, 0.0, -1.0],
+            0.0,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(matches!(
+            det.predicted_rcm_px(&away),
+            Err(Error::RcmBehindCamera { .. })
+        ));
     }
 }

@@ -395,6 +395,30 @@ fn nav_section_in_a_sidecar() {
     );
     assert!(dx.hypot(dy) <= TRUTH_TOLERANCE_PX, "{}", out.stdout[0]);
     assert_eq!(v["markers_matched"], 9, "{}", out.stdout[0]);
+    // Straight above the RCM: predicted at the principal point, 1999 m away,
+    // the ray to the detected RCM nearly straight down (NED z) and the
+    // mount's pan the azimuth (they agree on the horizontal axis).
+    let pred = &v["predicted_rcm_px"];
+    assert!(
+        (pred[0].as_f64().unwrap() - 639.5).abs() < PIXEL_ROUNDING_PX,
+        "{pred}"
+    );
+    assert!(
+        (pred[1].as_f64().unwrap() - 359.5).abs() < PIXEL_ROUNDING_PX,
+        "{pred}"
+    );
+    assert!(
+        (v["range_m"].as_f64().unwrap() - 1999.0).abs() < 1e-6,
+        "{}",
+        v["range_m"]
+    );
+    let down = v["ray_world"][2].as_f64().unwrap();
+    assert!(down > 0.999_999, "ray_world {}", v["ray_world"]);
+    let pan = v["pan_tilt_deg"][0].as_f64().unwrap();
+    assert!(
+        (pan - v["azimuth_deg"].as_f64().unwrap()).abs() < 1e-9,
+        "{pan}"
+    );
 
     // A [nav] error names the key.
     let bad = nav_sidecar(&s, "bad_nav");
@@ -402,4 +426,71 @@ fn nav_section_in_a_sidecar() {
     let text = fs::read_to_string(&toml).unwrap();
     fs::write(&toml, text.replace("attitude_deg", "atitude_deg")).unwrap();
     bad_between_good(&s, &bad, &toml, &["atitude_deg"]);
+}
+
+/// Rounding of a pixel projected through a kilometre-scale pose.
+const PIXEL_ROUNDING_PX: f64 = 1e-6;
+
+#[test]
+fn json_keys_in_contract_order() {
+    let s = Scratch::new("keys");
+    let found = s.fixture("flight_14px", "found");
+    let not_found = s.fixture("no_pattern", "not_found");
+    let out = run_detect(&[&found, &not_found]);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    let keys = |line: &str| -> Vec<String> {
+        // serde_json's map keeps its keys sorted; the order is the text's.
+        let v: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_str(line).expect("a JSON object");
+        let mut k: Vec<(usize, String)> = v
+            .keys()
+            .map(|k| {
+                (
+                    line.find(&format!("\"{k}\":")).expect("key in text"),
+                    k.clone(),
+                )
+            })
+            .collect();
+        k.sort();
+        k.into_iter().map(|(_, k)| k).collect()
+    };
+    let want_found = [
+        "image",
+        "found",
+        "rcm_px",
+        "azimuth_deg",
+        "elevation_deg",
+        "markers_matched",
+        "match_error_px",
+        "elapsed_ms",
+        "rcm_inferred",
+        "residual_px",
+        "ambiguity",
+        "blur_merged",
+        "predicted_rcm_px",
+        "ray_world",
+        "pan_tilt_deg",
+        "range_m",
+    ];
+    assert_eq!(keys(&out.stdout[0]), want_found, "{}", out.stdout[0]);
+    assert_eq!(
+        keys(&out.stdout[1]),
+        ["image", "found", "reason", "predicted_rcm_px"],
+        "{}",
+        out.stdout[1]
+    );
+    // The fixture's pose is its truth: the prediction is the true RCM pixel,
+    // whose difference to `rcm_px` is within the fixtures' tolerance.
+    let v: serde_json::Value = serde_json::from_str(&out.stdout[0]).unwrap();
+    let d = (0..2)
+        .map(|i| v["predicted_rcm_px"][i].as_f64().unwrap() - v["rcm_px"][i].as_f64().unwrap())
+        .fold(0.0f64, |a, x| a.hypot(x));
+    assert!(d <= TRUTH_TOLERANCE_PX, "{}", out.stdout[0]);
+    let ray: Vec<f64> = (0..3)
+        .map(|i| v["ray_world"][i].as_f64().unwrap())
+        .collect();
+    let norm = ray.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!((norm - 1.0).abs() < 1e-12, "{ray:?}");
+    let n: serde_json::Value = serde_json::from_str(&out.stdout[1]).unwrap();
+    assert!(n["predicted_rcm_px"][0].is_f64(), "{}", out.stdout[1]);
 }
