@@ -17,6 +17,11 @@ pub enum PixelFormat {
     /// Semi-planar YUV 4:2:0: a Y plane and a quarter-size plane of interleaved
     /// U, V pairs. Full-range BT.601.
     Nv12,
+    /// Packed YUV 4:2:2 (YUYV, YUY2): each pair of pixels is 4 bytes, Y0 U Y1 V,
+    /// the two sharing one chroma sample (what UVC webcams send by default);
+    /// an odd width's last pair holds one pixel and a Y1 that is not read.
+    /// Full-range BT.601.
+    Yuyv,
     /// 3 bytes a pixel: red, green, blue.
     Rgb8,
     /// 3 bytes a pixel: blue, green, red.
@@ -28,25 +33,36 @@ pub enum PixelFormat {
 }
 
 impl PixelFormat {
-    /// Bytes per pixel of a packed format (1 for the Y plane of YUV ones).
+    /// Bytes per pixel of a packed format (1 for the Y plane of 4:2:0 ones, 2
+    /// for YUYV, whose rows are whole pairs: see [`PixelFormat::row_bytes`]).
     pub fn bytes_per_pixel(self) -> usize {
         match self {
             Self::Rgb8 | Self::Bgr8 => 3,
             Self::Rgba8 | Self::Bgra8 => 4,
+            Self::Yuyv => 2,
             Self::I420 | Self::Nv12 => 1,
+        }
+    }
+
+    /// The bytes a row of `width` pixels takes (of the Y plane for 4:2:0): the
+    /// smallest stride.
+    pub fn row_bytes(self, width: u32) -> usize {
+        match self {
+            Self::Yuyv => 4 * width.div_ceil(2) as usize,
+            _ => width as usize * self.bytes_per_pixel(),
         }
     }
     /// Byte offsets of red, green and blue within a pixel.
     pub(crate) fn rgb_offsets(self) -> [usize; 3] {
         match self {
-            Self::Rgb8 | Self::Rgba8 | Self::I420 | Self::Nv12 => [0, 1, 2],
+            Self::Rgb8 | Self::Rgba8 | Self::I420 | Self::Nv12 | Self::Yuyv => [0, 1, 2],
             Self::Bgr8 | Self::Bgra8 => [2, 1, 0],
         }
     }
 
     /// Whether the format is YUV (converted to RGB row by row as it is read).
     pub fn is_yuv(self) -> bool {
-        matches!(self, Self::I420 | Self::Nv12)
+        matches!(self, Self::I420 | Self::Nv12 | Self::Yuyv)
     }
 }
 
@@ -136,7 +152,8 @@ impl<'a> Frame<'a> {
             return Err(Error::InvalidParameter {
                 field: "format",
                 value: 0.0,
-                expected: "a packed format; use Frame::i420 or Frame::nv12 for YUV",
+                expected:
+                    "a packed RGB format; use Frame::i420, Frame::nv12 or Frame::yuyv for YUV",
             });
         }
         Ok(Self {
@@ -213,6 +230,28 @@ impl<'a> Frame<'a> {
         })
     }
 
+    /// A view of a packed YUV 4:2:2 (YUYV) frame: rows of ⌈w/2⌉ pairs of pixels,
+    /// 4 bytes each (Y0 U Y1 V), `stride` bytes apart.
+    ///
+    /// # Errors
+    /// A zero or oversized side, a stride smaller than 4·⌈w/2⌉, or a buffer
+    /// shorter than `stride × height`.
+    pub fn yuyv(data: &'a [u8], stride: usize, width: u32, height: u32) -> Result<Self> {
+        check_side(width, height)?;
+        let format = PixelFormat::Yuyv;
+        check_plane(0, data, format.row_bytes(width), stride, height as usize)?;
+        Ok(Self {
+            data,
+            width,
+            height,
+            stride,
+            format,
+            u: &[],
+            v: &[],
+            uv_stride: 0,
+        })
+    }
+
     /// Row `y` as packed bytes: packed formats return their row as it is; YUV rows
     /// are converted to RGB8 into `scratch` (one row at a time, never the frame).
     pub(crate) fn row_packed<'s>(&'s self, y: u32, scratch: &'s mut Vec<u8>) -> &'s [u8] {
@@ -222,6 +261,19 @@ impl<'a> Frame<'a> {
         scratch.clear();
         let w = self.width as usize;
         let cw = w.div_ceil(2);
+        if self.format == PixelFormat::Yuyv {
+            // Y0 U Y1 V: both pixels of a pair take its one chroma sample, as the
+            // 4:2:0 formats' pairs do below; an odd width's last Y1 is padding.
+            for (k, quad) in self.row(y).chunks_exact(4).enumerate().take(cw) {
+                if let &[y0, u, y1, v] = quad {
+                    scratch.extend_from_slice(&yuv_to_rgb(y0, u, v));
+                    if 2 * k + 1 < w {
+                        scratch.extend_from_slice(&yuv_to_rgb(y1, u, v));
+                    }
+                }
+            }
+            return scratch;
+        }
         let luma = self.row(y);
         let cy = (y / 2) as usize * self.uv_stride;
         let pair = |x: usize| -> (u8, u8) {
@@ -287,11 +339,11 @@ impl<'a> Frame<'a> {
         self.format
     }
 
-    /// The `width × bytes per pixel` bytes of row `y` (the Y row of YUV frames);
+    /// The [`PixelFormat::row_bytes`] of row `y` (the Y row of YUV frames);
     /// empty past the last row.
     pub(crate) fn row(&self, y: u32) -> &'a [u8] {
         let start = y as usize * self.stride;
-        let len = self.width as usize * self.format.bytes_per_pixel();
+        let len = self.format.row_bytes(self.width);
         self.data.get(start..start + len).unwrap_or(&[])
     }
 
@@ -346,6 +398,12 @@ impl<'a> Frame<'a> {
     pub fn rgb_at(&self, x: u32, y: u32) -> Option<[u8; 3]> {
         if x >= self.width || y >= self.height {
             return None;
+        }
+        if self.format == PixelFormat::Yuyv {
+            let pair = y as usize * self.stride + 4 * (x / 2) as usize;
+            let luma = *self.data.get(pair + 2 * (x % 2) as usize)?;
+            let (u, v) = (*self.data.get(pair + 1)?, *self.data.get(pair + 3)?);
+            return Some(yuv_to_rgb(luma, u, v));
         }
         if self.format.is_yuv() {
             let luma = *self.data.get(y as usize * self.stride + x as usize)?;
@@ -416,5 +474,34 @@ mod tests {
         let f = Frame::new(&bgra, 1, 1, 4, PixelFormat::Bgra8).unwrap();
         assert_eq!(f.rgb_at(0, 0), Some([10, 20, 30]));
         assert_eq!(f.rgb_at(1, 0), None);
+    }
+
+    #[test]
+    fn yuyv_pairs_share_chroma() {
+        // Three pixels: one whole pair and half of another (its Y1 is padding).
+        let (u, v) = (90u8, 200u8);
+        let row = [10u8, u, 20, v, 30, 128, 99, 128];
+        let f = Frame::yuyv(&row, 8, 3, 1).unwrap();
+        assert_eq!(f.rgb_at(0, 0), Some(yuv_to_rgb(10, u, v)));
+        assert_eq!(f.rgb_at(1, 0), Some(yuv_to_rgb(20, u, v)));
+        assert_eq!(f.rgb_at(2, 0), Some(yuv_to_rgb(30, 128, 128)));
+        assert_eq!(f.rgb_at(3, 0), None);
+        let mut scratch = Vec::new();
+        let packed = f.row_packed(0, &mut scratch).to_vec();
+        let at: Vec<u8> = (0..3).flat_map(|x| f.rgb_at(x, 0).unwrap()).collect();
+        assert_eq!(packed, at);
+        assert_eq!(
+            Frame::yuyv(&row, 7, 3, 1).unwrap_err(),
+            Error::StrideTooSmall {
+                plane: 0,
+                stride: 7,
+                min: 8
+            }
+        );
+        assert!(matches!(
+            Frame::yuyv(&row, 8, 3, 2),
+            Err(Error::BufferTooShort { .. })
+        ));
+        assert!(Frame::new(&row, 3, 1, 8, PixelFormat::Yuyv).is_err());
     }
 }

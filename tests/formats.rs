@@ -97,6 +97,34 @@ fn all_formats_detect_alike() {
         .sqrt();
         assert!(e <= YUV_TOLERANCE_PX, "scene {k}: YUV is {e} px from RGB");
         assert_eq!(i420.markers_matched, rgb.markers_matched);
+
+        // YUV 4:2:2 (YUYV): chroma averaged over each horizontal pair, with a
+        // padded stride. It keeps twice 4:2:0's chroma, so the same bound holds.
+        let stride = 4 * cw + 6;
+        let mut yuyv = vec![0u8; stride * h as usize];
+        for y in 0..h {
+            for pair in 0..cw as u32 {
+                let xs: Vec<u32> = [2 * pair, 2 * pair + 1]
+                    .into_iter()
+                    .filter(|&x| x < w)
+                    .collect();
+                let yuv: Vec<_> = xs
+                    .iter()
+                    .map(|&x| rgb_to_yuv(img.get_pixel(x, y).0))
+                    .collect();
+                let n = yuv.len() as f64;
+                let o = y as usize * stride + 4 * pair as usize;
+                yuyv[o] = q(yuv[0].0);
+                yuyv[o + 1] = q(yuv.iter().map(|c| c.1).sum::<f64>() / n);
+                yuyv[o + 2] = q(yuv.last().unwrap().0);
+                yuyv[o + 3] = q(yuv.iter().map(|c| c.2).sum::<f64>() / n);
+            }
+        }
+        let d = run(&Frame::yuyv(&yuyv, stride, w, h).unwrap());
+        let e =
+            ((d.rcm_px[0] - rgb.rcm_px[0]).powi(2) + (d.rcm_px[1] - rgb.rcm_px[1]).powi(2)).sqrt();
+        assert!(e <= YUV_TOLERANCE_PX, "scene {k}: YUYV is {e} px from RGB");
+        assert_eq!(d.markers_matched, rgb.markers_matched);
     }
 }
 
@@ -131,6 +159,25 @@ fn yuv_planes_are_validated() {
     ));
     assert!(matches!(
         Frame::new(&y, 10, 4, 10, PixelFormat::I420),
+        Err(colormark::Error::InvalidParameter { .. })
+    ));
+    // YUYV: a 5-pixel row is three pairs, 12 bytes.
+    let packed = vec![0u8; 12 * 4];
+    assert!(Frame::yuyv(&packed, 12, 5, 4).is_ok());
+    assert!(matches!(
+        Frame::yuyv(&packed, 11, 5, 4),
+        Err(colormark::Error::StrideTooSmall {
+            plane: 0,
+            min: 12,
+            ..
+        })
+    ));
+    assert!(matches!(
+        Frame::yuyv(&packed[..47], 12, 5, 4),
+        Err(colormark::Error::BufferTooShort { plane: 0, .. })
+    ));
+    assert!(matches!(
+        Frame::new(&packed, 5, 4, 12, PixelFormat::Yuyv),
         Err(colormark::Error::InvalidParameter { .. })
     ));
 }

@@ -361,9 +361,10 @@ impl Classifier {
                 out.prepare((y1 - y0) as usize, cpr);
                 let (c, o) = (cols.clone(), &mut *out);
                 match frame.format() {
-                    PixelFormat::Rgb8 | PixelFormat::I420 | PixelFormat::Nv12 => {
-                        band.scan::<3, 0>(frame, y0..y1, c, &pre, o)
-                    }
+                    PixelFormat::Rgb8
+                    | PixelFormat::I420
+                    | PixelFormat::Nv12
+                    | PixelFormat::Yuyv => band.scan::<3, 0>(frame, y0..y1, c, &pre, o),
                     PixelFormat::Bgr8 => band.scan::<3, 2>(frame, y0..y1, c, &pre, o),
                     PixelFormat::Rgba8 => band.scan::<4, 0>(frame, y0..y1, c, &pre, o),
                     PixelFormat::Bgra8 => band.scan::<4, 2>(frame, y0..y1, c, &pre, o),
