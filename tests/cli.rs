@@ -16,59 +16,68 @@ use std::sync::OnceLock;
 /// the examples too, and a fresh build when only `--test cli` was built).
 fn detect_bin() -> &'static Path {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        // This test is <target-dir>[/<triple>]/<profile>/deps/cli-<hash>.
-        let exe = std::env::current_exe().expect("test executable path");
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("test executable is in <profile>/deps");
-        let above = profile_dir.parent().expect("a target directory");
-        // A cross build's <triple> directory starts with this binary's architecture
-        // and sits in a target directory (marked by cargo's CACHEDIR.TAG).
-        let triple = above
-            .file_name()
-            .and_then(|s| s.to_str())
-            .filter(|name| name.starts_with(&format!("{}-", std::env::consts::ARCH)))
-            .filter(|_| {
-                above
-                    .parent()
-                    .is_some_and(|t| t.join("CACHEDIR.TAG").is_file())
-            });
-        let target_dir = match triple {
-            Some(_) => above.parent().unwrap_or(above),
-            None => above,
-        };
-        let mut cargo = Command::new(env!("CARGO"));
-        cargo
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(["build", "--quiet", "--example", "detect", "--target-dir"])
-            .arg(target_dir);
-        match profile_dir.file_name().and_then(|s| s.to_str()) {
-            Some("debug") => {}
-            Some("release") => {
-                cargo.arg("--release");
-            }
-            Some(other) => {
-                cargo.args(["--profile", other]);
-            }
-            None => panic!("no profile directory above {}", exe.display()),
+    BIN.get_or_init(|| build_example("detect"))
+}
+
+/// The `stream` example binary, as [`detect_bin`].
+fn stream_bin() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| build_example("stream"))
+}
+
+/// Builds example `name` for this test's target and profile: its path.
+fn build_example(name: &str) -> PathBuf {
+    // This test is <target-dir>[/<triple>]/<profile>/deps/cli-<hash>.
+    let exe = std::env::current_exe().expect("test executable path");
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("test executable is in <profile>/deps");
+    let above = profile_dir.parent().expect("a target directory");
+    // A cross build's <triple> directory starts with this binary's architecture
+    // and sits in a target directory (marked by cargo's CACHEDIR.TAG).
+    let triple = above
+        .file_name()
+        .and_then(|s| s.to_str())
+        .filter(|name| name.starts_with(&format!("{}-", std::env::consts::ARCH)))
+        .filter(|_| {
+            above
+                .parent()
+                .is_some_and(|t| t.join("CACHEDIR.TAG").is_file())
+        });
+    let target_dir = match triple {
+        Some(_) => above.parent().unwrap_or(above),
+        None => above,
+    };
+    let mut cargo = Command::new(env!("CARGO"));
+    cargo
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["build", "--quiet", "--example", name, "--target-dir"])
+        .arg(target_dir);
+    match profile_dir.file_name().and_then(|s| s.to_str()) {
+        Some("debug") => {}
+        Some("release") => {
+            cargo.arg("--release");
         }
-        if let Some(triple) = triple {
-            cargo.args(["--target", triple]);
+        Some(other) => {
+            cargo.args(["--profile", other]);
         }
-        let out = cargo.output().expect("run cargo");
-        assert!(
-            out.status.success(),
-            "cargo build --example detect failed:\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let bin = profile_dir
-            .join("examples")
-            .join(format!("detect{}", std::env::consts::EXE_SUFFIX));
-        assert!(bin.is_file(), "{} was not built", bin.display());
-        bin
-    })
+        None => panic!("no profile directory above {}", exe.display()),
+    }
+    if let Some(triple) = triple {
+        cargo.args(["--target", triple]);
+    }
+    let out = cargo.output().expect("run cargo");
+    assert!(
+        out.status.success(),
+        "cargo build --example {name} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bin = profile_dir
+        .join("examples")
+        .join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    assert!(bin.is_file(), "{} was not built", bin.display());
+    bin
 }
 
 /// The command to run a target binary: directly, or through the runner cargo was
@@ -493,4 +502,234 @@ fn json_keys_in_contract_order() {
     assert!((norm - 1.0).abs() < 1e-12, "{ray:?}");
     let n: serde_json::Value = serde_json::from_str(&out.stdout[1]).unwrap();
     assert!(n["predicted_rcm_px"][0].is_f64(), "{}", out.stdout[1]);
+}
+
+#[path = "../examples/common/sequence.rs"]
+mod sequence;
+
+/// A few frames of the rendered flight sequence: their specs and RGB images.
+fn flight_frames(n: usize) -> Vec<(colormark::synth::SceneSpec, image::RgbImage)> {
+    (0..n)
+        .map(|i| {
+            let spec = sequence::flight_spec(i);
+            let img = sequence::render_rgb(&spec);
+            (spec, img)
+        })
+        .collect()
+}
+
+/// Runs `stream` with `args`, feeding `stdin` when given.
+fn run_stream(args: &[&std::ffi::OsStr], stdin: Option<Vec<u8>>) -> Output {
+    use std::io::Write as _;
+    use std::process::Stdio;
+    let mut cmd = command(stream_bin());
+    cmd.args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .stdin(if stdin.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        });
+    let mut child = cmd.spawn().expect("run stream");
+    let writer = stdin.map(|bytes| {
+        let mut pipe = child.stdin.take().expect("stdin");
+        std::thread::spawn(move || pipe.write_all(&bytes))
+    });
+    let out = child.wait_with_output().expect("stream output");
+    if let Some(w) = writer {
+        w.join().expect("writer").expect("write frames");
+    }
+    let lines = |b: &[u8]| {
+        String::from_utf8_lossy(b)
+            .lines()
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    Output {
+        code: out.status.code(),
+        stdout: lines(&out.stdout),
+        // The once-a-second figures are not errors.
+        stderr: lines(&out.stderr)
+            .into_iter()
+            .filter(|l| !l.starts_with("stream:"))
+            .collect(),
+    }
+}
+
+/// Each line found its frame's RCM within the fixtures' tolerance of the truth,
+/// with the detect CLI's keys after `frame` (and `t`).
+fn check_found(lines: &[String], frames: &[(colormark::synth::SceneSpec, image::RgbImage)]) {
+    for (i, (line, (spec, _))) in lines.iter().zip(frames).enumerate() {
+        let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
+        assert_eq!(v["frame"], i as u64, "{line}");
+        assert_eq!(v["found"], true, "{line}");
+        let truth = colormark::synth::render(spec).unwrap().truth.rcm_px;
+        let e = (v["rcm_px"][0].as_f64().unwrap() - truth[0])
+            .hypot(v["rcm_px"][1].as_f64().unwrap() - truth[1]);
+        assert!(e <= TRUTH_TOLERANCE_PX, "frame {i}: {e} px off: {line}");
+        for key in [
+            "predicted_rcm_px",
+            "ray_world",
+            "pan_tilt_deg",
+            "range_m",
+            "elapsed_ms",
+        ] {
+            assert!(!v[key].is_null(), "no {key}: {line}");
+        }
+        assert!(v.get("image").is_none(), "{line}");
+    }
+}
+
+#[test]
+fn stream_i420_file_with_poses() {
+    let s = Scratch::new("stream_i420");
+    let frames = flight_frames(3);
+    let cfg = s.path("flight.toml");
+    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
+    let raw: Vec<u8> = frames
+        .iter()
+        .flat_map(|(_, img)| sequence::i420(img))
+        .collect();
+    fs::write(s.path("flight.i420"), &raw).unwrap();
+    let poses: String = frames
+        .iter()
+        .enumerate()
+        .map(|(i, (spec, _))| sequence::pose_record(&spec.pose, Some(0.1 * i as f64)) + "\n")
+        .collect();
+    fs::write(s.path("poses.jsonl"), poses).unwrap();
+    let (c, p, f) = (
+        s.path("flight.toml"),
+        s.path("poses.jsonl"),
+        s.path("flight.i420"),
+    );
+    let args = [
+        "--config".as_ref(),
+        c.as_os_str(),
+        "--format".as_ref(),
+        "i420".as_ref(),
+        "--poses".as_ref(),
+        p.as_os_str(),
+        f.as_os_str(),
+    ];
+    let out = run_stream(&args, None);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    assert!(out.stderr.is_empty(), "{:?}", out.stderr);
+    assert_eq!(out.stdout.len(), 3, "{:?}", out.stdout);
+    check_found(&out.stdout, &frames);
+    for (i, line) in out.stdout.iter().enumerate() {
+        let want = format!(
+            "{{\"frame\": {i}, \"t\": {}, \"found\": true, \"rcm_px\": [",
+            0.1 * i as f64
+        );
+        assert!(line.starts_with(&want), "{line}");
+    }
+}
+
+#[test]
+fn stream_yuyv_stdin_with_the_config_pose() {
+    let s = Scratch::new("stream_yuyv");
+    let frames = flight_frames(1);
+    let cfg = s.path("flight.toml");
+    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
+    // The same frame twice: the second is searched in the window first.
+    let one = sequence::yuyv(&frames[0].1);
+    let raw = [one.clone(), one].concat();
+    let args = [
+        "--config".as_ref(),
+        cfg.as_os_str(),
+        "--format".as_ref(),
+        "yuyv".as_ref(),
+        "-".as_ref(),
+    ];
+    let out = run_stream(&args, Some(raw));
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
+    check_found(&out.stdout, &[frames[0].clone(), frames[0].clone()]);
+    assert!(
+        out.stdout[0].starts_with("{\"frame\": 0, \"found\": true"),
+        "{}",
+        out.stdout[0]
+    );
+}
+
+#[test]
+fn stream_ending_inside_a_frame() {
+    let s = Scratch::new("stream_cut");
+    let frames = flight_frames(2);
+    let cfg = s.path("flight.toml");
+    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
+    let mut raw: Vec<u8> = frames
+        .iter()
+        .flat_map(|(_, img)| sequence::i420(img))
+        .collect();
+    let half = sequence::i420(&frames[0].1);
+    raw.extend_from_slice(&half[..half.len() / 2]);
+    let args = [
+        "--config".as_ref(),
+        cfg.as_os_str(),
+        "--format".as_ref(),
+        "i420".as_ref(),
+    ];
+    let out = run_stream(&args, Some(raw));
+    assert_eq!(out.code, Some(1), "stderr: {:?}", out.stderr);
+    // Every complete frame answered (with the config's pose for both), then
+    // one error naming the cut frame.
+    assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
+    assert_eq!(out.stderr.len(), 1, "{:?}", out.stderr);
+    assert!(
+        out.stderr[0].contains("frame 2") && out.stderr[0].contains("ends inside"),
+        "{:?}",
+        out.stderr
+    );
+}
+
+#[test]
+fn poses_file_shorter_than_the_stream() {
+    let s = Scratch::new("stream_short_poses");
+    let frames = flight_frames(3);
+    let cfg = s.path("flight.toml");
+    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
+    let raw: Vec<u8> = frames
+        .iter()
+        .flat_map(|(_, img)| sequence::i420(img))
+        .collect();
+    let poses: String = frames[..2]
+        .iter()
+        .map(|(spec, _)| sequence::pose_record(&spec.pose, None) + "\n")
+        .collect();
+    let p = s.path("poses.jsonl");
+    fs::write(&p, poses).unwrap();
+    let args = [
+        "--config".as_ref(),
+        cfg.as_os_str(),
+        "--format".as_ref(),
+        "i420".as_ref(),
+        "--poses".as_ref(),
+        p.as_os_str(),
+    ];
+    let out = run_stream(&args, Some(raw));
+    assert_eq!(out.code, Some(1), "stderr: {:?}", out.stderr);
+    assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
+    check_found(&out.stdout, &frames[..2]);
+    assert_eq!(out.stderr.len(), 1, "{:?}", out.stderr);
+    assert!(
+        out.stderr[0].contains("frame 2") && out.stderr[0].contains("poses file"),
+        "{:?}",
+        out.stderr
+    );
+    // A bad record names its frame and key.
+    fs::write(
+        &p,
+        sequence::pose_record(&frames[0].0.pose, None).replace("position", "positon") + "\n",
+    )
+    .unwrap();
+    let out = run_stream(&args, Some(sequence::i420(&frames[0].1)));
+    assert_eq!(out.code, Some(1), "stderr: {:?}", out.stderr);
+    assert!(out.stdout.is_empty(), "{:?}", out.stdout);
+    assert!(
+        out.stderr[0].contains("frame 0") && out.stderr[0].contains("positon"),
+        "{:?}",
+        out.stderr
+    );
 }
