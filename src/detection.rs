@@ -44,6 +44,12 @@ pub enum NotFound {
         /// Best cost over the rival's (1 = a tie).
         ambiguity: f64,
     },
+    /// The RCM is hidden and the pixel inferred for it from the other markers lies
+    /// outside the frame: no pixel the sensor saw vouches for it.
+    InferredOffFrame {
+        /// The inferred pixel.
+        rcm_px: [f64; 2],
+    },
 }
 
 impl fmt::Display for NotFound {
@@ -75,6 +81,13 @@ impl fmt::Display for NotFound {
                 write!(
                     f,
                     "ambiguous: a separate match scores {ambiguity:.2} of the best"
+                )
+            }
+            Self::InferredOffFrame { rcm_px } => {
+                write!(
+                    f,
+                    "the RCM inferred from the other markers, ({:.1}, {:.1}), is outside the frame",
+                    rcm_px[0], rcm_px[1]
                 )
             }
         }
@@ -226,4 +239,12 @@ impl TryFrom<DetectionRecord> for Detection {
         d.blur_merged = r.blur_merged;
         Ok(d)
     }
+}
+
+/// Whether `px` lies on the frame of camera `k`: within the pixels' outer edges,
+/// [−0.5, n − 0.5] on each axis (pixel centres are at integers). Every detection's
+/// RCM pixel is one the frame holds.
+pub(crate) fn inside_frame(px: [f64; 2], k: &crate::camera::Intrinsics) -> bool {
+    let inside = |v: f64, n: u32| v.is_finite() && v >= -0.5 && v <= f64::from(n) - 0.5;
+    inside(px[0], k.width()) && inside(px[1], k.height())
 }

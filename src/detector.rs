@@ -400,6 +400,12 @@ pub(crate) fn locate<'r>(
     if !(rcm_px[0].is_finite() && rcm_px[1].is_finite()) {
         return Err(NotFound::NoMatch { candidates });
     }
+    // A refined RCM lies on its blob, inside the frame; an inferred one comes from
+    // the fit and may not (the RCM hidden by the frame's edge). Every detection's
+    // pixel is one the frame holds, as the blur-merged path also requires.
+    if !crate::detection::inside_frame(rcm_px, &k) {
+        return Err(NotFound::InferredOffFrame { rcm_px });
+    }
     let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
     let mut markers = [None; MAX_MARKERS];
     for (canon, &given) in config.pattern.order().iter().enumerate() {

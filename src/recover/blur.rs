@@ -68,8 +68,7 @@ pub(super) fn merged(
     ];
     // The offset is the prediction's; an RCM it puts off the frame (or a
     // non-finite one) is no detection.
-    let inside = |v: f64, n: u32| v.is_finite() && v >= -0.5 && v <= f64::from(n) - 0.5;
-    if !(inside(rcm_px[0], k.width()) && inside(rcm_px[1], k.height())) {
+    if !crate::detection::inside_frame(rcm_px, &k) {
         return None;
     }
     let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
