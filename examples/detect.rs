@@ -216,7 +216,19 @@ fn main() -> ExitCode {
                 println!("{}", json_line(&line));
             }
             Err(e) => {
-                eprintln!("error: {image}: {e} (config {})", cfg_path.display());
+                // A frame of another size than the calibration's: name the file and
+                // its keys too, since the size came from there.
+                let calibration = match (e, &cfg.calibration) {
+                    (colormark::Error::FrameSizeMismatch { .. }, Some(cal)) => format!(
+                        ", calibration file {}: `image_width`, `image_height`",
+                        cal.display()
+                    ),
+                    _ => String::new(),
+                };
+                eprintln!(
+                    "error: {image}: {e} (config {}{calibration})",
+                    cfg_path.display()
+                );
                 failed = true;
                 continue;
             }

@@ -4,8 +4,13 @@
 //!
 //! ```text
 //! cargo run --release --example evaluate -- [--quick] [--scenes N] [--seed S]
-//!     [--only 1,2,3,4] [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] OUT_DIR
+//!     [--only 1,2,3,4] [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX]
+//!     [--lenses] OUT_DIR
 //! ```
+//!
+//! `--lenses` runs the wide-angle and fisheye lens sets of `evaluate/lenses.rs`
+//! instead (`--scenes N` per set, `--quick` a few), into `lenses.md` and
+//! `lenses.csv`.
 //!
 //! `--quick` runs 10 scenes per point instead of 100, `--scenes N` any number;
 //! `--only` runs some of the four sets; `--motion-full-frame` renders set 3 at the
@@ -20,6 +25,8 @@
 //! parallel with rayon. A render or detect error is counted and reported, never a
 //! panic. Writes `OUT_DIR/report.md`, `OUT_DIR/*.png` and `OUT_DIR/scenes.csv`.
 
+#[path = "evaluate/lenses.rs"]
+mod lenses;
 #[path = "evaluate/plot.rs"]
 mod plot;
 #[path = "evaluate/report.rs"]
@@ -204,11 +211,13 @@ struct Args {
     motion_full_frame: bool,
     frames: bool,
     replay: Option<(usize, usize, usize)>,
+    /// Run the lens sets (evaluate/lenses.rs) instead of the main ones.
+    lenses: bool,
     out: PathBuf,
 }
 
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
-                     [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] OUT_DIR";
+                     [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] [--lenses] OUT_DIR";
 
 /// A list of set numbers 1-4 (`--only 1,3`).
 fn parse_only(v: &str) -> Result<Vec<usize>, String> {
@@ -249,6 +258,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         motion_full_frame: false,
         frames: false,
         replay: None,
+        lenses: false,
         out: PathBuf::new(),
     };
     let mut out = None;
@@ -268,6 +278,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             Long("motion-full-frame") => a.motion_full_frame = true,
             Long("frames") => a.frames = true,
             Long("replay") => a.replay = Some(parse_replay(&parser.value()?.string()?)?),
+            Long("lenses") => a.lenses = true,
             Short('h') | Long("help") => return Err(USAGE.into()),
             Value(v) if out.is_none() => out = Some(PathBuf::from(v)),
             Value(_) => return Err(format!("more than one OUT_DIR\n{USAGE}").into()),
@@ -356,6 +367,16 @@ fn main() -> Result<(), Box<dyn Error>> {
             .map_err(|e| format!("{}: cannot create: {e}", frames_dir.display()))?;
     }
     let frames = args.frames.then_some(frames_dir.as_path());
+    if args.lenses {
+        let n = args.per_point.unwrap_or(if args.quick {
+            lenses::QUICK_SCENES
+        } else {
+            lenses::FULL_SCENES
+        });
+        let files = lenses::run(&args.out, n, args.seed)?;
+        eprintln!("evaluate --lenses: wrote {}", files.join(", "));
+        return Ok(());
+    }
     let pattern = Pattern::grid3x3(scenes::MARKER_M, scenes::PITCH_M)?;
     let per_point = args.per_point.unwrap_or(if args.quick {
         QUICK_PER_POINT

@@ -13,6 +13,7 @@
 
 use nalgebra::{Matrix3, Point2, Vector3};
 
+use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 
 /// Points nearer than this along the optical axis are treated as behind the camera:
@@ -67,7 +68,13 @@ pub const MAX_ANGLE_DEG: f64 = 360.0;
 /// 1e-6 admits f32 round-off and rejects anything that is not a rotation.
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
 
-/// Camera intrinsics in pixels: `K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`.
+/// Camera intrinsics in pixels: `K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`, and
+/// the lens's [`Distortion`] (none unless [`Intrinsics::with_distortion`] sets one).
+///
+/// With a distortion, [`Intrinsics::project`] gives the pixel where a point appears
+/// in the raw frame, and [`Intrinsics::undistort_pixel`], [`Intrinsics::unproject`]
+/// and [`crate::ray_camera`] invert it; without one every path is the plain
+/// pinhole, bit for bit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
     width: u32,
@@ -76,6 +83,7 @@ pub struct Intrinsics {
     fy: f64,
     cx: f64,
     cy: f64,
+    distortion: Distortion,
 }
 
 /// A camera or frame side must be non-zero and at most [`MAX_SIDE`].
@@ -166,6 +174,56 @@ impl Intrinsics {
                 -margin(height),
                 f64::from(height) + margin(height),
             )?,
+            distortion: Distortion::None,
+        })
+    }
+
+    /// The same camera with the lens distortion `distortion` (OpenCV's models, see
+    /// [`Distortion`]).
+    ///
+    /// # Errors
+    /// A coefficient that is not finite or beyond ±[`crate::MAX_COEFFICIENT`]
+    /// ([`Error::InvalidDistortion`]): the variants' fields are public, so a
+    /// model built by hand is checked here as [`Distortion::radial_tangential`]
+    /// and [`Distortion::fisheye`] check theirs.
+    pub fn with_distortion(self, distortion: Distortion) -> Result<Self> {
+        let distortion = match distortion {
+            Distortion::RadialTangential(c) => Distortion::radial_tangential(&c)?,
+            Distortion::Fisheye(c) => Distortion::fisheye(&c)?,
+            d => d,
+        };
+        Ok(Self { distortion, ..self })
+    }
+
+    /// The lens distortion ([`Distortion::None`] unless set).
+    pub fn distortion(&self) -> &Distortion {
+        &self.distortion
+    }
+
+    /// The same camera in a sensor mode of `width` × `height` pixels that bins or
+    /// scales the full frame (a Pi camera's 2×2-binned mode, say): focal lengths
+    /// scale with the side, the principal point as a pixel position whose centres
+    /// are on integers, `(c + 0.5)·s − 0.5`, and the distortion, which acts on
+    /// normalised coordinates, is unchanged.
+    ///
+    /// # Errors
+    /// A zero or oversized side, or scaled values outside the ranges of
+    /// [`Intrinsics::new`].
+    pub fn scaled(&self, width: u32, height: u32) -> Result<Self> {
+        check_side(width, height)?;
+        let sx = f64::from(width) / f64::from(self.width);
+        let sy = f64::from(height) / f64::from(self.height);
+        let k = Self::new(
+            width,
+            height,
+            self.fx * sx,
+            self.fy * sy,
+            (self.cx + 0.5) * sx - 0.5,
+            (self.cy + 0.5) * sy - 0.5,
+        )?;
+        Ok(Self {
+            distortion: self.distortion,
+            ..k
         })
     }
 
@@ -240,26 +298,67 @@ impl Intrinsics {
         Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
     }
 
-    /// Eq. (5): camera coordinates to a pixel; `None` when the point is not in front
-    /// of the camera.
+    /// Eq. (5): camera coordinates to the pixel where the point appears in the
+    /// frame, through the lens distortion when there is one; `None` when the point
+    /// is not in front of the camera (or the model cannot image it).
     pub fn project(&self, p_cam: &Vector3<f64>) -> Option<Point2<f64>> {
         // NaN depth compares false and is rejected with the rest.
         if p_cam.z.is_nan() || p_cam.z <= MIN_DEPTH_M {
             return None;
         }
-        let u = self.fx * p_cam.x / p_cam.z + self.cx;
-        let v = self.fy * p_cam.y / p_cam.z + self.cy;
+        let (u, v) = if self.distortion.is_none() {
+            (
+                self.fx * p_cam.x / p_cam.z + self.cx,
+                self.fy * p_cam.y / p_cam.z + self.cy,
+            )
+        } else {
+            // On the ray rather than on X/Z: the fisheye model is defined by the
+            // ray's angle off the axis.
+            let [x, y] = self.distortion.distort_ray(p_cam.x, p_cam.y, p_cam.z)?;
+            (self.fx * x + self.cx, self.fy * y + self.cy)
+        };
         (u.is_finite() && v.is_finite()).then(|| Point2::new(u, v))
     }
 
+    /// A frame pixel's normalised coordinates `K⁻¹·(u, v, 1)`, before undistortion.
+    fn normalised(&self, pixel: [f64; 2]) -> [f64; 2] {
+        [
+            (pixel[0] - self.cx) / self.fx,
+            (pixel[1] - self.cy) / self.fy,
+        ]
+    }
+
+    /// The pixel a frame pixel would be without the lens distortion, with the same
+    /// `K`: the coordinates on which Eq. (7)-(8) hold. The pixel itself without a
+    /// distortion; `None` where the lens model cannot be inverted (no convergence,
+    /// or a fisheye ray 90° or more off the axis, which has no pinhole pixel).
+    pub fn undistort_pixel(&self, pixel: [f64; 2]) -> Option<[f64; 2]> {
+        if self.distortion.is_none() {
+            return Some(pixel);
+        }
+        let [a, b] = self.distortion.undistort(self.normalised(pixel))?;
+        let out = [self.fx * a + self.cx, self.fy * b + self.cy];
+        (out[0].is_finite() && out[1].is_finite()).then_some(out)
+    }
+
     /// The inverse of [`Intrinsics::project`]: the camera-frame direction through a
-    /// pixel, scaled so that z = 1.
-    pub fn unproject(&self, pixel: &Point2<f64>) -> Vector3<f64> {
-        Vector3::new(
-            (pixel.x - self.cx) / self.fx,
-            (pixel.y - self.cy) / self.fy,
-            1.0,
-        )
+    /// frame pixel (undistorted first), scaled so that z = 1; `None` where
+    /// [`Intrinsics::undistort_pixel`] is.
+    pub fn unproject(&self, pixel: &Point2<f64>) -> Option<Vector3<f64>> {
+        let [a, b] = if self.distortion.is_none() {
+            self.normalised([pixel.x, pixel.y])
+        } else {
+            self.distortion.undistort(self.normalised([pixel.x, pixel.y]))?
+        };
+        Some(Vector3::new(a, b, 1.0))
+    }
+
+    /// The undistorted unit ray through a frame pixel, for a distorting lens
+    /// (fisheye rays past 90° included); `None` where the model cannot be inverted.
+    pub(crate) fn undistorted_ray(&self, pixel: [f64; 2]) -> Option<Vector3<f64>> {
+        self.distortion
+            .undistort_ray(self.normalised(pixel))
+            .map(Vector3::from)
     }
 }
 
@@ -458,7 +557,7 @@ mod tests {
         let pose = Pose::from_euler_deg(5.0, 1.0, -3.0, [10.0, -4.0, -2000.0]).unwrap();
         let m = Vector3::new(3.0, 4.0, 0.0);
         let px = project(&k, &pose, &m).unwrap();
-        let ray = k.unproject(&px) * pose.to_camera(&m).z;
+        let ray = k.unproject(&px).unwrap() * pose.to_camera(&m).z;
         assert!((pose.to_world(&ray) - m).norm() < 1e-6);
     }
 
@@ -500,5 +599,85 @@ mod tests {
             Pose::new(reflect, Vector3::zeros()),
             Err(Error::InvalidRotation { .. })
         ));
+    }
+
+    /// Undistortion converges to `UNDISTORT_TOLERANCE` (1e-10 normalised) in
+    /// normalised units; at fx ≈ 1000 px that is 1e-7 px, so 1e-6 px holds with
+    /// room for the round trip's arithmetic.
+    const ROUND_TRIP_PX: f64 = 1e-6;
+
+    fn pi_v2() -> Intrinsics {
+        Intrinsics::new(1280, 720, 1066.0, 1066.0, 639.5, 359.5)
+            .unwrap()
+            .with_distortion(
+                Distortion::radial_tangential(&[0.2, -0.5, 0.001, -0.0015]).unwrap(),
+            )
+            .unwrap()
+    }
+
+    #[test]
+    fn distorted_project_unproject_round_trip() {
+        let fisheye = Intrinsics::new(1280, 720, 611.0, 611.0, 639.5, 359.5)
+            .unwrap()
+            .with_distortion(Distortion::fisheye(&[0.02, -0.01, 0.003, -0.0005]).unwrap())
+            .unwrap();
+        for k in [pi_v2(), fisheye] {
+            for &(u, v) in &[(0.0, 0.0), (1279.0, 719.0), (639.5, 359.5), (100.25, 600.75), (1279.0, 0.0)] {
+                let ideal = k.undistort_pixel([u, v]).unwrap();
+                let ray = k.unproject(&Point2::new(u, v)).unwrap();
+                // The undistorted pixel is K applied to the undistorted ray.
+                assert!((ideal[0] - (k.fx() * ray.x + k.cx())).abs() < 1e-9);
+                let back = k.project(&(ray * 7.0)).unwrap();
+                assert!(
+                    (back.x - u).abs() < ROUND_TRIP_PX && (back.y - v).abs() < ROUND_TRIP_PX,
+                    "{back} vs ({u}, {v})"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn distortion_moves_the_corners_by_pixels() {
+        // The size of distortion a wide-angle calibration describes: several
+        // pixels at the frame's corner, none at the principal point.
+        let k = pi_v2();
+        let c = k.undistort_pixel([639.5, 359.5]).unwrap();
+        assert!((c[0] - 639.5).abs() < 0.01 && (c[1] - 359.5).abs() < 0.01);
+        let corner = k.undistort_pixel([0.0, 0.0]).unwrap();
+        assert!(corner[0].hypot(corner[1]) > 5.0, "{corner:?}");
+        // Plain pinhole: the pixel itself, and unproject is K⁻¹ exactly.
+        let plain = Intrinsics::new(1280, 720, 1066.0, 1066.0, 639.5, 359.5).unwrap();
+        assert_eq!(plain.undistort_pixel([3.25, 7.5]), Some([3.25, 7.5]));
+        assert_eq!(
+            plain.unproject(&Point2::new(3.25, 7.5)),
+            Some(Vector3::new((3.25 - 639.5) / 1066.0, (7.5 - 359.5) / 1066.0, 1.0))
+        );
+    }
+
+    #[test]
+    fn with_distortion_checks_hand_made_models() {
+        let k = Intrinsics::new(10, 10, 5.0, 5.0, 4.5, 4.5).unwrap();
+        let bad = Distortion::RadialTangential([f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert!(matches!(k.with_distortion(bad), Err(Error::InvalidDistortion { .. })));
+        assert!(k.with_distortion(Distortion::Fisheye([2e4, 0.0, 0.0, 0.0])).is_err());
+        // All-zero pinhole coefficients are no distortion at all.
+        let zero = Distortion::RadialTangential([0.0; 8]);
+        assert!(k.with_distortion(zero).unwrap().distortion().is_none());
+    }
+
+    #[test]
+    fn scaled_bins_with_pixel_centres_on_integers() {
+        let k = pi_v2();
+        let half = k.scaled(640, 360).unwrap();
+        assert_eq!((half.fx(), half.fy()), (533.0, 533.0));
+        // Full-frame pixels 0 and 1 bin into half-frame pixel 0: centre 0.5 -> 0.
+        assert_eq!((half.cx(), half.cy()), (319.5, 179.5));
+        assert_eq!(half.distortion(), k.distortion());
+        // The same ray lands on the binned pixel of the full-frame one.
+        let ray = Vector3::new(0.3, -0.2, 1.0);
+        let (a, b) = (k.project(&ray).unwrap(), half.project(&ray).unwrap());
+        assert!(((a.x + 0.5) / 2.0 - 0.5 - b.x).abs() < 1e-9);
+        assert!(((a.y + 0.5) / 2.0 - 0.5 - b.y).abs() < 1e-9);
+        assert!(k.scaled(0, 360).is_err());
     }
 }

@@ -11,6 +11,10 @@
 //! cx = 639.5          # -width ..= 2 * width
 //! cy = 359.5          # -height ..= 2 * height
 //! # focal_length_mm: 0.1 ..= 1e4, pixel_size_mm: 1e-4 ..= 1, their ratio as fx
+//! # distortion = [k1, k2, p1, p2]     # or 5 or 8 terms, OpenCV's order; default none
+//! # model = "pinhole"                 # or "fisheye" with distortion = [k1, k2, k3, k4]
+//! # calibration = "cam.yaml"          # OpenCV or ROS YAML, relative to this file;
+//! #                                   # the keys above override the file's
 //!
 //! [pose]
 //! rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]  # world -> camera, rows
@@ -42,7 +46,13 @@
 // Bounds: Counts of config entries only.
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
 use serde::Deserialize;
+
+use crate::calibration::{self, Calibration, MAX_FILE_BYTES};
+use crate::distortion::Distortion;
 
 use crate::camera::{centre, Intrinsics, Pose};
 use crate::classify::MAX_THREADS;
@@ -60,6 +70,9 @@ pub struct FileConfig {
     pub detector: DetectorConfig,
     /// The camera pose of `[pose]`.
     pub pose: Pose,
+    /// The calibration file `[camera] calibration` named, as resolved against the
+    /// config file's directory (for messages about the frames' size).
+    pub calibration: Option<std::path::PathBuf>,
 }
 
 #[derive(Deserialize)]
@@ -90,6 +103,12 @@ struct RawCamera {
     cy: Option<f64>,
     focal_length_mm: Option<f64>,
     pixel_size_mm: Option<f64>,
+    /// OpenCV's coefficients for `model`.
+    distortion: Option<Vec<f64>>,
+    /// "pinhole" (the default) or "fisheye".
+    model: Option<String>,
+    /// An OpenCV or ROS calibration file, relative to the config file.
+    calibration: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -157,25 +176,96 @@ fn conflict(message: &str) -> Error {
     }
 }
 
-fn camera(c: &RawCamera) -> Result<Intrinsics> {
+/// The calibration file of `[camera] calibration`, read and checked against the
+/// `[camera]` image size.
+fn read_calibration(
+    c: &RawCamera,
+    name: &str,
+    base: Option<&Path>,
+) -> Result<(Calibration, PathBuf)> {
+    let path = match base {
+        Some(dir) => dir.join(name),
+        None => PathBuf::from(name),
+    };
+    let file = path.display().to_string();
+    let cal_err = |key: &str, reason: String| Error::Calibration {
+        file: file.clone(),
+        key: key.to_owned(),
+        reason,
+    };
+    // Bounded read: one byte past the limit is enough for `parse` to refuse it.
+    let mut text = String::new();
+    std::fs::File::open(&path)
+        .and_then(|f| {
+            f.take(MAX_FILE_BYTES as u64 + 1)
+                .read_to_string(&mut text)
+        })
+        .map_err(|e| Error::Config {
+            message: format!("[camera]: `calibration` = \"{name}\": cannot read {file}: {e}"),
+        })?;
+    let cal = calibration::parse(&text, &file)?;
+    for (key, theirs, ours, our_key) in [
+        ("image_width", cal.width, c.width, "width"),
+        ("image_height", cal.height, c.height, "height"),
+    ] {
+        if theirs != ours {
+            return Err(cal_err(
+                key,
+                format!(
+                    "is {theirs} px but [camera] `{our_key}` is {ours} px \
+                     (for a binned mode, calibrate at its size or scale the intrinsics)"
+                ),
+            ));
+        }
+    }
+    Ok((cal, path))
+}
+
+/// The lens model of `[camera] distortion` and `model`, or the calibration
+/// file's when `[camera]` gives none.
+fn distortion(c: &RawCamera, cal: Option<&Calibration>) -> Result<Distortion> {
     let wrap = |e| in_section("camera", e);
-    match (c.fx, c.focal_length_mm) {
+    match (&c.distortion, c.model.as_deref()) {
+        (Some(d), None | Some("pinhole")) => Distortion::radial_tangential(d).map_err(wrap),
+        (Some(d), Some("fisheye")) => Distortion::fisheye(d).map_err(wrap),
+        (None, Some("pinhole" | "fisheye")) => Err(conflict(
+            "[camera]: `model` goes with `distortion` (its coefficients)",
+        )),
+        (_, Some(m)) => Err(Error::Config {
+            message: format!("[camera]: unknown `model` \"{m}\" (\"pinhole\" or \"fisheye\")"),
+        }),
+        (None, None) => Ok(cal.map_or(Distortion::None, |c| c.distortion)),
+    }
+}
+
+fn camera(c: &RawCamera, base: Option<&Path>) -> Result<(Intrinsics, Option<PathBuf>)> {
+    let wrap = |e| in_section("camera", e);
+    let (cal, cal_path) = match &c.calibration {
+        Some(name) => {
+            let (cal, path) = read_calibration(c, name, base)?;
+            (Some(cal), Some(path))
+        }
+        None => (None, None),
+    };
+    // Each key of [camera] overrides the file's value of the same quantity.
+    let file_k = cal.as_ref().map(|c| c.fx_fy_cx_cy);
+    let k = match (c.fx, c.focal_length_mm) {
         (Some(fx), None) => {
             if c.pixel_size_mm.is_some() {
                 return Err(conflict(
                     "[camera]: `pixel_size_mm` goes with `focal_length_mm`, not `fx`",
                 ));
             }
-            let fy = c.fy.unwrap_or(fx);
+            let fy = c.fy.or(file_k.map(|k| k[1])).unwrap_or(fx);
             Intrinsics::new(
                 c.width,
                 c.height,
                 fx,
                 fy,
-                c.cx.unwrap_or(centre(c.width)),
-                c.cy.unwrap_or(centre(c.height)),
+                c.cx.or(file_k.map(|k| k[2])).unwrap_or(centre(c.width)),
+                c.cy.or(file_k.map(|k| k[3])).unwrap_or(centre(c.height)),
             )
-            .map_err(wrap)
+            .map_err(wrap)?
         }
         (None, Some(f)) => {
             if c.fy.is_some() {
@@ -194,18 +284,43 @@ fn camera(c: &RawCamera) -> Result<Intrinsics> {
                 c.height,
                 k.fx(),
                 k.fy(),
-                c.cx.unwrap_or(k.cx()),
-                c.cy.unwrap_or(k.cy()),
+                c.cx.or(file_k.map(|k| k[2])).unwrap_or(k.cx()),
+                c.cy.or(file_k.map(|k| k[3])).unwrap_or(k.cy()),
             )
-            .map_err(wrap)
+            .map_err(wrap)?
         }
-        (Some(_), Some(_)) => Err(conflict(
-            "[camera]: give either `fx` or `focal_length_mm`, not both",
-        )),
-        (None, None) => Err(conflict(
-            "[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`)",
-        )),
-    }
+        (Some(_), Some(_)) => {
+            return Err(conflict(
+                "[camera]: give either `fx` or `focal_length_mm`, not both",
+            ))
+        }
+        (None, None) => match file_k {
+            Some([fx, fy, cx, cy]) => Intrinsics::new(
+                c.width,
+                c.height,
+                fx,
+                c.fy.unwrap_or(fy),
+                c.cx.unwrap_or(cx),
+                c.cy.unwrap_or(cy),
+            )
+            .map_err(|e| match &cal_path {
+                // The numbers came from the file: name it.
+                Some(p) => Error::Config {
+                    message: format!("[camera]: calibration file {}: {e}", p.display()),
+                },
+                None => wrap(e),
+            })?,
+            None => {
+                return Err(conflict(
+                    "[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`, or `calibration`)",
+                ))
+            }
+        },
+    };
+    let k = k
+        .with_distortion(distortion(c, cal.as_ref())?)
+        .map_err(wrap)?;
+    Ok((k, cal_path))
 }
 
 fn parse_gamut(c: Option<&RawColor>) -> Result<Gamut> {
@@ -264,10 +379,22 @@ impl FileConfig {
     /// and wrong types; the crate's validation errors, prefixed by the section, for
     /// invalid values.
     pub fn parse(text: &str) -> Result<Self> {
+        Self::parse_in(text, None)
+    }
+
+    /// Parses a configuration from TOML text whose relative paths
+    /// (`[camera] calibration`) are relative to `dir` (the current directory
+    /// when `None`).
+    ///
+    /// # Errors
+    /// As [`FileConfig::parse`], and a calibration file that cannot be read or
+    /// used: [`Error::Calibration`] naming the file and its key (a size that
+    /// differs from `[camera]`'s, an unknown model), or [`Error::Config`].
+    pub fn parse_in(text: &str, dir: Option<&Path>) -> Result<Self> {
         let raw: RawFile = toml::from_str(text).map_err(|e| Error::Config {
             message: e.message().to_string() + &span_note(text, e.span()),
         })?;
-        let intrinsics = camera(&raw.camera)?;
+        let (intrinsics, calibration) = camera(&raw.camera, dir)?;
         let pose = match (raw.pose.rotation, raw.pose.euler_deg) {
             (Some(r), None) => Pose::from_rows(r, raw.pose.position),
             // The angles' own names (psi, theta, phi) say which entry of the key.
@@ -362,18 +489,20 @@ impl FileConfig {
                 threads,
             },
             pose,
+            calibration,
         })
     }
 
-    /// Reads and parses a configuration file.
+    /// Reads and parses a configuration file; a calibration file it names is
+    /// found relative to the file's directory.
     ///
     /// # Errors
-    /// As [`FileConfig::parse`], and an unreadable file.
-    pub fn load(path: &std::path::Path) -> Result<Self> {
+    /// As [`FileConfig::parse_in`], and an unreadable file.
+    pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
             message: format!("cannot read: {e}"),
         })?;
-        Self::parse(&text)
+        Self::parse_in(&text, path.parent())
     }
 }
 
@@ -541,5 +670,142 @@ preset = "red"
             m.starts_with("[pose]: `euler_deg`") && m.contains("`theta`"),
             "{m}"
         );
+    }
+
+    fn camera_of(extra: &str) -> std::result::Result<Intrinsics, String> {
+        FileConfig::parse(&GOOD.replace("cy = 359.5", &format!("cy = 359.5\n{extra}")))
+            .map(|c| c.detector.intrinsics)
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn distortion_keys() {
+        let k = camera_of("distortion = [0.2, -0.5, 0.001, -0.002]").unwrap();
+        assert_eq!(
+            *k.distortion(),
+            Distortion::RadialTangential([0.2, -0.5, 0.001, -0.002, 0.0, 0.0, 0.0, 0.0])
+        );
+        let k = camera_of("distortion = [0.2, -0.5, 0.0, 0.0, 0.3]").unwrap();
+        assert_eq!(
+            *k.distortion(),
+            Distortion::RadialTangential([0.2, -0.5, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
+        );
+        let eight = camera_of("distortion = [1, 2, 0, 0, 3, 4, 5, 6]").unwrap();
+        assert_eq!(
+            *eight.distortion(),
+            Distortion::RadialTangential([1.0, 2.0, 0.0, 0.0, 3.0, 4.0, 5.0, 6.0])
+        );
+        let f = camera_of("model = \"fisheye\"\ndistortion = [0.01, -0.02, 0.003, 0.0]").unwrap();
+        assert_eq!(*f.distortion(), Distortion::Fisheye([0.01, -0.02, 0.003, 0.0]));
+        // No key: no distortion, and the camera of today's files.
+        assert!(camera_of("").unwrap().distortion().is_none());
+        for (extra, key) in [
+            ("distortion = [0.1, 0.2, 0.3]", "`distortion`"),
+            ("model = \"fisheye\"\ndistortion = [0.1, 0.2, 0.0, 0.0, 0.3]", "`distortion`"),
+            ("distortion = [0.1, 0.2, 0.0, 1e9]", "`distortion`"),
+            ("model = \"kannala\"\ndistortion = [0.1, 0.2, 0.0, 0.0]", "`model`"),
+            ("model = \"fisheye\"", "`model`"),
+            ("distortion = \"none\"", "distortion"),
+        ] {
+            let m = camera_of(extra).unwrap_err();
+            assert!(m.contains(key), "{extra}: {m}");
+        }
+    }
+
+    /// A scratch directory for calibration files, removed when dropped.
+    struct Dir(std::path::PathBuf);
+    impl Dir {
+        fn new(name: &str) -> Self {
+            let d = std::env::temp_dir().join(format!("colormark-cal-{}-{name}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&d);
+            std::fs::create_dir_all(&d).unwrap();
+            Self(d)
+        }
+    }
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    const ROS_CAL: &str = "image_width: 1280
+image_height: 720
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [1014.8, 0, 639.51, 0, 1015.2, 360.24, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.16, -0.39, 0.0011, -0.0004, 0.24]
+";
+
+    /// GOOD's [camera] without the focal length and principal point, naming `file`.
+    fn with_calibration(file: &str, keys: &str) -> String {
+        GOOD.replace(
+            "fx = 14492.75\nfy = 14492.75\ncx = 639.5\ncy = 359.5",
+            &format!("calibration = \"{file}\"\n{keys}"),
+        )
+    }
+
+    #[test]
+    fn calibration_file_relative_to_the_config() {
+        let d = Dir::new("rel");
+        std::fs::create_dir_all(d.0.join("cal")).unwrap();
+        std::fs::write(d.0.join("cal/cam.yaml"), ROS_CAL).unwrap();
+        let cfg = d.0.join("c.toml");
+        std::fs::write(&cfg, with_calibration("cal/cam.yaml", "")).unwrap();
+        let c = FileConfig::load(&cfg).unwrap();
+        let k = c.detector.intrinsics;
+        assert_eq!((k.fx(), k.fy(), k.cx(), k.cy()), (1014.8, 1015.2, 639.51, 360.24));
+        assert_eq!(
+            *k.distortion(),
+            Distortion::RadialTangential([0.16, -0.39, 0.0011, -0.0004, 0.24, 0.0, 0.0, 0.0])
+        );
+        assert_eq!(c.calibration, Some(d.0.join("cal/cam.yaml")));
+        // Keys in [camera] override the file's, one quantity each.
+        std::fs::write(
+            &cfg,
+            with_calibration("cal/cam.yaml", "fx = 1000.0\ncy = 359.5\ndistortion = [0.1, 0.0, 0.0, 0.0]"),
+        )
+        .unwrap();
+        let k = FileConfig::load(&cfg).unwrap().detector.intrinsics;
+        assert_eq!((k.fx(), k.fy(), k.cx(), k.cy()), (1000.0, 1015.2, 639.51, 359.5));
+        assert_eq!(
+            *k.distortion(),
+            Distortion::RadialTangential([0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        );
+        // The same text parsed without a directory looks in the current one.
+        assert!(matches!(
+            FileConfig::parse(&with_calibration("cal/cam.yaml", "")),
+            Err(Error::Config { .. })
+        ));
+    }
+
+    #[test]
+    fn calibration_errors_name_file_and_key() {
+        let d = Dir::new("bad");
+        let cfg = d.0.join("c.toml");
+        let cases = [
+            (ROS_CAL.replace("image_width: 1280", "image_width: 1920"), "image_width"),
+            (ROS_CAL.replace("image_height: 720", "image_height: 1080"), "image_height"),
+            (ROS_CAL.replace("plumb_bob", "kannala_brandt"), "distortion_model"),
+            (ROS_CAL.replace("1014.8, 0, 639.51", "1014.8, 2, 639.51"), "camera_matrix"),
+        ];
+        for (text, key) in cases {
+            std::fs::write(d.0.join("cam.yaml"), &text).unwrap();
+            std::fs::write(&cfg, with_calibration("cam.yaml", "")).unwrap();
+            match FileConfig::load(&cfg) {
+                Err(Error::Calibration { file, key: k, .. }) => {
+                    assert_eq!(k, key);
+                    assert_eq!(std::path::PathBuf::from(file), d.0.join("cam.yaml"));
+                }
+                other => panic!("{key}: {other:?}"),
+            }
+        }
+        std::fs::write(&cfg, with_calibration("missing.yaml", "")).unwrap();
+        let m = FileConfig::load(&cfg).unwrap_err().to_string();
+        assert!(m.contains("`calibration`") && m.contains("missing.yaml"), "{m}");
     }
 }

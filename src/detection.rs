@@ -44,6 +44,13 @@ pub enum NotFound {
         /// Best cost over the rival's (1 = a tie).
         ambiguity: f64,
     },
+    /// The RCM was found at a pixel where the camera's lens model cannot be
+    /// inverted (outside the field its calibration covers), so it has no
+    /// trustworthy direction.
+    BeyondLensModel {
+        /// Where the RCM appears in the frame, pixels.
+        rcm_px: [f64; 2],
+    },
 }
 
 impl fmt::Display for NotFound {
@@ -77,6 +84,13 @@ impl fmt::Display for NotFound {
                     "ambiguous: a separate match scores {ambiguity:.2} of the best"
                 )
             }
+            Self::BeyondLensModel { rcm_px } => {
+                write!(
+                    f,
+                    "the RCM at ({:.1}, {:.1}) lies where the lens model cannot be inverted",
+                    rcm_px[0], rcm_px[1]
+                )
+            }
         }
     }
 }
@@ -92,12 +106,15 @@ impl fmt::Display for NotFound {
     serde(try_from = "DetectionRecord", into = "DetectionRecord")
 )]
 pub struct Detection {
-    /// The RCM's pixel: its blob's weighted centroid, or, when
-    /// [`Detection::rcm_inferred`], the fit of the other markers.
+    /// The RCM's pixel where it appears in the frame (not undistorted): its
+    /// blob's weighted centroid, or, when [`Detection::rcm_inferred`], the fit
+    /// of the other markers.
     pub rcm_px: [f64; 2],
-    /// Eq. (8): azimuth of the RCM, degrees, positive right of the optical axis.
+    /// Eq. (8): azimuth of the RCM, degrees, positive right of the optical axis
+    /// (from the undistorted pixel when the camera has a lens distortion).
     pub azimuth_deg: f64,
-    /// Eq. (7): elevation of the RCM, degrees, positive above the optical axis.
+    /// Eq. (7): elevation of the RCM, degrees, positive above the optical axis
+    /// (likewise undistorted).
     pub elevation_deg: f64,
     /// Markers matched to blobs and kept by the fit, the RCM included when seen.
     pub markers_matched: usize,

@@ -400,7 +400,12 @@ pub(crate) fn locate<'r>(
     if !(rcm_px[0].is_finite() && rcm_px[1].is_finite()) {
         return Err(NotFound::NoMatch { candidates });
     }
-    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
+    // Eq. (7)-(8) hold on pinhole coordinates: the RCM's frame pixel is
+    // undistorted first (itself when the camera has no distortion).
+    let Some(ideal_px) = k.undistort_pixel(rcm_px) else {
+        return Err(NotFound::BeyondLensModel { rcm_px });
+    };
+    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, ideal_px);
     let mut markers = [None; MAX_MARKERS];
     for (canon, &given) in config.pattern.order().iter().enumerate() {
         if let (Some(slot), Some(px)) = (markers.get_mut(given), fit.refined.get(canon)) {

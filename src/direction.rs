@@ -3,7 +3,11 @@
 
 use crate::camera::Intrinsics;
 
-/// Azimuth and elevation of a pixel, degrees.
+/// Azimuth and elevation of an undistorted pixel, degrees.
+///
+/// For a camera with lens distortion, pass the pixel through
+/// [`Intrinsics::undistort_pixel`] first (the detector does): Eq. (7)-(8) hold on
+/// pinhole coordinates. Without distortion the frame pixel is the undistorted one.
 ///
 /// `azimuth = atan((x − cx)/fx)`, positive right of the optical axis;
 /// `elevation = atan((cy − y)/fy)`, positive above it.

@@ -37,11 +37,13 @@ pub struct Pointing {
 }
 
 impl Pointing {
-    /// The pointing of an (undistorted) RCM `pixel` seen from `pose`, whose RCM
-    /// lies at `rcm_world` (the pattern's marker 0).
+    /// The pointing of the RCM at frame `pixel` (a detection's `rcm_px`, where it
+    /// appears in the image; undistorted here through the camera's lens model)
+    /// seen from `pose`, whose RCM lies at `rcm_world` (the pattern's marker 0).
     ///
     /// Returns `None` when the numbers cannot give a direction (a non-finite
-    /// pixel); a detection's pixel is always finite.
+    /// pixel, or one where the lens model cannot be inverted); a detection's
+    /// pixel always gives one.
     pub fn new(
         intrinsics: &Intrinsics,
         pose: &Pose,
@@ -59,9 +61,13 @@ impl Pointing {
     }
 }
 
-/// The unit ray through `pixel` in camera coordinates, `K⁻¹·(u, v, 1)`
-/// normalised; `None` for a non-finite pixel.
+/// The unit ray through frame `pixel` in camera coordinates: `K⁻¹·(u, v, 1)`
+/// normalised, undistorted first through the camera's lens model when it has
+/// one; `None` for a non-finite pixel or one the model cannot invert.
 pub fn ray_camera(intrinsics: &Intrinsics, pixel: [f64; 2]) -> Option<Vector3<f64>> {
+    if !intrinsics.distortion().is_none() {
+        return intrinsics.undistorted_ray(pixel);
+    }
     let v = Vector3::new(
         (pixel[0] - intrinsics.cx()) / intrinsics.fx(),
         (pixel[1] - intrinsics.cy()) / intrinsics.fy(),
@@ -151,5 +157,23 @@ mod tests {
         assert!((Vector3::from(p.ray_world) - want).amax() < 1e-12);
         assert!((p.range_m - (rcm - pose.position()).norm()).abs() < 1e-12);
         assert!(ray_camera(&k, [f64::NAN, 0.0]).is_none());
+    }
+
+    #[test]
+    fn distorted_pixel_gives_the_undistorted_ray() {
+        use crate::Distortion;
+        let k = camera()
+            .with_distortion(Distortion::radial_tangential(&[0.2, -0.5, 0.001, 0.0]).unwrap())
+            .unwrap();
+        let want = Vector3::new(0.4, -0.3, 1.0);
+        let px = k.project(&want).unwrap_or_else(|| panic!("in view"));
+        let r = ray_camera(&k, [px.x, px.y]).unwrap_or_else(|| panic!("ray"));
+        assert!((r - want.normalize()).amax() < 1e-9, "{r}");
+        // A fisheye ray past 90° off-axis still has a ray.
+        let f = camera()
+            .with_distortion(Distortion::fisheye(&[0.0; 4]).unwrap())
+            .unwrap();
+        let wide = ray_camera(&f, [500.0 + 500.0 * 1.7, 500.0]).unwrap_or_else(|| panic!("ray"));
+        assert!(wide.z < 0.0 && (wide.x - 1.7f64.sin()).abs() < 1e-9);
     }
 }

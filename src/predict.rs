@@ -1,7 +1,7 @@
 //! Section 3.1.2, Eq. (4)-(5): the pattern's markers projected from the pose from
 //! navigation, and the marker side this gives, computed once a frame.
 
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector3};
 
 use crate::camera::{Intrinsics, Pose};
 use crate::error::{Error, Result};
@@ -15,6 +15,26 @@ pub(crate) struct Prediction {
     /// Markers in the pattern: at least one, at most [`MAX_MARKERS`].
     n: usize,
     side_px: f64,
+}
+
+/// The marker side where the RCM appears through a distorting lens: the
+/// geometric mean of the imaged lengths of a marker-sized segment along the
+/// camera's x and y axes at the RCM. A lens that compresses its field towards
+/// the edges (a wide-angle lens, and a fisheye far more) shrinks the markers
+/// there below the pinhole side `f·s/z`, and the blob-size gates follow the
+/// markers. `None` when a segment's end cannot be imaged.
+fn distorted_side_px(pattern: &Pattern, k: &Intrinsics, pose: &Pose) -> Option<f64> {
+    let rcm = pose.to_camera(pattern.markers().first()?);
+    let h = 0.5 * pattern.marker_size_m();
+    let length = |d: Vector3<f64>| -> Option<f64> {
+        let a = k.project(&(rcm - d))?;
+        let b = k.project(&(rcm + d))?;
+        Some((b - a).norm())
+    };
+    let lx = length(Vector3::new(h, 0.0, 0.0))?;
+    let ly = length(Vector3::new(0.0, h, 0.0))?;
+    let side = (lx * ly).sqrt();
+    (side.is_finite() && side > 0.0).then_some(side)
 }
 
 impl Prediction {
@@ -44,7 +64,13 @@ impl Prediction {
         for (slot, p) in pixels.iter_mut().zip(scratch.iter()) {
             *slot = *p;
         }
-        let side_px = 0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth;
+        let side_px = if k.distortion().is_none() {
+            0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth
+        } else {
+            distorted_side_px(pattern, k, pose).unwrap_or_else(|| {
+                0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth
+            })
+        };
         Ok(Self { pixels, n, side_px })
     }
 

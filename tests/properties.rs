@@ -125,7 +125,7 @@ proptest! {
         let back = Pose::from_euler_deg(a, b, c, [px, py, -2000.0]).unwrap();
         prop_assert!((back.rotation() - pose.rotation()).amax() < 1e-12);
         // Pixel -> ray at a depth -> world -> pixel.
-        let cam = k.unproject(&nalgebra::Point2::new(u, v)) * depth;
+        let cam = k.unproject(&nalgebra::Point2::new(u, v)).unwrap() * depth;
         let m = pose.to_world(&cam);
         let p = project(&k, &pose, &m).unwrap();
         prop_assert!((p.x - u).abs() < 1e-6 && (p.y - v).abs() < 1e-6, "pixel {p} vs ({u}, {v})");

@@ -72,7 +72,8 @@ pub(super) fn merged(
     if !(inside(rcm_px[0], k.width()) && inside(rcm_px[1], k.height())) {
         return None;
     }
-    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
+    // Undistorted before Eq. (7)-(8), as for a matched RCM.
+    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, k.undistort_pixel(rcm_px)?);
     Some(Detection {
         rcm_px,
         azimuth_deg,

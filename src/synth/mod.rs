@@ -253,7 +253,13 @@ impl SceneSpec {
 
         // Camera-frame ray through rcm_px with z = 1: placing the RCM at depth
         // `depth` along it puts it on rcm_px at exactly the requested size.
-        let ray = k.unproject(&Point2::new(rcm_px[0], rcm_px[1]));
+        // The flight camera has no distortion, so every finite pixel has a ray.
+        let ray = k
+            .unproject(&Point2::new(rcm_px[0], rcm_px[1]))
+            .ok_or(Error::NonFinite {
+                field: "rcm_px",
+                value: rcm_px[0] + rcm_px[1],
+            })?;
         let depth = k.fx() * FLIGHT_MARKER_SIZE_M / marker_px;
         let dist = depth * ray.norm();
         let position = rcm + view * dist;
@@ -336,7 +342,7 @@ pub fn render(spec: &SceneSpec) -> Result<Scene> {
     let mut canvas = Canvas::new(w, h);
     match spec.background {
         Background::Flat(rgb) => canvas.fill(to_f32(rgb)),
-        Background::Terrain { seed } => terrain::paint(&mut canvas, seed),
+        Background::Terrain { seed } => terrain::paint(&mut canvas, seed, k),
     }
     if let Some(c) = &spec.clutter {
         paint_clutter(&mut canvas, c);
@@ -521,12 +527,22 @@ fn truth(spec: &SceneSpec) -> Result<Truth> {
     }
     let rcm_px = markers_px.first().copied().unwrap_or([k.cx(), k.cy()]);
     let marker_size_px = finite("marker_size_px", k.fx() * spec.marker_size_m / rcm_depth)?;
+    // Eq. (7)-(8) of the true ray: through a distorting lens that is the pinhole
+    // pixel of the RCM, not the pixel where it appears.
+    let ideal_px = if k.distortion().is_none() {
+        rcm_px
+    } else {
+        let c = spec.pose.to_camera(&Vector3::from(
+            spec.markers.first().map_or([0.0; 3], |m| m.position),
+        ));
+        [k.fx() * c.x / c.z + k.cx(), k.fy() * c.y / c.z + k.cy()]
+    };
     Ok(Truth {
         rcm_px,
         markers_px,
         marker_size_px,
-        azimuth_deg: ((rcm_px[0] - k.cx()) / k.fx()).atan().to_degrees(),
-        elevation_deg: ((k.cy() - rcm_px[1]) / k.fy()).atan().to_degrees(),
+        azimuth_deg: ((ideal_px[0] - k.cx()) / k.fx()).atan().to_degrees(),
+        elevation_deg: ((k.cy() - ideal_px[1]) / k.fy()).atan().to_degrees(),
     })
 }
 
@@ -538,11 +554,11 @@ fn marker_outlines(spec: &SceneSpec) -> Result<Vec<(Vec<Pt>, [f32; 3])>> {
         MarkerShape::Square => vec![(half, half), (-half, half), (-half, -half), (half, -half)],
         MarkerShape::Disc => ngon(half * equal_area_scale(DISC_SIDES), DISC_SIDES),
     };
+    let distorted = !spec.intrinsics.distortion().is_none();
     let mut out = Vec::new();
     for (i, m) in spec.markers.iter().enumerate().filter(|(_, m)| m.visible) {
         let centre = Vector3::from(m.position);
-        let mut poly = Vec::with_capacity(local.len());
-        for &(a, b) in &local {
+        let project = |a: f64, b: f64| -> Result<Pt> {
             let world = centre + e1 * a + e2 * b;
             let Some(p) = camera::project(&spec.intrinsics, &spec.pose, &world) else {
                 let depth_m = spec.pose.to_camera(&world).z;
@@ -552,12 +568,41 @@ fn marker_outlines(spec: &SceneSpec) -> Result<Vec<(Vec<Pt>, [f32; 3])>> {
                     Error::MarkerBehindCamera { index: i, depth_m }
                 });
             };
-            poly.push([p.x, p.y]);
+            Ok([p.x, p.y])
+        };
+        let mut poly = Vec::with_capacity(local.len());
+        for (j, &(a, b)) in local.iter().enumerate() {
+            let start = project(a, b)?;
+            poly.push(start);
+            if !distorted {
+                continue;
+            }
+            // A lens bends the image of a straight edge: the edge is drawn as
+            // chords of at most `MAX_CHORD_PX`, each end projected exactly.
+            let (a1, b1) = local.get((j + 1) % local.len()).copied().unwrap_or((a, b));
+            let end = project(a1, b1)?;
+            let len = (end[0] - start[0]).hypot(end[1] - start[1]);
+            let n = (len / MAX_CHORD_PX).ceil().clamp(1.0, MAX_CHORDS_PER_EDGE);
+            let steps = n as usize;
+            for s in 1..steps {
+                let t = s as f64 / n;
+                poly.push(project(a + t * (a1 - a), b + t * (b1 - b))?);
+            }
         }
         out.push((poly, to_f32(m.rgb)));
     }
     Ok(out)
 }
+
+/// Longest chord of a marker edge drawn through a distorting lens, pixels. A
+/// chord of length `l` on a curve of curvature `κ` is off it by `κ·l²/8`; the
+/// image of a straight edge through the wide-angle and fisheye lenses of the
+/// evaluation curves by less than 10⁻² per pixel, so 1 px chords stay within
+/// 2·10⁻³ px of the true outline, a fraction of the coverage quantisation.
+const MAX_CHORD_PX: f64 = 1.0;
+/// Chords per edge at most: a marker edge hundreds of pixels long is far
+/// larger than any the detector is sized for, and this bounds the polygon.
+const MAX_CHORDS_PER_EDGE: f64 = 256.0;
 
 /// Vertices of a regular n-gon of circumradius `r` about the origin, anticlockwise.
 fn ngon(r: f64, n: usize) -> Vec<(f64, f64)> {

@@ -1,6 +1,7 @@
 //! Procedural terrain: warped fields, woods, hedges and roads.
 
 use super::canvas::{for_each_row, Canvas};
+use crate::camera::Intrinsics;
 use super::rng::{hash2, unit, Stream};
 
 /// Field colours with their relative frequencies: muted greens, browns and
@@ -200,16 +201,27 @@ fn blend(col: &mut [f32; 3], to: [f32; 3], t: f32) {
     }
 }
 
-/// Fills the canvas with terrain.
-pub(super) fn paint(canvas: &mut Canvas, seed: u64) {
+/// Fills the canvas with terrain, laid out on the pinhole image of camera `k`:
+/// through a distorting lens each pixel shows the terrain at its undistorted
+/// pixel, so the ground is bent as the lens bends the markers.
+pub(super) fn paint(canvas: &mut Canvas, seed: u64, k: &Intrinsics) {
     let (w, h) = (canvas.width, canvas.height);
     if w == 0 || h == 0 {
         return;
     }
     let t = Terrain::new(w, h, seed);
+    let plain = k.distortion().is_none();
     for_each_row(&mut canvas.data, w * 3, |y, row| {
         for (x, px) in row.chunks_exact_mut(3).enumerate() {
-            px.copy_from_slice(&t.colour(x as f64, y as f64));
+            let (x, y) = (x as f64, y as f64);
+            let [u, v] = if plain {
+                [x, y]
+            } else {
+                // Where the model cannot be inverted (beyond a fisheye's 90°)
+                // the pixel keeps its own position: background only.
+                k.undistort_pixel([x, y]).unwrap_or([x, y])
+            };
+            px.copy_from_slice(&t.colour(u, v));
         }
     });
 }
