@@ -348,7 +348,8 @@ impl Intrinsics {
         let [a, b] = if self.distortion.is_none() {
             self.normalised([pixel.x, pixel.y])
         } else {
-            self.distortion.undistort(self.normalised([pixel.x, pixel.y]))?
+            self.distortion
+                .undistort(self.normalised([pixel.x, pixel.y]))?
         };
         Some(Vector3::new(a, b, 1.0))
     }
@@ -609,9 +610,7 @@ mod tests {
     fn pi_v2() -> Intrinsics {
         Intrinsics::new(1280, 720, 1066.0, 1066.0, 639.5, 359.5)
             .unwrap()
-            .with_distortion(
-                Distortion::radial_tangential(&[0.2, -0.5, 0.001, -0.0015]).unwrap(),
-            )
+            .with_distortion(Distortion::radial_tangential(&[0.2, -0.5, 0.001, -0.0015]).unwrap())
             .unwrap()
     }
 
@@ -622,7 +621,13 @@ mod tests {
             .with_distortion(Distortion::fisheye(&[0.02, -0.01, 0.003, -0.0005]).unwrap())
             .unwrap();
         for k in [pi_v2(), fisheye] {
-            for &(u, v) in &[(0.0, 0.0), (1279.0, 719.0), (639.5, 359.5), (100.25, 600.75), (1279.0, 0.0)] {
+            for &(u, v) in &[
+                (0.0, 0.0),
+                (1279.0, 719.0),
+                (639.5, 359.5),
+                (100.25, 600.75),
+                (1279.0, 0.0),
+            ] {
                 let ideal = k.undistort_pixel([u, v]).unwrap();
                 let ray = k.unproject(&Point2::new(u, v)).unwrap();
                 // The undistorted pixel is K applied to the undistorted ray.
@@ -650,7 +655,11 @@ mod tests {
         assert_eq!(plain.undistort_pixel([3.25, 7.5]), Some([3.25, 7.5]));
         assert_eq!(
             plain.unproject(&Point2::new(3.25, 7.5)),
-            Some(Vector3::new((3.25 - 639.5) / 1066.0, (7.5 - 359.5) / 1066.0, 1.0))
+            Some(Vector3::new(
+                (3.25 - 639.5) / 1066.0,
+                (7.5 - 359.5) / 1066.0,
+                1.0
+            ))
         );
     }
 
@@ -658,8 +667,13 @@ mod tests {
     fn with_distortion_checks_hand_made_models() {
         let k = Intrinsics::new(10, 10, 5.0, 5.0, 4.5, 4.5).unwrap();
         let bad = Distortion::RadialTangential([f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        assert!(matches!(k.with_distortion(bad), Err(Error::InvalidDistortion { .. })));
-        assert!(k.with_distortion(Distortion::Fisheye([2e4, 0.0, 0.0, 0.0])).is_err());
+        assert!(matches!(
+            k.with_distortion(bad),
+            Err(Error::InvalidDistortion { .. })
+        ));
+        assert!(k
+            .with_distortion(Distortion::Fisheye([2e4, 0.0, 0.0, 0.0]))
+            .is_err());
         // All-zero pinhole coefficients are no distortion at all.
         let zero = Distortion::RadialTangential([0.0; 8]);
         assert!(k.with_distortion(zero).unwrap().distortion().is_none());

@@ -196,10 +196,7 @@ fn read_calibration(
     // Bounded read: one byte past the limit is enough for `parse` to refuse it.
     let mut text = String::new();
     std::fs::File::open(&path)
-        .and_then(|f| {
-            f.take(MAX_FILE_BYTES as u64 + 1)
-                .read_to_string(&mut text)
-        })
+        .and_then(|f| f.take(MAX_FILE_BYTES as u64 + 1).read_to_string(&mut text))
         .map_err(|e| Error::Config {
             message: format!("[camera]: `calibration` = \"{name}\": cannot read {file}: {e}"),
         })?;
@@ -310,11 +307,9 @@ fn camera(c: &RawCamera, base: Option<&Path>) -> Result<(Intrinsics, Option<Path
                 },
                 None => wrap(e),
             })?,
-            None => {
-                return Err(conflict(
-                    "[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`, or `calibration`)",
-                ))
-            }
+            None => return Err(conflict(
+                "[camera]: missing `fx` (or `focal_length_mm` + `pixel_size_mm`, or `calibration`)",
+            )),
         },
     };
     let k = k
@@ -696,14 +691,23 @@ preset = "red"
             Distortion::RadialTangential([1.0, 2.0, 0.0, 0.0, 3.0, 4.0, 5.0, 6.0])
         );
         let f = camera_of("model = \"fisheye\"\ndistortion = [0.01, -0.02, 0.003, 0.0]").unwrap();
-        assert_eq!(*f.distortion(), Distortion::Fisheye([0.01, -0.02, 0.003, 0.0]));
+        assert_eq!(
+            *f.distortion(),
+            Distortion::Fisheye([0.01, -0.02, 0.003, 0.0])
+        );
         // No key: no distortion, and the camera of today's files.
         assert!(camera_of("").unwrap().distortion().is_none());
         for (extra, key) in [
             ("distortion = [0.1, 0.2, 0.3]", "`distortion`"),
-            ("model = \"fisheye\"\ndistortion = [0.1, 0.2, 0.0, 0.0, 0.3]", "`distortion`"),
+            (
+                "model = \"fisheye\"\ndistortion = [0.1, 0.2, 0.0, 0.0, 0.3]",
+                "`distortion`",
+            ),
             ("distortion = [0.1, 0.2, 0.0, 1e9]", "`distortion`"),
-            ("model = \"kannala\"\ndistortion = [0.1, 0.2, 0.0, 0.0]", "`model`"),
+            (
+                "model = \"kannala\"\ndistortion = [0.1, 0.2, 0.0, 0.0]",
+                "`model`",
+            ),
             ("model = \"fisheye\"", "`model`"),
             ("distortion = \"none\"", "distortion"),
         ] {
@@ -716,7 +720,8 @@ preset = "red"
     struct Dir(std::path::PathBuf);
     impl Dir {
         fn new(name: &str) -> Self {
-            let d = std::env::temp_dir().join(format!("colormark-cal-{}-{name}", std::process::id()));
+            let d =
+                std::env::temp_dir().join(format!("colormark-cal-{}-{name}", std::process::id()));
             let _ = std::fs::remove_dir_all(&d);
             std::fs::create_dir_all(&d).unwrap();
             Self(d)
@@ -758,7 +763,10 @@ distortion_coefficients:
         std::fs::write(&cfg, with_calibration("cal/cam.yaml", "")).unwrap();
         let c = FileConfig::load(&cfg).unwrap();
         let k = c.detector.intrinsics;
-        assert_eq!((k.fx(), k.fy(), k.cx(), k.cy()), (1014.8, 1015.2, 639.51, 360.24));
+        assert_eq!(
+            (k.fx(), k.fy(), k.cx(), k.cy()),
+            (1014.8, 1015.2, 639.51, 360.24)
+        );
         assert_eq!(
             *k.distortion(),
             Distortion::RadialTangential([0.16, -0.39, 0.0011, -0.0004, 0.24, 0.0, 0.0, 0.0])
@@ -767,11 +775,17 @@ distortion_coefficients:
         // Keys in [camera] override the file's, one quantity each.
         std::fs::write(
             &cfg,
-            with_calibration("cal/cam.yaml", "fx = 1000.0\ncy = 359.5\ndistortion = [0.1, 0.0, 0.0, 0.0]"),
+            with_calibration(
+                "cal/cam.yaml",
+                "fx = 1000.0\ncy = 359.5\ndistortion = [0.1, 0.0, 0.0, 0.0]",
+            ),
         )
         .unwrap();
         let k = FileConfig::load(&cfg).unwrap().detector.intrinsics;
-        assert_eq!((k.fx(), k.fy(), k.cx(), k.cy()), (1000.0, 1015.2, 639.51, 359.5));
+        assert_eq!(
+            (k.fx(), k.fy(), k.cx(), k.cy()),
+            (1000.0, 1015.2, 639.51, 359.5)
+        );
         assert_eq!(
             *k.distortion(),
             Distortion::RadialTangential([0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -788,10 +802,22 @@ distortion_coefficients:
         let d = Dir::new("bad");
         let cfg = d.0.join("c.toml");
         let cases = [
-            (ROS_CAL.replace("image_width: 1280", "image_width: 1920"), "image_width"),
-            (ROS_CAL.replace("image_height: 720", "image_height: 1080"), "image_height"),
-            (ROS_CAL.replace("plumb_bob", "kannala_brandt"), "distortion_model"),
-            (ROS_CAL.replace("1014.8, 0, 639.51", "1014.8, 2, 639.51"), "camera_matrix"),
+            (
+                ROS_CAL.replace("image_width: 1280", "image_width: 1920"),
+                "image_width",
+            ),
+            (
+                ROS_CAL.replace("image_height: 720", "image_height: 1080"),
+                "image_height",
+            ),
+            (
+                ROS_CAL.replace("plumb_bob", "kannala_brandt"),
+                "distortion_model",
+            ),
+            (
+                ROS_CAL.replace("1014.8, 0, 639.51", "1014.8, 2, 639.51"),
+                "camera_matrix",
+            ),
         ];
         for (text, key) in cases {
             std::fs::write(d.0.join("cam.yaml"), &text).unwrap();
@@ -806,6 +832,9 @@ distortion_coefficients:
         }
         std::fs::write(&cfg, with_calibration("missing.yaml", "")).unwrap();
         let m = FileConfig::load(&cfg).unwrap_err().to_string();
-        assert!(m.contains("`calibration`") && m.contains("missing.yaml"), "{m}");
+        assert!(
+            m.contains("`calibration`") && m.contains("missing.yaml"),
+            "{m}"
+        );
     }
 }

@@ -23,6 +23,9 @@ pub(crate) struct Prediction {
 /// the edges (a wide-angle lens, and a fisheye far more) shrinks the markers
 /// there below the pinhole side `f·s/z`, and the blob-size gates follow the
 /// markers. `None` when a segment's end cannot be imaged.
+// nalgebra vector arithmetic on f64: no overflow or wrap, the result is checked
+// finite.
+#[allow(clippy::arithmetic_side_effects)]
 fn distorted_side_px(pattern: &Pattern, k: &Intrinsics, pose: &Pose) -> Option<f64> {
     let rcm = pose.to_camera(pattern.markers().first()?);
     let h = 0.5 * pattern.marker_size_m();
@@ -67,9 +70,8 @@ impl Prediction {
         let side_px = if k.distortion().is_none() {
             0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth
         } else {
-            distorted_side_px(pattern, k, pose).unwrap_or_else(|| {
-                0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth
-            })
+            distorted_side_px(pattern, k, pose)
+                .unwrap_or_else(|| 0.5 * (k.fx() + k.fy()) * pattern.marker_size_m() / rcm_depth)
         };
         Ok(Self { pixels, n, side_px })
     }

@@ -332,3 +332,128 @@ fn missing_sidecar_config() {
     fs::remove_file(&toml).unwrap();
     bad_between_good(&s, &png, &toml, &[]);
 }
+
+/// A ROS `camera_info` calibration of the fixtures' 1280×720 flight camera,
+/// with `width`/`height` and distortion coefficients `d` (five, plumb_bob).
+fn ros_calibration(width: u32, height: u32, d: &str) -> String {
+    format!(
+        "image_width: {width}\nimage_height: {height}\ncamera_name: flight\n\
+         camera_matrix:\n  rows: 3\n  cols: 3\n  data: [14492.753623188406, 0, 639.5, 0, 14492.753623188406, 359.5, 0, 0, 1]\n\
+         distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{d}]\n"
+    )
+}
+
+/// The `flight_14px` sidecar whose camera comes from `cal/cam.yaml` (written
+/// with `calibration`), for image `name`; `[camera]` keeps only its size.
+fn with_calibration_file(s: &Scratch, name: &str, size: (u32, u32), calibration: &str) -> PathBuf {
+    let png = s.config_variant(
+        name,
+        "fx = 14492.753623188406\nfy = 14492.753623188406\ncx = 639.5\ncy = 359.5",
+        "calibration = \"cal/cam.yaml\"",
+    );
+    let toml = s.path(&format!("{name}.toml"));
+    let text = fs::read_to_string(&toml).expect("read sidecar");
+    let text = text.replacen(
+        "width = 1280\nheight = 720",
+        &format!("width = {}\nheight = {}", size.0, size.1),
+        1,
+    );
+    fs::write(&toml, text).expect("write sidecar");
+    fs::create_dir_all(s.path("cal")).expect("create cal dir");
+    fs::write(s.path("cal/cam.yaml"), calibration).expect("write calibration");
+    png
+}
+
+fn json(line: &str) -> serde_json::Value {
+    serde_json::from_str(line).expect("a JSON line")
+}
+
+#[test]
+fn calibration_file_relative_to_the_config() {
+    // The fixture's camera from a calibration file beside it: without
+    // distortion the same detection as the fixture's own config, bit for bit;
+    // with a distortion the RCM's pixel stays and its angles move.
+    let s = Scratch::new("calibration");
+    let own = s.fixture("flight_14px", "own");
+    let plain = with_calibration_file(
+        &s,
+        "plain",
+        (1280, 720),
+        &ros_calibration(1280, 720, "0, 0, 0, 0, 0"),
+    );
+    let out = run_detect(&[&own, &plain]);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    let (a, b) = (json(&out.stdout[0]), json(&out.stdout[1]));
+    for key in [
+        "found",
+        "rcm_px",
+        "azimuth_deg",
+        "elevation_deg",
+        "markers_matched",
+    ] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    let lens = with_calibration_file(
+        &s,
+        "lens",
+        (1280, 720),
+        &ros_calibration(1280, 720, "20.0, 0, 0, 0, 0"),
+    );
+    let out = run_detect(&[&lens]);
+    assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
+    let c = json(&out.stdout[0]);
+    assert_eq!(c["found"], true, "{c}");
+    let f = |v: &serde_json::Value, k: &str, i: usize| v[k][i].as_f64().expect("number");
+    // The refined centre does not depend on the lens model: the same blob.
+    for i in 0..2 {
+        assert!(
+            (f(&a, "rcm_px", i) - f(&c, "rcm_px", i)).abs() < 0.01,
+            "{a} vs {c}"
+        );
+    }
+    let az = |v: &serde_json::Value| v["azimuth_deg"].as_f64().expect("number");
+    assert!(
+        (az(&a) - az(&c)).abs() > 1e-6,
+        "distortion moved no angle: {a} vs {c}"
+    );
+}
+
+#[test]
+fn calibration_of_another_size() {
+    let s = Scratch::new("calibration_size");
+    let bad = with_calibration_file(
+        &s,
+        "bad",
+        (1280, 720),
+        &ros_calibration(1920, 1080, "0.1, 0, 0, 0, 0"),
+    );
+    let cfg = s.path("bad.toml");
+    bad_between_good(&s, &bad, &cfg, &["cam.yaml", "`image_width`"]);
+}
+
+#[test]
+fn calibration_whose_size_disagrees_with_the_frames() {
+    // Config and calibration agree on 640×480; the frame is 1280×720.
+    let s = Scratch::new("calibration_frames");
+    let bad = with_calibration_file(
+        &s,
+        "bad",
+        (640, 480),
+        &ros_calibration(640, 480, "0.1, 0, 0, 0, 0"),
+    );
+    let cal = s.path("cal/cam.yaml");
+    bad_between_good(&s, &bad, &cal, &["`image_width`", "bad.toml"]);
+}
+
+#[test]
+fn calibration_with_an_unknown_model() {
+    let s = Scratch::new("calibration_model");
+    let text = ros_calibration(1280, 720, "0.1, 0, 0, 0, 0").replace("plumb_bob", "kannala_brandt");
+    let bad = with_calibration_file(&s, "bad", (1280, 720), &text);
+    bad_between_good(
+        &s,
+        &bad,
+        &s.path("bad.toml"),
+        &["cam.yaml", "`distortion_model`"],
+    );
+}

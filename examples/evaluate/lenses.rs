@@ -71,7 +71,10 @@ pub fn fisheye() -> colormark::Result<(Intrinsics, Intrinsics)> {
 pub enum Det {
     /// Found within `scenes::CORRECT_PX` of the true RCM pixel: its angle error
     /// (2-D norm of azimuth and elevation errors), degrees, and pixel error.
-    Correct { angle_deg: f64, px: f64 },
+    Correct {
+        angle_deg: f64,
+        px: f64,
+    },
     Wrong,
     Missed(String),
     Error(String),
@@ -123,11 +126,19 @@ pub struct LensOutcome {
 
 /// The pose of a scene: the RCM on frame pixel `px` of lens camera `k` at
 /// drawing size `m`, through `scenes::pose_for` on the undistorted pixel.
-fn pose_at(k: &Intrinsics, plain: &Intrinsics, m: f64, px: [f64; 2], view: [f64; 3]) -> Result<Pose, BoxError> {
+fn pose_at(
+    k: &Intrinsics,
+    plain: &Intrinsics,
+    m: f64,
+    px: [f64; 2],
+    view: [f64; 3],
+) -> Result<Pose, BoxError> {
     let ideal = k
         .undistort_pixel(px)
         .ok_or_else(|| BoxError::from("a pixel beyond the lens model"))?;
-    Ok(scenes::pose_for(plain, m, ideal, view[0], view[1], view[2])?)
+    Ok(scenes::pose_for(
+        plain, m, ideal, view[0], view[1], view[2],
+    )?)
 }
 
 /// Every marker of `pattern` inside the frame of `k` by `margin` px.
@@ -142,7 +153,13 @@ fn fits(k: &Intrinsics, pose: &Pose, pattern: &Pattern, margin: f64) -> bool {
 
 /// The scene of `seed` through camera `k` with the pose `pose`; the
 /// degradations are drawn from `rng` in the same order for every camera.
-fn spec(k: Intrinsics, pose: Pose, m: f64, rcm: [f64; 2], rng: &mut Stream) -> Result<SceneSpec, BoxError> {
+fn spec(
+    k: Intrinsics,
+    pose: Pose,
+    m: f64,
+    rcm: [f64; 2],
+    rng: &mut Stream,
+) -> Result<SceneSpec, BoxError> {
     let mut s = SceneSpec::flight(m, [639.5, 359.5], 0.0, 0.0, 0.0)?;
     s.intrinsics = k;
     s.pose = pose;
@@ -151,7 +168,10 @@ fn spec(k: Intrinsics, pose: Pose, m: f64, rcm: [f64; 2], rng: &mut Stream) -> R
     };
     s.clutter = Some(Clutter {
         count: rng.int(scenes::CLUTTER_COUNT.0, scenes::CLUTTER_COUNT.1) as usize,
-        size_px: (scenes::CLUTTER_SIZE_REL.0 * m, scenes::CLUTTER_SIZE_REL.1 * m),
+        size_px: (
+            scenes::CLUTTER_SIZE_REL.0 * m,
+            scenes::CLUTTER_SIZE_REL.1 * m,
+        ),
         seed: rng.next_u64(),
         rgb: MARKER_RED,
         // The pattern reaches about 2.4 marker sides from the RCM.
@@ -173,7 +193,10 @@ fn perturb(pose: &Pose, rng: &mut Stream) -> Result<Pose, BoxError> {
     let dir = Vector3::from(rng.unit_vector());
     let dist = rng.range(0.0, scenes::POSE_ERR_M);
     let rot = Rotation3::from_axis_angle(&axis, angle.to_radians());
-    Ok(Pose::new(rot.matrix() * pose.rotation(), pose.position() + dir * dist)?)
+    Ok(Pose::new(
+        rot.matrix() * pose.rotation(),
+        pose.position() + dir * dist,
+    )?)
 }
 
 /// Detects `frame` with camera `k` given `pose`, judged against the scene's
@@ -208,7 +231,13 @@ fn detect(
                 Det::Wrong
             }
         }
-        Ok(Err(r)) => Det::Missed(format!("{r:?}").split([' ', '{']).next().unwrap_or("").to_string()),
+        Ok(Err(r)) => Det::Missed(
+            format!("{r:?}")
+                .split([' ', '{'])
+                .next()
+                .unwrap_or("")
+                .to_string(),
+        ),
         Err(e) => Det::Error(e.to_string()),
     };
     (det, if timing { best } else { 0.0 })
@@ -253,8 +282,16 @@ fn run_into(out: &mut LensOutcome, seed: u64, pattern: &Pattern) -> Result<(), B
     for _ in 0..PLACEMENTS {
         let (u, v) = if out.corner {
             let (a, b) = (rng.range(0.0, CORNER_ZONE), rng.range(0.0, CORNER_ZONE));
-            let u = if rng.unit() < 0.5 { a * w } else { w - 1.0 - a * w };
-            let v = if rng.unit() < 0.5 { b * h } else { h - 1.0 - b * h };
+            let u = if rng.unit() < 0.5 {
+                a * w
+            } else {
+                w - 1.0 - a * w
+            };
+            let v = if rng.unit() < 0.5 {
+                b * h
+            } else {
+                h - 1.0 - b * h
+            };
             (u, v)
         } else {
             (rng.range(0.0, w - 1.0), rng.range(0.0, h - 1.0))
@@ -303,7 +340,15 @@ fn run_into(out: &mut LensOutcome, seed: u64, pattern: &Pattern) -> Result<(), B
         let twin_spec = spec(plain, tp, m, rcm, &mut Stream::new(conditions))?;
         let twin_scene = synth::render(&twin_spec)?;
         let twin_frame = Frame::from_rgb_image(&twin_scene.image)?;
-        out.plain = detect(plain, pattern, &twin_frame, &twin_noisy, &twin_scene.truth, false).0;
+        out.plain = detect(
+            plain,
+            pattern,
+            &twin_frame,
+            &twin_noisy,
+            &twin_scene.truth,
+            false,
+        )
+        .0;
     }
     Ok(())
 }
@@ -319,7 +364,11 @@ pub fn run(out: &Path, scenes_per_set: usize, seed: u64) -> Result<Vec<String>, 
     let jobs: Vec<(usize, usize)> = (0..2)
         .flat_map(|s| (0..scenes_per_set).map(move |i| (s, i)))
         .collect();
-    eprintln!("evaluate --lenses: {} scenes into {}", jobs.len(), out.display());
+    eprintln!(
+        "evaluate --lenses: {} scenes into {}",
+        jobs.len(),
+        out.display()
+    );
     let started = Instant::now();
     let outcomes: Vec<LensOutcome> = jobs
         .par_iter()
@@ -329,8 +378,23 @@ pub fn run(out: &Path, scenes_per_set: usize, seed: u64) -> Result<Vec<String>, 
 
     let mut csv = csv::Writer::from_path(out.join("lenses.csv"))?;
     csv.write_record([
-        "set", "index", "marker_px", "corner", "rcm_u", "rcm_v", "radius", "model", "model_angle_deg", "model_px",
-        "plain", "plain_angle_deg", "ignored", "ignored_angle_deg", "model_ms", "ignored_ms", "error",
+        "set",
+        "index",
+        "marker_px",
+        "corner",
+        "rcm_u",
+        "rcm_v",
+        "radius",
+        "model",
+        "model_angle_deg",
+        "model_px",
+        "plain",
+        "plain_angle_deg",
+        "ignored",
+        "ignored_angle_deg",
+        "model_ms",
+        "ignored_ms",
+        "error",
     ])?;
     let num = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.6}"));
     for o in &outcomes {
@@ -387,6 +451,9 @@ fn pct(v: &[f64], p: f64) -> f64 {
     stats::percentile(&sorted, p / 100.0)
 }
 
+/// Which of a scene's detections a report row shows.
+type Pick = fn(&LensOutcome) -> &Det;
+
 fn report(outcomes: &[LensOutcome], per_set: usize, seed: u64, wall_s: f64) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Lens sets\n");
@@ -416,13 +483,16 @@ fn report(outcomes: &[LensOutcome], per_set: usize, seed: u64, wall_s: f64) -> S
         } else {
             format!("p95 ≤ {TARGET_FISHEYE_P95_DEG}°")
         };
-        let _ = writeln!(s, "Target: {target}. Scenes that could not be drawn: {errors}.\n");
+        let _ = writeln!(
+            s,
+            "Target: {target}. Scenes that could not be drawn: {errors}.\n"
+        );
         let _ = writeln!(
             s,
             "| detection | scenes | correct | wrong | angle p50 | p95 | max | corner-zone p95 | corner-zone max |"
         );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-        let rows: [(&str, fn(&LensOutcome) -> &Det); 3] = [
+        let rows: [(&str, Pick); 3] = [
             ("lens frame, with the model", |o| &o.model),
             ("pinhole twin (no distortion)", |o| &o.plain),
             ("lens frame, distortion ignored", |o| &o.ignored),
@@ -466,7 +536,10 @@ fn report(outcomes: &[LensOutcome], per_set: usize, seed: u64, wall_s: f64) -> S
         let _ = writeln!(s, "| radius (of half-diagonal) | scenes | model p95 | model max | ignored p95 | ignored max |");
         let _ = writeln!(s, "|---|---|---|---|---|---|");
         for (lo, hi) in [(0.0, 0.33), (0.33, 0.66), (0.66, 1.01)] {
-            let band: Vec<&&LensOutcome> = os.iter().filter(|o| o.radius >= lo && o.radius < hi).collect();
+            let band: Vec<&&LensOutcome> = os
+                .iter()
+                .filter(|o| o.radius >= lo && o.radius < hi)
+                .collect();
             let (_, _, _, am) = tally(band.iter().map(|o| &o.model));
             let (_, _, _, ai) = tally(band.iter().map(|o| &o.ignored));
             let max = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::max);

@@ -268,12 +268,12 @@ pub fn pose_for(
     let tilt = Rotation3::from_axis_angle(&axis, tilt_deg.to_radians());
     let view = tilt * Vector3::z();
     let up = tilt * Vector3::y();
-    let ray = k
-        .unproject(&Point2::new(rcm_px[0], rcm_px[1]))
-        .ok_or(colormark::Error::NonFinite {
-            field: "rcm_px",
-            value: rcm_px[0] + rcm_px[1],
-        })?;
+    let ray =
+        k.unproject(&Point2::new(rcm_px[0], rcm_px[1]))
+            .ok_or(colormark::Error::NonFinite {
+                field: "rcm_px",
+                value: rcm_px[0] + rcm_px[1],
+            })?;
     let depth = k.fx() * MARKER_M / marker_px;
     let position = view * (depth * ray.norm());
     let base = Pose::look_at(position.into(), [0.0; 3], up.into(), roll_deg)?;

@@ -1,8 +1,8 @@
 //! Procedural terrain: warped fields, woods, hedges and roads.
 
 use super::canvas::{for_each_row, Canvas};
-use crate::camera::Intrinsics;
 use super::rng::{hash2, unit, Stream};
+use crate::camera::Intrinsics;
 
 /// Field colours with their relative frequencies: muted greens, browns and
 /// greys, and a rare ochre (hue ≈ 32°, outside a 340°-20° red gamut even
