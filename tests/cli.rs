@@ -343,19 +343,26 @@ fn ros_calibration(width: u32, height: u32, d: &str) -> String {
     )
 }
 
-/// The `flight_14px` sidecar whose camera comes from `cal/cam.yaml` (written
+/// The sidecar of `fixture` whose camera comes from `cal/cam.yaml` (written
 /// with `calibration`), for image `name`; `[camera]` keeps only its size.
-fn with_calibration_file(s: &Scratch, name: &str, size: (u32, u32), calibration: &str) -> PathBuf {
-    let png = s.config_variant(
-        name,
-        "fx = 14492.753623188406\nfy = 14492.753623188406\ncx = 639.5\ncy = 359.5",
-        "calibration = \"cal/cam.yaml\"",
-    );
+fn with_calibration_file(
+    s: &Scratch,
+    fixture: &str,
+    name: &str,
+    size: (u32, u32),
+    calibration: &str,
+) -> PathBuf {
+    let png = s.fixture(fixture, name);
     let toml = s.path(&format!("{name}.toml"));
     let text = fs::read_to_string(&toml).expect("read sidecar");
+    let camera = "width = 1280\nheight = 720\nfx = 14492.753623188406\nfy = 14492.753623188406\ncx = 639.5\ncy = 359.5";
+    assert!(text.contains(camera), "{fixture} has another camera");
     let text = text.replacen(
-        "width = 1280\nheight = 720",
-        &format!("width = {}\nheight = {}", size.0, size.1),
+        camera,
+        &format!(
+            "width = {}\nheight = {}\ncalibration = \"cal/cam.yaml\"",
+            size.0, size.1
+        ),
         1,
     );
     fs::write(&toml, text).expect("write sidecar");
@@ -370,13 +377,15 @@ fn json(line: &str) -> serde_json::Value {
 
 #[test]
 fn calibration_file_relative_to_the_config() {
-    // The fixture's camera from a calibration file beside it: without
+    // The fixture's camera (its RCM 380 px off the axis, where a lens bends
+    // most) from a calibration file beside it: without
     // distortion the same detection as the fixture's own config, bit for bit;
     // with a distortion the RCM's pixel stays and its angles move.
     let s = Scratch::new("calibration");
-    let own = s.fixture("flight_14px", "own");
+    let own = s.fixture("tilted_30deg", "own");
     let plain = with_calibration_file(
         &s,
+        "tilted_30deg",
         "plain",
         (1280, 720),
         &ros_calibration(1280, 720, "0, 0, 0, 0, 0"),
@@ -395,6 +404,7 @@ fn calibration_file_relative_to_the_config() {
     }
     let lens = with_calibration_file(
         &s,
+        "tilted_30deg",
         "lens",
         (1280, 720),
         &ros_calibration(1280, 720, "20.0, 0, 0, 0, 0"),
@@ -411,11 +421,33 @@ fn calibration_file_relative_to_the_config() {
             "{a} vs {c}"
         );
     }
-    let az = |v: &serde_json::Value| v["azimuth_deg"].as_f64().expect("number");
-    assert!(
-        (az(&a) - az(&c)).abs() > 1e-6,
-        "distortion moved no angle: {a} vs {c}"
+    // Eq. 7-8 on the undistorted pixel: for k1 alone the normalised point
+    // (a, b) solves (x, y) = (a, b)·(1 + k1 (a² + b²)), a fixed point reached
+    // here by plain iteration.
+    let (fx, cx, cy, k1) = (14492.753623188406, 639.5, 359.5, 20.0);
+    let (x, y) = (
+        (f(&c, "rcm_px", 0) - cx) / fx,
+        (f(&c, "rcm_px", 1) - cy) / fx,
     );
+    let (mut u, mut v) = (x, y);
+    for _ in 0..50 {
+        let s = 1.0 + k1 * (u * u + v * v);
+        (u, v) = (x / s, y / s);
+    }
+    let want = (u.atan().to_degrees(), (-v).atan().to_degrees());
+    let got = (
+        c["azimuth_deg"].as_f64().expect("number"),
+        c["elevation_deg"].as_f64().expect("number"),
+    );
+    // Undistortion converges to 1e-10 normalised, 6e-9 degrees.
+    const UNDISTORTED_DEG: f64 = 1e-7;
+    assert!(
+        (got.0 - want.0).abs() < UNDISTORTED_DEG && (got.1 - want.1).abs() < UNDISTORTED_DEG,
+        "{got:?} vs {want:?}"
+    );
+    // And the lens moved the angle by far more than that.
+    let plain_az = a["azimuth_deg"].as_f64().expect("number");
+    assert!((got.0 - plain_az).abs() > 1e-3, "{got:?} vs {plain_az}");
 }
 
 #[test]
@@ -423,6 +455,7 @@ fn calibration_of_another_size() {
     let s = Scratch::new("calibration_size");
     let bad = with_calibration_file(
         &s,
+        "flight_14px",
         "bad",
         (1280, 720),
         &ros_calibration(1920, 1080, "0.1, 0, 0, 0, 0"),
@@ -437,6 +470,7 @@ fn calibration_whose_size_disagrees_with_the_frames() {
     let s = Scratch::new("calibration_frames");
     let bad = with_calibration_file(
         &s,
+        "flight_14px",
         "bad",
         (640, 480),
         &ros_calibration(640, 480, "0.1, 0, 0, 0, 0"),
@@ -449,7 +483,7 @@ fn calibration_whose_size_disagrees_with_the_frames() {
 fn calibration_with_an_unknown_model() {
     let s = Scratch::new("calibration_model");
     let text = ros_calibration(1280, 720, "0.1, 0, 0, 0, 0").replace("plumb_bob", "kannala_brandt");
-    let bad = with_calibration_file(&s, "bad", (1280, 720), &text);
+    let bad = with_calibration_file(&s, "flight_14px", "bad", (1280, 720), &text);
     bad_between_good(
         &s,
         &bad,
