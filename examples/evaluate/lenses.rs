@@ -556,5 +556,6 @@ fn report(outcomes: &[LensOutcome], per_set: usize, seed: u64, wall_s: f64) -> S
         }
         let _ = writeln!(s);
     }
-    s
+    // An empty selection has no percentile: say so rather than print NaN.
+    s.replace("NaN°", "–")
 }
