@@ -50,6 +50,13 @@ pub enum NotFound {
         /// The inferred pixel.
         rcm_px: [f64; 2],
     },
+    /// The RCM was found at a pixel where the camera's lens model cannot be
+    /// inverted (outside the field its calibration covers), so it has no
+    /// trustworthy direction.
+    BeyondLensModel {
+        /// Where the RCM appears in the frame, pixels.
+        rcm_px: [f64; 2],
+    },
 }
 
 impl fmt::Display for NotFound {
@@ -90,6 +97,13 @@ impl fmt::Display for NotFound {
                     rcm_px[0], rcm_px[1]
                 )
             }
+            Self::BeyondLensModel { rcm_px } => {
+                write!(
+                    f,
+                    "the RCM at ({:.1}, {:.1}) lies where the lens model cannot be inverted",
+                    rcm_px[0], rcm_px[1]
+                )
+            }
         }
     }
 }
@@ -105,12 +119,15 @@ impl fmt::Display for NotFound {
     serde(try_from = "DetectionRecord", into = "DetectionRecord")
 )]
 pub struct Detection {
-    /// The RCM's pixel: its blob's weighted centroid, or, when
-    /// [`Detection::rcm_inferred`], the fit of the other markers.
+    /// The RCM's pixel where it appears in the frame (not undistorted): its
+    /// blob's weighted centroid, or, when [`Detection::rcm_inferred`], the fit
+    /// of the other markers.
     pub rcm_px: [f64; 2],
-    /// Eq. (8): azimuth of the RCM, degrees, positive right of the optical axis.
+    /// Eq. (8): azimuth of the RCM, degrees, positive right of the optical axis
+    /// (from the undistorted pixel when the camera has a lens distortion).
     pub azimuth_deg: f64,
-    /// Eq. (7): elevation of the RCM, degrees, positive above the optical axis.
+    /// Eq. (7): elevation of the RCM, degrees, positive above the optical axis
+    /// (likewise undistorted).
     pub elevation_deg: f64,
     /// Markers matched to blobs and kept by the fit, the RCM included when seen.
     pub markers_matched: usize,

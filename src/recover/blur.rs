@@ -71,7 +71,8 @@ pub(super) fn merged(
     if !crate::detection::inside_frame(rcm_px, &k) {
         return None;
     }
-    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
+    // Undistorted before Eq. (7)-(8), as for a matched RCM.
+    let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, k.undistort_pixel(rcm_px)?);
     Some(Detection {
         rcm_px,
         azimuth_deg,
