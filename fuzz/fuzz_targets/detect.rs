@@ -465,18 +465,10 @@ fn run(u: &mut Unstructured) -> Result<()> {
         };
         let tracked = det.track(&frame, &moved);
         match &tracked {
-            Ok(Some(d)) => check(d, w, h, n, &params),
-            Ok(None) => {
-                assert!(!det.window_hit(), "a window hit without a detection");
-                assert!(
-                    det.not_found_reason().is_some(),
-                    "track: Ok(None) without a reason"
-                );
-            }
-            Err(_) => assert!(
-                det.not_found_reason().is_none(),
-                "track: an error with a reason"
-            ),
+            Ok(Ok(d)) => check(d, w, h, n, &params),
+            // The reason travels with the miss; a window hit always has a detection.
+            Ok(Err(_)) => assert!(!det.window_hit(), "a window hit without a detection"),
+            Err(_) => {}
         }
     }
     Ok(())
