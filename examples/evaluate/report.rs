@@ -799,6 +799,36 @@ fn section_run(r: &mut String, plan: &Plan, outcomes: &[Outcome], info: &RunInfo
         f_num(percentile(&det_ms, 0.5), 2),
         f_num(percentile(&det_ms, 0.95), 2)
     );
+    section_tracking(r, outcomes);
+}
+
+/// `track` on the frame and pose of every `detect` that found the pattern: how
+/// often it stayed in its window, whether it gave the same result, its time.
+fn section_tracking(r: &mut String, outcomes: &[Outcome]) {
+    let checks: Vec<_> = outcomes.iter().filter_map(|o| o.track).collect();
+    let n = checks.len();
+    let hits = checks.iter().filter(|t| t.window_hit).count();
+    let identical = checks.iter().filter(|t| t.identical).count();
+    let max_diff = checks
+        .iter()
+        .filter_map(|t| t.rcm_diff_px)
+        .fold(0.0, f64::max);
+    let mut hit_ms: Vec<f64> = checks
+        .iter()
+        .filter(|t| t.window_hit)
+        .map(|t| t.track_ms)
+        .collect();
+    hit_ms.sort_by(f64::total_cmp);
+    let _ = writeln!(
+        r,
+        "- `Detector::track` on the same frame and perturbed pose after each of the {n} found \
+         detections: window hits **{hits} of {n}** ({}), identical to detect's result in \
+         {identical} of {n} (largest RCM difference {max_diff:.2e} px); a window hit takes median \
+         {} ms, p95 {} ms\n",
+        f_pct(100.0 * hits as f64 / n.max(1) as f64),
+        f_num(percentile(&hit_ms, 0.5), 3),
+        f_num(percentile(&hit_ms, 0.95), 3)
+    );
 }
 
 /// The summary table and the targets not met.
@@ -1298,7 +1328,7 @@ fn section_frames(r: &mut String, plan: &Plan, outcomes: &[Outcome]) {
 }
 
 /// The columns of `scenes.csv`, one row per scene.
-const CSV_HEADER: [&str; 27] = [
+const CSV_HEADER: [&str; 31] = [
     "set",
     "point",
     "index",
@@ -1326,6 +1356,10 @@ const CSV_HEADER: [&str; 27] = [
     "verdict_true_pose",
     "px_err_true_pose",
     "render_error",
+    "track_window_hit",
+    "track_rcm_diff_px",
+    "track_identical",
+    "track_ms",
 ];
 
 /// Every scene's conditions and outcomes (perturbed pose, and the verdict and error
@@ -1338,7 +1372,7 @@ fn write_csv(outcomes: &[Outcome], path: &Path) -> Result<(), Box<dyn Error>> {
     for o in outcomes {
         let (v, e, a, m, inf, res, amb, reason) = describe(o, &o.noisy);
         let (vx, ex, ..) = describe(o, &o.exact);
-        let record: [String; 27] = [
+        let record: [String; 31] = [
             o.job.set.to_string(),
             o.job.point.to_string(),
             o.job.index.to_string(),
@@ -1369,6 +1403,13 @@ fn write_csv(outcomes: &[Outcome], path: &Path) -> Result<(), Box<dyn Error>> {
                 .as_deref()
                 .unwrap_or("")
                 .replace([',', '\n'], ";"),
+            o.track.map_or(String::new(), |t| t.window_hit.to_string()),
+            o.track
+                .and_then(|t| t.rcm_diff_px)
+                .map_or(String::new(), |x| format!("{x:.3e}")),
+            o.track.map_or(String::new(), |t| t.identical.to_string()),
+            o.track
+                .map_or(String::new(), |t| format!("{:.3}", t.track_ms)),
         ];
         w.write_record(&record)?;
     }

@@ -202,6 +202,22 @@ pub struct Outcome {
     pub blur_px: f64,
     pub render_s: f64,
     pub detect_ms: f64,
+    /// `track` on the same frame and perturbed pose right after a `detect` that
+    /// found the pattern (`None` when it did not).
+    pub track: Option<TrackCheck>,
+}
+
+/// What `track` did on the frame `detect` had just found the pattern in.
+#[derive(Debug, Clone, Copy)]
+pub struct TrackCheck {
+    /// Whether `track` found the pattern inside its window.
+    pub window_hit: bool,
+    /// Distance between track's and detect's RCM, pixels (`None`: track found
+    /// nothing).
+    pub rcm_diff_px: Option<f64>,
+    /// Whether every field of track's detection equals detect's exactly.
+    pub identical: bool,
+    pub track_ms: f64,
 }
 
 /// How a detection compares with the truth.
@@ -436,10 +452,40 @@ pub fn prepare(job: &Job, pattern: &Pattern) -> Result<Prepared, BoxError> {
 }
 
 fn detect(detector: &mut Detector, frame: &Frame, pose: &Pose) -> Res {
-    match detector.detect(frame, pose) {
+    describe_detect(&detector.detect(frame, pose))
+}
+
+fn describe_detect(r: &colormark::Result<colormark::Outcome>) -> Res {
+    match r {
         Ok(Ok(d)) => Res::Found(Found::from_detection(&d)),
         Ok(Err(r)) => Res::NotFound(reason_kind(&format!("{r:?}"))),
         Err(e) => Res::Error(e.to_string()),
+    }
+}
+
+/// `track` on the frame and pose `detect` just found `found` in, on the same
+/// detector: whether it stayed in its window and how its result compares.
+fn track_check(
+    detector: &mut Detector,
+    frame: &Frame,
+    pose: &Pose,
+    found: &Detection,
+) -> TrackCheck {
+    let t = Instant::now();
+    let r = detector.track(frame, pose);
+    let track_ms = t.elapsed().as_secs_f64() * 1e3;
+    let (rcm_diff_px, identical) = match &r {
+        Ok(Ok(d)) => (
+            Some((d.rcm_px[0] - found.rcm_px[0]).hypot(d.rcm_px[1] - found.rcm_px[1])),
+            d == found,
+        ),
+        _ => (None, false),
+    };
+    TrackCheck {
+        window_hit: detector.window_hit(),
+        rcm_diff_px,
+        identical,
+        track_ms,
     }
 }
 
@@ -464,6 +510,7 @@ pub fn run(job: &Job, pattern: &Pattern, frames: Option<&std::path::Path>) -> Ou
         blur_px: 0.0,
         render_s: 0.0,
         detect_ms: 0.0,
+        track: None,
     };
     let t0 = Instant::now();
     let prepared = prepare(job, pattern);
@@ -508,8 +555,12 @@ pub fn run(job: &Job, pattern: &Pattern, frames: Option<&std::path::Path>) -> Ou
     match Detector::new(config) {
         Ok(mut d) => {
             let t1 = Instant::now();
-            out.noisy = detect(&mut d, &frame, &p.noisy_pose);
+            let first = d.detect(&frame, &p.noisy_pose);
             out.detect_ms = t1.elapsed().as_secs_f64() * 1e3;
+            out.noisy = describe_detect(&first);
+            if let Ok(Ok(found)) = first {
+                out.track = Some(track_check(&mut d, &frame, &p.noisy_pose, &found));
+            }
             out.exact = detect(&mut d, &frame, &p.spec.pose);
         }
         Err(e) => {
