@@ -457,7 +457,7 @@ fn detect(detector: &mut Detector, frame: &Frame, pose: &Pose) -> Res {
 
 fn describe_detect(r: &colormark::Result<colormark::Outcome>) -> Res {
     match r {
-        Ok(Ok(d)) => Res::Found(Found::from_detection(&d)),
+        Ok(Ok(d)) => Res::Found(Found::from_detection(d)),
         Ok(Err(r)) => Res::NotFound(reason_kind(&format!("{r:?}"))),
         Err(e) => Res::Error(e.to_string()),
     }
