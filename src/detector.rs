@@ -115,13 +115,18 @@ pub(crate) struct Stages {
     pub(crate) refiner: Refiner,
     /// Room for the predicted pixels.
     pub(crate) scratch: Vec<Point2<f64>>,
+    /// The pixel box `[x0, y0, x1, y1]` of the blur-merged group the last
+    /// recovery found the pattern as (a streak reaches well past the markers'
+    /// centres, and tracking's window must hold all of it).
+    pub(crate) streak_box: Option<[u32; 4]>,
 }
 
 /// What tracking keeps from frame to frame.
 #[derive(Debug)]
 pub(crate) struct Tracking {
-    /// The last detection and the RCM pixel its pose predicted.
-    pub(crate) last: Option<(Detection, Point2<f64>)>,
+    /// The last detection, the RCM pixel its pose predicted, and the box of
+    /// the pixels it came from (see [`crate::track::extent`]).
+    pub(crate) last: Option<(Detection, Point2<f64>, [f64; 4])>,
     /// The last whole frame's value interval of each gamut.
     pub(crate) v_ranges: [Option<(u8, u8)>; MAX_GAMUTS],
     /// Whether the last `track` found the pattern in its window.
@@ -267,7 +272,9 @@ impl Detector {
     /// behind the camera.
     pub fn detect(&mut self, frame: &Frame, pose: &Pose) -> Result<Outcome> {
         self.tracking.window_hit = false;
+        self.tracking.last = None;
         self.stages.blobs.clear();
+        self.stages.streak_box = None;
         let setup = &self.setup;
         let k = setup.config.intrinsics;
         // Section 3.1.2 first: a bad pose is an error, not a miss, and is found
@@ -300,9 +307,11 @@ impl Detector {
         let first = locate(setup, stages, classified.frame(), cands, &pred);
         let outcome = match first {
             Ok(d) => Ok(d),
-            Err(miss) => recover::recover(setup, stages, &mut classified, &pred, miss),
+            Err(miss) => recover::recover(setup, stages, &mut classified, &pred, miss, false),
         };
-        self.tracking.last = outcome.ok().map(|d| (d, pred.rcm()));
+        self.tracking.last = outcome
+            .ok()
+            .map(|d| (d, pred.rcm(), crate::track::extent(&d, &pred, stages)));
         Ok(outcome)
     }
 

@@ -73,6 +73,7 @@ pub(super) fn merged(
         return None;
     }
     let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, rcm_px);
+    stages.streak_box = Some(fit.bbox);
     Some(Detection {
         rcm_px,
         azimuth_deg,

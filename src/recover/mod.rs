@@ -13,15 +13,17 @@ use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 
 /// Recovers a detection from a frame whose first match failed for `miss`, which
-/// stays the reason when neither recovery finds the pattern.
+/// stays the reason when neither recovery finds the pattern. `every_floor`: try
+/// every stricter floor (see [`recut::stricter_floors`]).
 pub(crate) fn recover(
     setup: &Setup,
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
     miss: NotFound,
+    every_floor: bool,
 ) -> Outcome {
-    if let Some(d) = recut::stricter_floors(setup, stages, classified, pred) {
+    if let Some(d) = recut::stricter_floors(setup, stages, classified, pred, every_floor) {
         return Ok(d);
     }
     if let Some(d) = blur::merged(setup, stages, classified, pred, miss) {

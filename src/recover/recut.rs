@@ -18,11 +18,18 @@ const RETRY_SATURATIONS: [u8; 8] = [115, 125, 135, 145, 155, 165, 180, 200];
 /// bridged together), and a floor that removes no pixel is not labelled and
 /// matched again. Both keep adversarial frames (all red, colour noise) from paying
 /// for every retry.
+///
+/// The first rule looks at every blob of the pass, so on a whole frame a large
+/// object anywhere keeps the retries going. A window holds only the blobs near
+/// the pattern: with `every_floor` (tracking's window, whose few pixels make a
+/// retry cheap) the rule is not applied, so that the window reaches the floors
+/// the whole frame reached.
 pub(super) fn stricter_floors(
     setup: &Setup,
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
+    every_floor: bool,
 ) -> Option<Detection> {
     let base = base_saturation(setup);
     let side_px = pred.side_px();
@@ -30,7 +37,7 @@ pub(super) fn stricter_floors(
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     let mut pixels = classified.pixels();
     for &s_min in RETRY_SATURATIONS.iter().filter(|&&s| s > base) {
-        if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
+        if !every_floor && !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
             break;
         }
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
