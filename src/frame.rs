@@ -304,6 +304,63 @@ impl<'a> Frame<'a> {
         scratch
     }
 
+    /// Pixels `cols` of row `y` as packed bytes, as [`Frame::row_packed`] gives
+    /// them (columns past the frame's edge are left out). YUV rows convert only
+    /// those pixels: a window's rows do not pay for the whole width.
+    pub(crate) fn row_packed_cols<'s>(
+        &'s self,
+        y: u32,
+        cols: core::ops::Range<u32>,
+        scratch: &'s mut Vec<u8>,
+    ) -> &'s [u8] {
+        let end = cols.end.min(self.width);
+        let start = cols.start.min(end);
+        if !self.format.is_yuv() {
+            let bpp = self.format.bytes_per_pixel();
+            let row = self.row(y);
+            let (c0, c1) = (start as usize * bpp, (end as usize * bpp).min(row.len()));
+            return row.get(c0..c1).unwrap_or(&[]);
+        }
+        if start == 0 && end == self.width {
+            return self.row_packed(y, scratch);
+        }
+        scratch.clear();
+        let row = self.row(y);
+        let at = |i: usize| row.get(i).copied();
+        if self.format == PixelFormat::Yuyv {
+            // Y0 U Y1 V, as in `row_packed`.
+            for x in start as usize..end as usize {
+                let q = 4 * (x / 2);
+                let l = at(q + 2 * (x % 2)).unwrap_or(0);
+                let (u, v) = (at(q + 1).unwrap_or(128), at(q + 3).unwrap_or(128));
+                scratch.extend_from_slice(&yuv_to_rgb(l, u, v));
+            }
+            return scratch;
+        }
+        let cy = (y / 2) as usize * self.uv_stride;
+        for x in start as usize..end as usize {
+            // The chroma sample of the pixel's pair, as in `row_packed`.
+            let (u, v) = match self.format {
+                PixelFormat::Nv12 => {
+                    let i = cy + 2 * (x / 2);
+                    (
+                        self.u.get(i).copied().unwrap_or(128),
+                        self.u.get(i + 1).copied().unwrap_or(128),
+                    )
+                }
+                _ => {
+                    let i = cy + x / 2;
+                    (
+                        self.u.get(i).copied().unwrap_or(128),
+                        self.v.get(i).copied().unwrap_or(128),
+                    )
+                }
+            };
+            scratch.extend_from_slice(&yuv_to_rgb(at(x).unwrap_or(0), u, v));
+        }
+        scratch
+    }
+
     /// A view of a tightly or loosely packed RGB8 frame.
     ///
     /// # Errors
@@ -474,6 +531,53 @@ mod tests {
         let f = Frame::new(&bgra, 1, 1, 4, PixelFormat::Bgra8).unwrap();
         assert_eq!(f.rgb_at(0, 0), Some([10, 20, 30]));
         assert_eq!(f.rgb_at(1, 0), None);
+    }
+
+    #[test]
+    fn window_columns_convert_as_the_whole_row() {
+        // Odd width and odd window edges, so that windows start and end inside
+        // a chroma pair; every format, every row.
+        let (w, h) = (13u32, 5u32);
+        let bytes = |n: usize, salt: usize| -> Vec<u8> {
+            (0..n).map(|i| ((i * 37 + salt * 11) % 251) as u8).collect()
+        };
+        let (cw, ch) = (w.div_ceil(2) as usize, h.div_ceil(2) as usize);
+        let y = bytes(w as usize * h as usize, 1);
+        let (u, v) = (bytes(cw * ch, 2), bytes(cw * ch, 3));
+        let uv = bytes(2 * cw * ch, 4);
+        let yuyv = bytes(4 * cw * h as usize, 5);
+        let rgb = bytes(3 * w as usize * h as usize, 6);
+        let frames = [
+            Frame::i420(&y, w as usize, &u, &v, cw, w, h).unwrap(),
+            Frame::nv12(&y, w as usize, &uv, 2 * cw, w, h).unwrap(),
+            Frame::yuyv(&yuyv, 4 * cw, w, h).unwrap(),
+            Frame::rgb8(&rgb, w, h, 3 * w as usize).unwrap(),
+        ];
+        let bpp = |f: &Frame| {
+            if f.format().is_yuv() {
+                3
+            } else {
+                f.format().bytes_per_pixel()
+            }
+        };
+        for f in &frames {
+            for row in 0..h {
+                let mut scratch = Vec::new();
+                let whole = f.row_packed(row, &mut scratch).to_vec();
+                for (a, b) in [(0, w), (1, 4), (2, 9), (3, 3), (5, 13), (12, 20), (0, 1)] {
+                    let mut s = Vec::new();
+                    let part = f.row_packed_cols(row, a..b, &mut s);
+                    let b = b.min(w);
+                    let n = bpp(f);
+                    assert_eq!(
+                        part,
+                        &whole[a as usize * n..b as usize * n],
+                        "{:?} row {row} cols {a}..{b}",
+                        f.format()
+                    );
+                }
+            }
+        }
     }
 
     #[test]

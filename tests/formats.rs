@@ -36,12 +36,16 @@ fn all_formats_detect_alike() {
         let img = render(&spec).unwrap().image;
         let (w, h) = img.dimensions();
         let cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());
+        // Detect, then track on the same frame and pose: the window's rows
+        // (for YUV, only the window's columns converted) must give the whole
+        // frame's detection, in the window.
         let run = |f: &Frame| {
-            Detector::new(cfg.clone())
-                .unwrap()
-                .detect(f, &spec.pose)
-                .unwrap()
-                .expect("found")
+            let mut det = Detector::new(cfg.clone()).unwrap();
+            let d = det.detect(f, &spec.pose).unwrap().expect("found");
+            let t = det.track(f, &spec.pose).unwrap();
+            assert!(det.window_hit(), "{:?}: track fell back", f.format());
+            assert_eq!(t, Ok(d), "{:?}: the window's detection differs", f.format());
+            d
         };
         let rgb = run(&Frame::from_rgb_image(&img).unwrap());
 

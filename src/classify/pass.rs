@@ -95,7 +95,6 @@ impl Band {
         pre: &Prefilter,
         out: &mut BlockOut,
     ) {
-        let (c0, c1) = (cols.start as usize * BPP, cols.end as usize * BPP);
         let cpr = (cols.end - cols.start).div_ceil(CHUNK as u32) as usize;
         let wpr = cpr.div_ceil(64);
         let s_lo_256 = pre.s_lo_256;
@@ -113,8 +112,7 @@ impl Band {
         let rows_of_chunks = out.chunks.chunks_mut(cpr.max(1));
         let rows_of_busy = out.busy.chunks_mut(wpr.max(1));
         for ((y, chunks), busy) in rows.zip(rows_of_chunks).zip(rows_of_busy) {
-            let full = frame.row_packed(y, &mut yuv_row);
-            let row = full.get(c0..c1.min(full.len())).unwrap_or(&[]);
+            let row = frame.row_packed_cols(y, cols.clone(), &mut yuv_row);
             let vector = pre.kernel != Kernel::Portable
                 && self.scan_row_vector::<BPP, R>(row, &thr, pre, chunks, busy);
             if !vector {
