@@ -73,6 +73,7 @@ pub(super) fn merged(
     }
     // Undistorted before Eq. (7)-(8), as for a matched RCM.
     let (azimuth_deg, elevation_deg) = direction::angles_deg(&k, k.undistort_pixel(rcm_px)?);
+    stages.streak_box = Some(fit.bbox);
     Some(Detection {
         rcm_px,
         azimuth_deg,
