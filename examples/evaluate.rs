@@ -20,6 +20,8 @@
 //! parallel with rayon. A render or detect error is counted and reported, never a
 //! panic. Writes `OUT_DIR/report.md`, `OUT_DIR/*.png` and `OUT_DIR/scenes.csv`.
 
+#[path = "evaluate/photos.rs"]
+mod photos;
 #[path = "evaluate/plot.rs"]
 mod plot;
 #[path = "evaluate/report.rs"]
@@ -205,10 +207,19 @@ struct Args {
     frames: bool,
     replay: Option<(usize, usize, usize)>,
     out: PathBuf,
+    /// The real-photograph sets instead: the photographs' directory, the sets
+    /// (P1-P7) to run, whether failing frames are written, and one scene to
+    /// write as a fixture.
+    photos: Option<PathBuf>,
+    photo_sets: Vec<usize>,
+    photo_frames: bool,
+    photo_fixture: Option<String>,
 }
 
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
-                     [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] OUT_DIR";
+                     [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] \
+                     [--photos DIR [--photo-sets 1,..,7] [--photo-frames] \
+                     [--photo-fixture SET:POINT:INDEX:PATH]] OUT_DIR";
 
 /// A list of set numbers 1-4 (`--only 1,3`).
 fn parse_only(v: &str) -> Result<Vec<usize>, String> {
@@ -250,6 +261,10 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         frames: false,
         replay: None,
         out: PathBuf::new(),
+        photos: None,
+        photo_sets: Vec::new(),
+        photo_frames: false,
+        photo_fixture: None,
     };
     let mut out = None;
     let mut parser = lexopt::Parser::from_env();
@@ -268,6 +283,14 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             Long("motion-full-frame") => a.motion_full_frame = true,
             Long("frames") => a.frames = true,
             Long("replay") => a.replay = Some(parse_replay(&parser.value()?.string()?)?),
+            Long("photos") => a.photos = Some(PathBuf::from(parser.value()?)),
+            Long("photo-sets") => {
+                for part in parser.value()?.string()?.split(',') {
+                    a.photo_sets.push(part.trim().parse()?);
+                }
+            }
+            Long("photo-frames") => a.photo_frames = true,
+            Long("photo-fixture") => a.photo_fixture = Some(parser.value()?.string()?),
             Short('h') | Long("help") => return Err(USAGE.into()),
             Value(v) if out.is_none() => out = Some(PathBuf::from(v)),
             Value(_) => return Err(format!("more than one OUT_DIR\n{USAGE}").into()),
@@ -362,6 +385,19 @@ fn main() -> Result<(), Box<dyn Error>> {
     } else {
         FULL_PER_POINT
     });
+    if let (Some(dir), Some(spec)) = (&args.photos, &args.photo_fixture) {
+        return photos::fixture(dir, spec, args.seed, per_point);
+    }
+    if let Some(dir) = &args.photos {
+        return photos::main(
+            dir,
+            &args.out,
+            per_point,
+            args.seed,
+            &args.photo_sets,
+            args.photo_frames,
+        );
+    }
     let plan = Plan::new(&args, per_point);
     if let Some(which) = args.replay {
         return replay(&plan, which, &pattern, &args.out);

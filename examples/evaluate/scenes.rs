@@ -291,7 +291,7 @@ fn project_all(k: &Intrinsics, pose: &Pose, pattern: &Pattern) -> Result<Vec<[f6
 
 /// The perturbed pose: attitude turned by a random angle in [0, `POSE_ERR_DEG`]
 /// about a random axis, position moved by [0, `POSE_ERR_M`] in a random direction.
-fn perturb(pose: &Pose, rng: &mut Stream) -> Result<(Pose, f64, f64), BoxError> {
+pub fn perturb(pose: &Pose, rng: &mut Stream) -> Result<(Pose, f64, f64), BoxError> {
     let axis = Unit::new_normalize(Vector3::from(rng.unit_vector()));
     let angle = rng.range(0.0, POSE_ERR_DEG);
     let dir = Vector3::from(rng.unit_vector());
