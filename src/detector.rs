@@ -352,9 +352,22 @@ pub(crate) fn locate<'r>(
     runs: impl Fn(usize) -> Option<&'r Runs>,
     pred: &Prediction,
 ) -> Outcome {
+    locate_with(setup, stages, frame, runs, pred, &setup.config.matching)
+}
+
+/// [`locate`] under matching parameters `params` other than the configuration's
+/// (the recovery's stricter limits).
+pub(crate) fn locate_with<'r>(
+    setup: &Setup,
+    stages: &mut Stages,
+    frame: &Frame,
+    runs: impl Fn(usize) -> Option<&'r Runs>,
+    pred: &Prediction,
+    params: &MatchParams,
+) -> Outcome {
     let config = &setup.config;
     let k = config.intrinsics;
-    let params = config.matching;
+    let params = *params;
     let side_px = pred.side_px();
     let target = Target {
         pixels: pred.pixels(),

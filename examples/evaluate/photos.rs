@@ -651,7 +651,7 @@ pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, B
     // enough and leaves the others clear.
     let mut wing = None;
     if c.kind == Kind::Edge && !frame_edge {
-        for _ in 0..500 {
+        for _ in 0..4000 {
             let t = rng.range(0.0, std::f64::consts::TAU);
             let n = [t.cos(), t.sin()];
             let proj: Vec<f64> = px.iter().map(|p| n[0] * p[0] + n[1] * p[1]).collect();
@@ -667,7 +667,7 @@ pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, B
             };
             let d: Vec<f64> = px.iter().map(|&p| occ.depth(p)).collect();
             let covered: Vec<usize> = (0..d.len()).filter(|&i| d[i] > 0.0).collect();
-            let clean = d.iter().all(|&x| x > 0.75 * m || x < -0.75 * m);
+            let clean = d.iter().all(|&x| x > 0.6 * m || x < -0.6 * m);
             if (2..=3).contains(&covered.len()) && clean {
                 wing = Some(occ);
                 hidden = covered;

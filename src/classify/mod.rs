@@ -25,6 +25,7 @@
     allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
 )]
 
+mod hue;
 mod pass;
 mod resolve;
 #[cfg(test)]
@@ -91,6 +92,10 @@ struct GamutCand {
     /// empty until [`Classifier::finish`] first needs it.
     s: Vec<u8>,
     s_ready: bool,
+    /// Each candidate pixel's place in the gamut's hue range, in run order; empty
+    /// until a hue window is first asked for (see `hue`).
+    h: Vec<u8>,
+    h_ready: bool,
     /// Rows completed so far.
     rows: u32,
 }
@@ -101,6 +106,8 @@ impl GamutCand {
         self.runs.row_end.clear();
         self.s.clear();
         self.s_ready = false;
+        self.h.clear();
+        self.h_ready = false;
         self.rows = 0;
     }
 
@@ -222,6 +229,7 @@ impl Classifier {
             c.runs.runs.reserve(runs);
             c.runs.row_end.reserve(h);
             c.s.reserve(w * h);
+            c.h.reserve(w * h);
         }
     }
 

@@ -13,8 +13,8 @@ use std::sync::PoisonError;
 /// [`Classified::cut`] reads for the saturations of a stricter floor.
 #[derive(Debug)]
 pub(crate) struct Classified<'p> {
-    cl: &'p mut Classifier,
-    frame: &'p Frame<'p>,
+    pub(super) cl: &'p mut Classifier,
+    pub(super) frame: &'p Frame<'p>,
 }
 
 impl<'p> Scan<'p> {

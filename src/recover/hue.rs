@@ -1,0 +1,71 @@
+//! Hue windows: a marker that touches a region of similar hue (an orange-red
+//! object, red-brown soil, skin) merges with it, and no saturation floor parts
+//! them when the region is as saturated as the marker. A window a third of the
+//! gamut's hue range, slid across it, keeps the markers and leaves most of the
+//! region out (see `classify::hue`).
+
+use crate::classify::Classified;
+use crate::detection::Detection;
+use crate::detector::{label, locate_with, Setup, Stages};
+use crate::predict::Prediction;
+
+/// Width of a hue window, in 1/254 of the gamut's hue range: a third of
+/// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
+/// under noise and JPEG (a few degrees), narrower than the gap to an orange-red
+/// region.
+const HUE_WINDOW: u8 = 85;
+/// First code of each window: they overlap by half a window, so a marker's hue
+/// spread falls wholly inside one of them.
+const HUE_STARTS: [u8; 5] = [0, 42, 85, 127, 169];
+
+/// Largest RMS fit residual of a match found in a hue window, as a fraction of the
+/// marker side (the default accepts 0.15; a true pattern cut out of a merged
+/// region fits to a few hundredths). Streaks of motion blur cut into pieces fit
+/// loosely, and the blur-merged search after this handles them better.
+pub(super) const TIGHT_RESIDUAL_FRACTION: f64 = 0.08;
+
+/// Labels and matches each hue window of the candidates, while the candidates
+/// hold a blob too large to be a marker (otherwise nothing is merged, and a
+/// narrower hue only takes marker pixels away).
+pub(super) fn windows(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &mut Classified<'_>,
+    pred: &Prediction,
+) -> Option<Detection> {
+    let side_px = pred.side_px();
+    let mut params = setup.config.matching;
+    let amax = side_px * side_px * params.area_ratio.1;
+    let n_gamuts = classified.gamuts().min(stages.runs.len());
+    // The re-cuts labelled last; the candidates' own blobs decide.
+    label(setup, stages, n_gamuts, |g| classified.candidates(g)).ok()?;
+    if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
+        return None;
+    }
+    params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
+    for &start in &HUE_STARTS {
+        let window = (start, start.saturating_add(HUE_WINDOW));
+        for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
+            classified.cut_hue(g, window, runs);
+        }
+        // The cut runs move out while the stages label and match them.
+        let runs = core::mem::take(&mut stages.runs);
+        let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
+            Ok(()) => locate_with(
+                setup,
+                stages,
+                classified.frame(),
+                |g| runs.get(g),
+                pred,
+                &params,
+            )
+            .ok(),
+            Err(_) => None,
+        };
+        stages.runs = runs;
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
+}

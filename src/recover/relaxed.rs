@@ -1,0 +1,125 @@
+//! Fewer markers under a tight fit: in a banked turn a wing's edge, or the
+//! frame's edge, hides two or three markers at once. Up to [`RELAXED_MISSING`]
+//! may then be missing, but only a match whose similarity fit is tight and
+//! without a close rival is taken: fewer markers are more easily imitated by
+//! clutter, so their shape must speak for them.
+
+// Bounds: f64 and marker counts at most `MAX_MARKERS` only.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
+use super::hue::TIGHT_RESIDUAL_FRACTION;
+use crate::classify::Classified;
+use crate::detection::Detection;
+use crate::detector::{label, locate_with, Setup, Stages};
+use crate::pattern::Pattern;
+use crate::predict::Prediction;
+
+/// Most markers a relaxed match may miss.
+const RELAXED_MISSING: usize = 3;
+/// Largest ratio of a relaxed match's cost to its best rival's (the default
+/// accepts 0.7).
+const RELAXED_AMBIGUITY: f64 = 0.5;
+/// Two pattern positions closer than this fraction of the marker size are one.
+const SAME_POSITION_FRACTION: f64 = 0.25;
+
+/// Matches the candidates again with up to [`RELAXED_MISSING`] markers missing,
+/// under the tight fit and rival limits. Not tried when the configuration wants
+/// every marker (`max_missing = 0`) or already allows as many missing.
+pub(super) fn relaxed(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &Classified<'_>,
+    pred: &Prediction,
+) -> Option<Detection> {
+    let config = &setup.config;
+    let mut params = config.matching;
+    let most = RELAXED_MISSING.min(config.pattern.len().saturating_sub(3));
+    if params.max_missing == 0 || most <= params.max_missing {
+        return None;
+    }
+    let n_gamuts = classified.gamuts().min(stages.runs.len());
+    label(setup, stages, n_gamuts, |g| classified.candidates(g)).ok()?;
+    params.max_missing = most;
+    params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
+    params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
+    let cands = |g: usize| classified.candidates(g);
+    let d = locate_with(setup, stages, classified.frame(), cands, pred, &params).ok()?;
+    (!shift_ambiguous(&config.pattern, &d)).then_some(d)
+}
+
+/// Whether the markers `d` saw, each moved by the step between two markers of
+/// the pattern, would all land on markers again: then the same blobs fit the
+/// pattern shifted by that step as well as here, and which marker is the RCM
+/// cannot be told (a wing edge along a row of the grid hides the whole row, and
+/// the two rows left fit either way). With at most one marker missing a grid has
+/// no such step; with more it may.
+pub(super) fn shift_ambiguous(pattern: &Pattern, d: &Detection) -> bool {
+    let world = pattern.markers();
+    let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
+    let on_marker = |p: nalgebra::Vector3<f64>| world.iter().any(|q| (q - p).norm() <= tol);
+    let seen = || {
+        d.markers_px()
+            .iter()
+            .zip(world)
+            .filter_map(|(px, m)| px.map(|_| m))
+    };
+    world.iter().enumerate().any(|(i, a)| {
+        world.iter().enumerate().any(|(j, b)| {
+            let step = b - a;
+            i != j && seen().all(|m| on_marker(m + step))
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A detection that saw the markers of `pattern` not in `hidden` (pixels are
+    /// the pattern's own coordinates: only which markers were seen matters).
+    fn seen_all_but(pattern: &Pattern, hidden: &[usize]) -> Detection {
+        let px: Vec<Option<[f64; 2]>> = pattern
+            .markers()
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (!hidden.contains(&i)).then_some([m.x, m.y]))
+            .collect();
+        Detection::new([0.0, 0.0], 0.0, 0.0, &px).unwrap()
+    }
+
+    #[test]
+    fn a_hidden_row_is_shift_ambiguous_and_scattered_misses_are_not() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let at = |x: f64, y: f64| {
+            pattern
+                .markers()
+                .iter()
+                .position(|m| m.x == x && m.y == y)
+                .unwrap()
+        };
+        let p = 4.0;
+        // The row y = -p hidden: the two rows left fit the pattern moved by one
+        // pitch as well, so which of them holds the RCM is unknowable.
+        let row = [at(-p, -p), at(0.0, -p), at(p, -p)];
+        assert!(shift_ambiguous(&pattern, &seen_all_but(&pattern, &row)));
+        // So is a hidden column.
+        let column = [at(p, -p), at(p, 0.0), at(p, p)];
+        assert!(shift_ambiguous(&pattern, &seen_all_but(&pattern, &column)));
+        // Nothing hidden, one hidden, or three hidden that leave every row and
+        // column of the grid seen: every step moves some marker off the grid.
+        assert!(!shift_ambiguous(&pattern, &seen_all_but(&pattern, &[])));
+        assert!(!shift_ambiguous(
+            &pattern,
+            &seen_all_but(&pattern, &[row[0]])
+        ));
+        let scattered = [at(-p, -p), at(p, 0.0), at(0.0, p)];
+        assert!(!shift_ambiguous(
+            &pattern,
+            &seen_all_but(&pattern, &scattered)
+        ));
+        // Two of a row hidden with the corner opposite: the markers left still
+        // span the grid, no step fits.
+        let two = [at(-p, -p), at(0.0, -p), at(p, p)];
+        assert!(!shift_ambiguous(&pattern, &seen_all_but(&pattern, &two)));
+    }
+}
