@@ -6,6 +6,7 @@ use nalgebra::Point2;
 use crate::camera::{Intrinsics, Pose};
 use crate::error::{Error, Result};
 use crate::pattern::{Pattern, MAX_MARKERS};
+use crate::runs::Window;
 
 /// The predicted pattern of one frame: every marker's pixel in canonical order
 /// (the RCM first, so there always is one) and the predicted marker side.
@@ -62,5 +63,27 @@ impl Prediction {
     /// Predicted marker side, pixels.
     pub(crate) fn side_px(&self) -> f64 {
         self.side_px
+    }
+
+    /// The part of a `width × height` frame within `margin_px` of the predicted
+    /// markers' bounding box (clipped to the frame; empty when the box is wholly
+    /// outside it).
+    pub(crate) fn window(&self, margin_px: f64, width: u32, height: u32) -> Window {
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for p in self.pixels() {
+            x0 = x0.min(p.x);
+            y0 = y0.min(p.y);
+            x1 = x1.max(p.x);
+            y1 = y1.max(p.y);
+        }
+        // NaN or infinite edges clamp to the frame's sides (an `as` cast of NaN is 0).
+        let clip = |v: f64, max: u32| v.clamp(0.0, f64::from(max)) as u32;
+        let m = margin_px.max(0.0);
+        Window {
+            y0: clip(y0 - m, height),
+            y1: clip(y1 + m + 1.0, height),
+            x0: clip(x0 - m, width),
+            x1: clip(x1 + m + 1.0, width),
+        }
     }
 }

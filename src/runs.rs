@@ -58,3 +58,50 @@ impl Runs {
         self.runs.iter().map(|r| u64::from(r.x1 - r.x0)).sum()
     }
 }
+
+/// A rectangle of a frame, rows `y0..y1` and columns `x0..x1`: where the recovery
+/// step looks again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Window {
+    pub(crate) y0: u32,
+    pub(crate) y1: u32,
+    pub(crate) x0: u32,
+    pub(crate) x1: u32,
+}
+
+impl Window {
+    /// The whole of a `width × height` frame.
+    #[cfg(test)]
+    pub(crate) fn whole(width: u32, height: u32) -> Self {
+        Self {
+            y0: 0,
+            y1: height,
+            x0: 0,
+            x1: width,
+        }
+    }
+
+    /// The part of `run` inside the window's columns, if any.
+    pub(crate) fn clip(&self, run: &Run) -> Option<Run> {
+        let (x0, x1) = (run.x0.max(self.x0), run.x1.min(self.x1));
+        (x0 < x1).then_some(Run { x0, x1 })
+    }
+
+    /// Each row of `runs` in the window, with its runs clipped to the window, in
+    /// order: `f(y, run)`.
+    pub(crate) fn for_each_run(&self, runs: &Runs, mut f: impl FnMut(u32, Run)) {
+        for y in self.y0..self.y1.min(runs.rows() as u32) {
+            for run in runs.row(y as usize) {
+                if let Some(r) = self.clip(run) {
+                    f(y, r);
+                }
+            }
+        }
+    }
+
+    /// Whether a blob's bounding box `[x0, y0, x1, y1]` (inclusive) meets the
+    /// window.
+    pub(crate) fn meets(&self, bbox: [u32; 4]) -> bool {
+        bbox[0] < self.x1 && bbox[2] >= self.x0 && bbox[1] < self.y1 && bbox[3] >= self.y0
+    }
+}

@@ -8,10 +8,11 @@
 //! of [`Classified::cut`], each candidate's place in the hue range is read from
 //! the frame once a frame, so that every window re-cuts without reading it again.
 
+use super::resolve::cut_by_code;
 use super::{Classified, Classifier};
 use crate::frame::Frame;
 use crate::gamut::HUE_SCALE;
-use crate::runs::{Run, Runs};
+use crate::runs::{Runs, Window};
 
 /// Hue code of a candidate outside the gamut's hue range (in no window).
 const OUTSIDE: u8 = 255;
@@ -43,23 +44,23 @@ fn hue_16(r: u8, g: u8, b: u8) -> i32 {
 }
 
 impl Classified<'_> {
-    /// Cuts gamut `g`'s candidate runs to the pixels whose hue code lies in
-    /// `window` (inclusive, in 1/[`HUE_CODES`] of the gamut's hue range, which may
-    /// wrap through 0°), into `out`.
-    pub(crate) fn cut_hue(&mut self, g: usize, window: (u8, u8), out: &mut Runs) {
-        self.cl.cut_hue(self.frame, g, window, out);
+    /// Cuts gamut `g`'s candidate runs inside `win` to the pixels whose hue code
+    /// lies in `window` (inclusive, in 1/[`HUE_CODES`] of the gamut's hue range,
+    /// which may wrap through 0°), into `out`.
+    pub(crate) fn cut_hue(&mut self, g: usize, window: (u8, u8), win: &Window, out: &mut Runs) {
+        self.cl.cut_hue(self.frame, g, window, win, out);
     }
 }
 
 impl Classifier {
     /// [`Classified::cut_hue`]; `frame` is the frame the pass read.
-    fn cut_hue(&mut self, frame: &Frame, g: usize, window: (u8, u8), out: &mut Runs) {
+    fn cut_hue(&mut self, frame: &Frame, g: usize, window: (u8, u8), win: &Window, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
         let (Some(cand), Some(test)) = (self.cands.get_mut(g), self.tests.get(g)) else {
             return;
         };
-        if !cand.h_ready {
+        if cand.h_win != Some(*win) {
             // The range as the gamut's own test keeps it, in 1/16°.
             let (h_lo, h_hi, _, _, _) = test.parts();
             let lo = h_lo.rem_euclid(FULL_TURN);
@@ -68,54 +69,27 @@ impl Classifier {
                 s => s,
             };
             cand.h.clear();
-            for y in 0..cand.runs.rows() {
-                for run in cand.runs.row(y) {
-                    let len = (run.x1 - run.x0) as usize;
-                    frame.for_rgb_pieces(y as u32, run.x0, len, |piece| {
-                        cand.h.extend(piece.iter().map(|c| {
-                            let t = (hue_16(c[0], c[1], c[2]) - lo).rem_euclid(FULL_TURN);
-                            if t <= span {
-                                // t ≤ span ≤ 5760: the product fits in i32, the
-                                // quotient in 0..=254.
-                                (t * i32::from(HUE_CODES) / span) as u8
-                            } else {
-                                OUTSIDE
-                            }
-                        }));
-                    });
-                }
-            }
-            cand.h_ready = true;
+            let h = &mut cand.h;
+            win.for_each_run(&cand.runs, |y, run| {
+                let len = (run.x1 - run.x0) as usize;
+                frame.for_rgb_pieces(y, run.x0, len, |piece| {
+                    h.extend(piece.iter().map(|c| {
+                        let t = (hue_16(c[0], c[1], c[2]) - lo).rem_euclid(FULL_TURN);
+                        if t <= span {
+                            // t ≤ span ≤ 5760: the product fits in i32, the
+                            // quotient in 0..=254.
+                            (t * i32::from(HUE_CODES) / span) as u8
+                        } else {
+                            OUTSIDE
+                        }
+                    }));
+                });
+            });
+            cand.h_win = Some(*win);
         }
         let cand = &*cand;
         let (lo, hi) = (window.0, window.1.min(HUE_CODES));
-        let mut k = 0usize;
-        for y in 0..cand.runs.rows() {
-            for run in cand.runs.row(y) {
-                let len = (run.x1 - run.x0) as usize;
-                let codes = cand.h.get(k..k + len).unwrap_or(&[]);
-                k += len;
-                let mut open: Option<u32> = None;
-                for (i, &c) in codes.iter().enumerate() {
-                    let x = run.x0 + i as u32;
-                    match ((lo..=hi).contains(&c), open) {
-                        (true, None) => open = Some(x),
-                        (false, Some(start)) => {
-                            out.runs.push(Run { x0: start, x1: x });
-                            open = None;
-                        }
-                        _ => {}
-                    }
-                }
-                if let Some(start) = open {
-                    out.runs.push(Run {
-                        x0: start,
-                        x1: run.x1,
-                    });
-                }
-            }
-            out.row_end.push(out.runs.len() as u32);
-        }
+        cut_by_code(&cand.runs, &cand.h, win, out, |c| (lo..=hi).contains(&c));
     }
 }
 

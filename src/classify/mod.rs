@@ -34,7 +34,7 @@ mod tests;
 pub(crate) use resolve::Classified;
 
 use crate::gamut::{ChromaTest, MAX_GAMUTS};
-use crate::runs::Runs;
+use crate::runs::{Runs, Window};
 use crate::simd::{self, BitOps, Kernel};
 use pass::{Band, BlockOut};
 use std::sync::{Mutex, PoisonError};
@@ -82,20 +82,20 @@ impl ChromaF {
     }
 }
 
-/// Candidate runs of one gamut: pixels passing its full test, and, once a stricter
-/// saturation floor is first asked for, the saturation of each (read from the frame
-/// once, so that further floors re-cut without reading it again).
+/// Candidate runs of one gamut: pixels passing its full test, and, once the
+/// recovery first asks for a stricter saturation floor or a hue window, the
+/// saturation or hue code of each candidate in the window it looks in (read from
+/// the frame once, so that further cuts do not read it again).
 #[derive(Debug, Default, Clone)]
 struct GamutCand {
     runs: Runs,
-    /// Saturation of each candidate pixel in 1/255, rounded down, in run order;
-    /// empty until [`Classifier::finish`] first needs it.
+    /// Saturation of each candidate pixel of `s_win` in 1/255, rounded down, in
+    /// run order; `s_win` is `None` until [`Classified::cut`] first needs it.
     s: Vec<u8>,
-    s_ready: bool,
-    /// Each candidate pixel's place in the gamut's hue range, in run order; empty
-    /// until a hue window is first asked for (see `hue`).
+    s_win: Option<Window>,
+    /// Each candidate pixel's place in the gamut's hue range, likewise (see `hue`).
     h: Vec<u8>,
-    h_ready: bool,
+    h_win: Option<Window>,
     /// Rows completed so far.
     rows: u32,
 }
@@ -105,9 +105,9 @@ impl GamutCand {
         self.runs.runs.clear();
         self.runs.row_end.clear();
         self.s.clear();
-        self.s_ready = false;
+        self.s_win = None;
         self.h.clear();
-        self.h_ready = false;
+        self.h_win = None;
         self.rows = 0;
     }
 

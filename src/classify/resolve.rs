@@ -4,7 +4,7 @@
 use super::pass::Scan;
 use super::{Classifier, GamutCand, BLOCK_ROWS, CHUNK};
 use crate::frame::Frame;
-use crate::runs::{Run, Runs};
+use crate::runs::{Run, Runs, Window};
 use crate::simd;
 use std::sync::PoisonError;
 
@@ -46,15 +46,11 @@ impl Classified<'_> {
         self.cl.cands.get(g).map(|c| &c.runs)
     }
 
-    /// Pixels in every gamut's candidate runs.
-    pub(crate) fn pixels(&self) -> u64 {
-        self.cl.cands.iter().map(|c| c.runs.pixels()).sum()
-    }
-
-    /// Cuts gamut `g`'s candidate runs to the pixels whose saturation (1/255) is
-    /// at least `s_min`, into `out`.
-    pub(crate) fn cut(&mut self, g: usize, s_min: u8, out: &mut Runs) {
-        self.cl.cut(self.frame, g, s_min, out);
+    /// Cuts gamut `g`'s candidate runs inside `win` to the pixels whose
+    /// saturation (1/255) is at least `s_min`, into `out` (rows past the window's
+    /// last are left out).
+    pub(crate) fn cut(&mut self, g: usize, s_min: u8, win: &Window, out: &mut Runs) {
+        self.cl.cut(self.frame, g, s_min, win, out);
     }
 }
 
@@ -148,59 +144,92 @@ impl Classifier {
     }
 
     /// [`Classified::cut`]; `frame` is the frame the pass read.
-    fn cut(&mut self, frame: &Frame, g: usize, s_min: u8, out: &mut Runs) {
+    fn cut(&mut self, frame: &Frame, g: usize, s_min: u8, win: &Window, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
         let Some(cand) = self.cands.get_mut(g) else {
             return;
         };
         if s_min == 0 {
-            out.runs.extend_from_slice(&cand.runs.runs);
-            out.row_end.extend_from_slice(&cand.runs.row_end);
+            cut_runs(&cand.runs, win, out);
             return;
         }
-        if !cand.s_ready {
-            // First stricter floor this frame: the candidates' saturations, once.
+        if cand.s_win != Some(*win) {
+            // First stricter floor in this window this frame: the candidates'
+            // saturations, once.
             cand.s.clear();
-            for y in 0..cand.runs.rows() {
-                for run in cand.runs.row(y) {
-                    let len = (run.x1 - run.x0) as usize;
-                    frame.for_rgb_pieces(y as u32, run.x0, len, |piece| {
-                        cand.s.extend(piece.iter().map(|c| {
-                            simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
-                        }));
-                    });
-                }
-            }
-            cand.s_ready = true;
+            let s = &mut cand.s;
+            win.for_each_run(&cand.runs, |y, run| {
+                let len = (run.x1 - run.x0) as usize;
+                frame.for_rgb_pieces(y, run.x0, len, |piece| {
+                    s.extend(piece.iter().map(|c| {
+                        simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
+                    }));
+                });
+            });
+            cand.s_win = Some(*win);
         }
         let cand = &*cand;
-        let mut k = 0usize;
-        for y in 0..cand.runs.rows() {
-            for run in cand.runs.row(y) {
-                let len = (run.x1 - run.x0) as usize;
-                let sats = cand.s.get(k..k + len).unwrap_or(&[]);
-                k += len;
-                let mut open: Option<u32> = None;
-                for (i, &s) in sats.iter().enumerate() {
-                    let x = run.x0 + i as u32;
-                    match (s >= s_min, open) {
-                        (true, None) => open = Some(x),
-                        (false, Some(start)) => {
-                            out.runs.push(Run { x0: start, x1: x });
-                            open = None;
-                        }
-                        _ => {}
+        cut_by_code(&cand.runs, &cand.s, win, out, |s| s >= s_min);
+    }
+}
+
+/// `runs` inside `win`, clipped to it, into `out`: empty rows above the window,
+/// then the window's rows.
+fn cut_runs(runs: &Runs, win: &Window, out: &mut Runs) {
+    let last = win.y1.min(runs.rows() as u32);
+    for _ in 0..win.y0.min(last) {
+        out.row_end.push(0);
+    }
+    for y in win.y0..last {
+        for run in runs.row(y as usize) {
+            if let Some(r) = win.clip(run) {
+                out.runs.push(r);
+            }
+        }
+        out.row_end.push(out.runs.len() as u32);
+    }
+}
+
+/// `runs` inside `win` cut to the pixels whose code (one a pixel of the clipped
+/// runs, in order, in `codes`) passes `keep`, into `out`.
+pub(super) fn cut_by_code(
+    runs: &Runs,
+    codes: &[u8],
+    win: &Window,
+    out: &mut Runs,
+    keep: impl Fn(u8) -> bool,
+) {
+    let last = win.y1.min(runs.rows() as u32);
+    for _ in 0..win.y0.min(last) {
+        out.row_end.push(0);
+    }
+    let mut k = 0usize;
+    for y in win.y0..last {
+        for run in runs.row(y as usize) {
+            let Some(run) = win.clip(run) else { continue };
+            let len = (run.x1 - run.x0) as usize;
+            let these = codes.get(k..k + len).unwrap_or(&[]);
+            k += len;
+            let mut open: Option<u32> = None;
+            for (i, &c) in these.iter().enumerate() {
+                let x = run.x0 + i as u32;
+                match (keep(c), open) {
+                    (true, None) => open = Some(x),
+                    (false, Some(start)) => {
+                        out.runs.push(Run { x0: start, x1: x });
+                        open = None;
                     }
-                }
-                if let Some(start) = open {
-                    out.runs.push(Run {
-                        x0: start,
-                        x1: run.x1,
-                    });
+                    _ => {}
                 }
             }
-            out.row_end.push(out.runs.len() as u32);
+            if let Some(start) = open {
+                out.runs.push(Run {
+                    x0: start,
+                    x1: run.x1,
+                });
+            }
         }
+        out.row_end.push(out.runs.len() as u32);
     }
 }

@@ -2,7 +2,7 @@ use super::*;
 use crate::blobs::Labeller;
 use crate::frame::{Frame, PixelFormat};
 use crate::gamut::{Gamut, Preset};
-use crate::runs::Runs;
+use crate::runs::{Runs, Window};
 
 use crate::simd::test_bytes as bytes;
 
@@ -85,25 +85,41 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
         let v = (64u8, 250u8);
         let mut runs = Runs::default();
         let mut classified = scan.resolve(&[Some(v)]);
-        // Floors in the order the detector's retries use them, and back to 0.
-        for s_min in [0u8, 115, 150, 200, 0] {
-            classified.cut(0, s_min, &mut runs);
-            for y in 0..h {
-                let mut want = vec![false; w as usize];
-                for x in 0..w {
-                    let [r, gg, b] = frame.rgb_at(x, y).unwrap();
-                    let val = r.max(gg).max(b);
-                    let sat = simd::saturation_255(val, r.min(gg).min(b));
-                    want[x as usize] =
-                        t.accepts(r, gg, b) && val >= v.0 && val <= v.1 && sat >= s_min;
-                }
-                let mut got = vec![false; w as usize];
-                for run in runs.row(y as usize) {
-                    for x in run.x0..run.x1 {
-                        got[x as usize] = true;
+        // The whole frame, then a window inside it (the recovery's); floors in
+        // the order the detector's retries use them, and back to 0.
+        let inner = Window {
+            y0: h / 4,
+            y1: h - h / 4,
+            x0: w / 3 + 1,
+            x1: w - w / 5,
+        };
+        for win in [Window::whole(w, h), inner, Window::whole(w, h)] {
+            for s_min in [0u8, 115, 150, 200, 0] {
+                classified.cut(0, s_min, &win, &mut runs);
+                for y in 0..h {
+                    let mut want = vec![false; w as usize];
+                    for x in 0..w {
+                        let [r, gg, b] = frame.rgb_at(x, y).unwrap();
+                        let val = r.max(gg).max(b);
+                        let sat = simd::saturation_255(val, r.min(gg).min(b));
+                        let inside = (win.x0..win.x1).contains(&x) && (win.y0..win.y1).contains(&y);
+                        want[x as usize] = inside
+                            && t.accepts(r, gg, b)
+                            && val >= v.0
+                            && val <= v.1
+                            && sat >= s_min;
                     }
+                    let mut got = vec![false; w as usize];
+                    for run in runs.row(y as usize) {
+                        for x in run.x0..run.x1 {
+                            got[x as usize] = true;
+                        }
+                    }
+                    assert_eq!(
+                        got, want,
+                        "{kernel:?} {preset:?} {win:?} s_min {s_min} row {y}"
+                    );
                 }
-                assert_eq!(got, want, "{kernel:?} {preset:?} s_min {s_min} row {y}");
             }
         }
     }
@@ -124,7 +140,8 @@ fn formats_classify_alike() {
         let scan = cl.scan(&f, 1);
         let hist = *scan.hist();
         let mut r = Runs::default();
-        scan.resolve(&[Some((0, 255))]).cut(0, 0, &mut r);
+        let whole = Window::whole(f.width(), f.height());
+        scan.resolve(&[Some((0, 255))]).cut(0, 0, &whole, &mut r);
         (hist, r.runs, r.row_end)
     };
     for kernel in Kernel::available() {
@@ -297,7 +314,7 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
                     let mut classified = scan.resolve(vr);
                     for (g, s_min) in (0..4).flat_map(|g| [(g, 0u8), (g, 150)]) {
                         let mut runs = Runs::default();
-                        classified.cut(g, s_min, &mut runs);
+                        classified.cut(g, s_min, &Window::whole(w, h), &mut runs);
                         assert_eq!(runs.rows(), h as usize);
                         for y in 0..h {
                             let mut want = vec![false; w as usize];

@@ -8,6 +8,9 @@ use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{label, locate_with, Setup, Stages};
 use crate::predict::Prediction;
+use crate::runs::Window;
+
+use super::label_base;
 
 /// Width of a hue window, in 1/254 of the gamut's hue range: a third of
 /// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
@@ -32,13 +35,16 @@ pub(super) fn windows(
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
+    win: &Window,
 ) -> Option<Detection> {
     let side_px = pred.side_px();
     let mut params = setup.config.matching;
     let amax = side_px * side_px * params.area_ratio.1;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     // The re-cuts labelled last; the candidates' own blobs decide.
-    label(setup, stages, n_gamuts, |g| classified.candidates(g)).ok()?;
+    if !label_base(setup, stages, classified, win) {
+        return None;
+    }
     if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
         return None;
     }
@@ -46,7 +52,7 @@ pub(super) fn windows(
     for &start in &HUE_STARTS {
         let window = (start, start.saturating_add(HUE_WINDOW));
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
-            classified.cut_hue(g, window, runs);
+            classified.cut_hue(g, window, win, runs);
         }
         // The cut runs move out while the stages label and match them.
         let runs = core::mem::take(&mut stages.runs);

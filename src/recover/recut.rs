@@ -7,12 +7,13 @@ use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{label, locate, Setup, Stages};
 use crate::predict::Prediction;
-use crate::runs::Runs;
+use crate::runs::{Runs, Window};
 
 /// Saturation floors (1/255) tried, in order, above the gamuts' own.
 const RETRY_SATURATIONS: [u8; 8] = [115, 125, 135, 145, 155, 165, 180, 200];
 
-/// Labels and matches again at each stricter floor until one gives a detection.
+/// Labels and matches again at each stricter floor until one gives a detection;
+/// `pixels` are the candidates' pixels inside `win`.
 ///
 /// Re-cutting can only help while some blob is too large to be a marker (markers
 /// bridged together), and a floor that removes no pixel is not labelled and
@@ -23,18 +24,29 @@ pub(super) fn stricter_floors(
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
+    win: &Window,
+    pixels: u64,
 ) -> Option<Detection> {
     let base = base_saturation(setup);
     let side_px = pred.side_px();
     let amax = side_px * side_px * setup.config.matching.area_ratio.1;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    let mut pixels = classified.pixels();
+    // Only blobs that reach into the window are the retries' business.
+    let big = |stages: &Stages| {
+        stages
+            .blobs
+            .iter()
+            .any(|b| f64::from(b.area) > amax && win.meets(b.bbox))
+    };
+    // A floor that removes none of the candidates' pixels inside the window is
+    // not labelled and matched again.
+    let mut pixels = pixels;
     for &s_min in RETRY_SATURATIONS.iter().filter(|&&s| s > base) {
-        if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
+        if !big(stages) {
             break;
         }
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
-            classified.cut(g, s_min, runs);
+            classified.cut(g, s_min, win, runs);
         }
         let now = stages.runs.iter().map(Runs::pixels).sum::<u64>();
         if now == pixels {

@@ -8,11 +8,13 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
+use super::label_base;
 use crate::classify::Classified;
 use crate::detection::Detection;
-use crate::detector::{label, locate_with, Setup, Stages};
+use crate::detector::{locate_with, Setup, Stages};
 use crate::pattern::Pattern;
 use crate::predict::Prediction;
+use crate::runs::Window;
 
 /// Most markers a relaxed match may miss.
 const RELAXED_MISSING: usize = 3;
@@ -28,8 +30,9 @@ const SAME_POSITION_FRACTION: f64 = 0.25;
 pub(super) fn relaxed(
     setup: &Setup,
     stages: &mut Stages,
-    classified: &Classified<'_>,
+    classified: &mut Classified<'_>,
     pred: &Prediction,
+    win: &Window,
 ) -> Option<Detection> {
     let config = &setup.config;
     let mut params = config.matching;
@@ -37,14 +40,23 @@ pub(super) fn relaxed(
     if params.max_missing == 0 || most <= params.max_missing {
         return None;
     }
-    let n_gamuts = classified.gamuts().min(stages.runs.len());
-    label(setup, stages, n_gamuts, |g| classified.candidates(g)).ok()?;
+    if !label_base(setup, stages, classified, win) {
+        return None;
+    }
     params.max_missing = most;
     params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
     params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
-    let cands = |g: usize| classified.candidates(g);
-    let d = locate_with(setup, stages, classified.frame(), cands, pred, &params).ok()?;
-    (!shift_ambiguous(&config.pattern, &d)).then_some(d)
+    let runs = core::mem::take(&mut stages.runs);
+    let found = locate_with(
+        setup,
+        stages,
+        classified.frame(),
+        |g| runs.get(g),
+        pred,
+        &params,
+    );
+    stages.runs = runs;
+    found.ok().filter(|d| !shift_ambiguous(&config.pattern, d))
 }
 
 /// Whether the markers `d` saw, each moved by the step between two markers of
