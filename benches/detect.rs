@@ -3,7 +3,8 @@
 //! clutter, sensor noise. The 1280×720 frames are also written to
 //! `target/bench-frames/<name>/` (eight copies each) so that
 //! `../shared/tools/opencv_pipeline_speed.py` (or any OpenCV pipeline) can be timed
-//! on the very same pixels.
+//! on the very same pixels. The `photos` group times `detect` on the six
+//! real-photograph fixtures (`fixtures/photo_*`, shipped, so no download).
 
 use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
@@ -250,5 +251,43 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
+/// `detect` on the real-photograph fixtures, one thread, each with its sidecar's
+/// camera and (perturbed) pose: the frames where the first match fails and the
+/// recovery retries run (found or not) are the ones the time budget is about.
+fn photo_benches(c: &mut Criterion) {
+    let mut paths: Vec<_> = std::fs::read_dir("fixtures")
+        .expect("fixtures")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "png")
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("photo_"))
+        })
+        .collect();
+    paths.sort();
+    let mut g = c.benchmark_group("photos");
+    g.measurement_time(Duration::from_secs(2));
+    g.warm_up_time(Duration::from_millis(500));
+    for path in paths {
+        let img = colormark::image_io::open_rgb8(&path).expect("fixture image");
+        let cfg =
+            colormark::FileConfig::load(&path.with_extension("toml")).expect("fixture sidecar");
+        let mut det = Detector::new(cfg.detector.with_threads(1)).expect("detector");
+        let frame = Frame::from_rgb_image(&img).expect("frame");
+        let found = det.detect(&frame, &cfg.pose).expect("detect").is_ok();
+        let name = path.file_stem().map(|n| n.to_string_lossy().into_owned());
+        let label = format!(
+            "{}/{}",
+            name.unwrap_or_default(),
+            if found { "found" } else { "not-found" }
+        );
+        g.bench_function(label, |b| {
+            b.iter(|| black_box(det.detect(black_box(&frame), &cfg.pose)))
+        });
+    }
+    g.finish();
+}
+
 criterion_group!(detect, benches);
-criterion_main!(detect);
+criterion_group!(photos, photo_benches);
+criterion_main!(detect, photos);
