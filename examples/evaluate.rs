@@ -27,6 +27,8 @@
 
 #[path = "evaluate/lenses.rs"]
 mod lenses;
+#[path = "evaluate/photos.rs"]
+mod photos;
 #[path = "evaluate/plot.rs"]
 mod plot;
 #[path = "evaluate/report.rs"]
@@ -214,10 +216,19 @@ struct Args {
     /// Run the lens sets (evaluate/lenses.rs) instead of the main ones.
     lenses: bool,
     out: PathBuf,
+    /// The real-photograph sets instead: the photographs' directory, the sets
+    /// (P1-P7) to run, whether failing frames are written, and one scene to
+    /// write as a fixture.
+    photos: Option<PathBuf>,
+    photo_sets: Vec<usize>,
+    photo_frames: bool,
+    photo_fixture: Option<String>,
 }
 
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
-                     [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] [--lenses] OUT_DIR";
+                     [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] \
+                     [--photos DIR [--photo-sets 1,..,7] [--photo-frames] \
+                     [--photo-fixture SET:POINT:INDEX:PATH]] [--lenses] OUT_DIR";
 
 /// A list of set numbers 1-4 (`--only 1,3`).
 fn parse_only(v: &str) -> Result<Vec<usize>, String> {
@@ -260,6 +271,10 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         replay: None,
         lenses: false,
         out: PathBuf::new(),
+        photos: None,
+        photo_sets: Vec::new(),
+        photo_frames: false,
+        photo_fixture: None,
     };
     let mut out = None;
     let mut parser = lexopt::Parser::from_env();
@@ -279,6 +294,14 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             Long("frames") => a.frames = true,
             Long("replay") => a.replay = Some(parse_replay(&parser.value()?.string()?)?),
             Long("lenses") => a.lenses = true,
+            Long("photos") => a.photos = Some(PathBuf::from(parser.value()?)),
+            Long("photo-sets") => {
+                for part in parser.value()?.string()?.split(',') {
+                    a.photo_sets.push(part.trim().parse()?);
+                }
+            }
+            Long("photo-frames") => a.photo_frames = true,
+            Long("photo-fixture") => a.photo_fixture = Some(parser.value()?.string()?),
             Short('h') | Long("help") => return Err(USAGE.into()),
             Value(v) if out.is_none() => out = Some(PathBuf::from(v)),
             Value(_) => return Err(format!("more than one OUT_DIR\n{USAGE}").into()),
@@ -383,6 +406,19 @@ fn main() -> Result<(), Box<dyn Error>> {
     } else {
         FULL_PER_POINT
     });
+    if let (Some(dir), Some(spec)) = (&args.photos, &args.photo_fixture) {
+        return photos::fixture(dir, spec, args.seed, per_point);
+    }
+    if let Some(dir) = &args.photos {
+        return photos::main(
+            dir,
+            &args.out,
+            per_point,
+            args.seed,
+            &args.photo_sets,
+            args.photo_frames,
+        );
+    }
     let plan = Plan::new(&args, per_point);
     if let Some(which) = args.replay {
         return replay(&plan, which, &pattern, &args.out);
