@@ -275,33 +275,35 @@ impl<'a> Frame<'a> {
             return scratch;
         }
         let luma = self.row(y);
-        let cy = (y / 2) as usize * self.uv_stride;
-        let pair = |x: usize| -> (u8, u8) {
-            match self.format {
-                PixelFormat::Nv12 => {
-                    let i = cy + 2 * (x / 2);
-                    (
-                        self.u.get(i).copied().unwrap_or(128),
-                        self.u.get(i + 1).copied().unwrap_or(128),
-                    )
-                }
-                _ => {
-                    let i = cy + x / 2;
-                    (
-                        self.u.get(i).copied().unwrap_or(128),
-                        self.v.get(i).copied().unwrap_or(128),
-                    )
-                }
-            }
-        };
         // Two pixels share a chroma sample: convert in pairs.
         for (k, ys) in luma.chunks(2).enumerate().take(cw) {
-            let (u, v) = pair(2 * k);
+            let (u, v) = self.chroma_420(y, 2 * k);
             for &l in ys {
                 scratch.extend_from_slice(&yuv_to_rgb(l, u, v));
             }
         }
         scratch
+    }
+
+    /// The U, V sample a 4:2:0 frame (I420 or NV12) gives pixel `x` of row `y`:
+    /// each 2×2 block of pixels shares one. Neutral chroma past the plane's end,
+    /// which the constructors' plane checks rule out.
+    fn chroma_420(&self, y: u32, x: usize) -> (u8, u8) {
+        let row = (y / 2) as usize * self.uv_stride;
+        let (iu, iv, v_plane) = match self.format {
+            PixelFormat::Nv12 => {
+                let i = row + 2 * (x / 2);
+                (i, i + 1, self.u)
+            }
+            _ => {
+                let i = row + x / 2;
+                (i, i, self.v)
+            }
+        };
+        (
+            self.u.get(iu).copied().unwrap_or(128),
+            v_plane.get(iv).copied().unwrap_or(128),
+        )
     }
 
     /// Pixels `cols` of row `y` as packed bytes, as [`Frame::row_packed`] gives
@@ -337,25 +339,8 @@ impl<'a> Frame<'a> {
             }
             return scratch;
         }
-        let cy = (y / 2) as usize * self.uv_stride;
         for x in start as usize..end as usize {
-            // The chroma sample of the pixel's pair, as in `row_packed`.
-            let (u, v) = match self.format {
-                PixelFormat::Nv12 => {
-                    let i = cy + 2 * (x / 2);
-                    (
-                        self.u.get(i).copied().unwrap_or(128),
-                        self.u.get(i + 1).copied().unwrap_or(128),
-                    )
-                }
-                _ => {
-                    let i = cy + x / 2;
-                    (
-                        self.u.get(i).copied().unwrap_or(128),
-                        self.v.get(i).copied().unwrap_or(128),
-                    )
-                }
-            };
+            let (u, v) = self.chroma_420(y, x);
             scratch.extend_from_slice(&yuv_to_rgb(at(x).unwrap_or(0), u, v));
         }
         scratch
