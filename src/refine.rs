@@ -128,24 +128,39 @@ impl Refiner {
         blob: &Blob,
         max_shift_px: f64,
     ) -> [f64; 2] {
-        let [bx0, by0, bx1, by1] = blob.bbox;
-        let x0 = bx0.saturating_sub(OUTER);
-        let y0 = by0.saturating_sub(OUTER);
-        let x1 = bx1
-            .saturating_add(OUTER)
-            .min(frame.width().saturating_sub(1));
-        let y1 = by1
-            .saturating_add(OUTER)
-            .min(frame.height().saturating_sub(1));
-        if x1 < x0 + 2 || y1 < y0 + 2 || x1 - x0 > MAX_WINDOW || y1 - y0 > MAX_WINDOW {
+        let Some(win) = Window::around(frame, blob) else {
+            return blob.centroid;
+        };
+        self.mask_distances(runs, blob, &win);
+        self.read_colours(frame, &win);
+        let Some((u, bg)) = self.discriminant() else {
+            return blob.centroid;
+        };
+        self.project(&u, &bg, &win);
+        let mid = self.band.len() / 2;
+        let (_, &mut median, _) = self.band.select_nth_unstable_by(mid, f64::total_cmp);
+        let (sw, sx, sy) = self.coverage_moments(&win, median);
+        if sw.is_nan() || sw <= 0.0 {
             return blob.centroid;
         }
-        let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
+        let c = [sx / sw, sy / sw];
+        let shift = ((c[0] - blob.centroid[0]).powi(2) + (c[1] - blob.centroid[1]).powi(2)).sqrt();
+        if c[0].is_finite() && c[1].is_finite() && shift <= max_shift_px {
+            c
+        } else {
+            blob.centroid
+        }
+    }
+
+    /// Fills `dist` with each window pixel's Chebyshev distance to the blob's mask:
+    /// the gamut's runs inside the blob's box (another blob inside a marker's box
+    /// is too small to matter here).
+    fn mask_distances(&mut self, runs: &Runs, blob: &Blob, win: &Window) {
+        let [bx0, by0, bx1, by1] = blob.bbox;
+        let (x0, y0, w, h) = (win.x0, win.y0, win.w, win.h);
         let far = (OUTER + 1) as u8;
         self.dist.clear();
         self.dist.resize(w * h, far);
-        // The mask: the gamut's runs inside the blob's box (another blob inside a
-        // marker's box is too small to matter here).
         for y in by0..=by1 {
             let row = (y - y0) as usize * w;
             for r in runs.row(y as usize) {
@@ -159,10 +174,13 @@ impl Refiner {
             }
         }
         chebyshev_distance(&mut self.dist, &mut self.row_dist, w, h);
-        // The window's colours, read once.
+    }
+
+    /// Reads the window's colours once, row by row, into `rgb`.
+    fn read_colours(&mut self, frame: &Frame, win: &Window) {
         self.rgb.clear();
-        for yy in 0..h as u32 {
-            frame.for_rgb_pieces(y0 + yy, x0, w, |piece| {
+        for yy in 0..win.h as u32 {
+            frame.for_rgb_pieces(win.y0 + yy, win.x0, win.w, |piece| {
                 self.rgb.extend(
                     piece
                         .iter()
@@ -170,7 +188,13 @@ impl Refiner {
                 );
             });
         }
-        // Band statistics (INNER < d ≤ OUTER) and the blob's mean colour (d = 0).
+    }
+
+    /// Fisher's discriminant between the blob (d = 0) and the band
+    /// (INNER < d ≤ OUTER), scaled so that the blob's mean projects to 1 and the
+    /// band's mean to 0: the direction `u` and the band's mean colour. `None` when
+    /// the band or the blob is too small or the discriminant is undefined.
+    fn discriminant(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         let (mut n, mut sum, mut sq) = (0.0f64, Vector3::zeros(), Matrix3::zeros());
         let (mut nm, mut msum) = (0.0f64, Vector3::zeros());
         for (&d, p) in self.dist.iter().zip(&self.rgb) {
@@ -185,23 +209,26 @@ impl Refiner {
             }
         }
         if n < 8.0 || nm < 1.0 {
-            return blob.centroid;
+            return None;
         }
         let bg = sum / n;
         let cov = sq / n - bg * bg.transpose() + Matrix3::identity() * NOISE_VARIANCE;
         let contrast = msum / nm - bg;
-        let Some(inv) = cov.try_inverse() else {
-            return blob.centroid;
-        };
+        let inv = cov.try_inverse()?;
         let u = inv * contrast;
         let scale = u.dot(&contrast);
         if !(scale.is_finite() && scale > 0.0) {
-            return blob.centroid;
+            return None;
         }
-        let u = u / scale;
-        // Background level per pixel: the mean projection of the band pixels within
-        // LOCAL of it (a marker on a field boundary sees each field on its own
-        // side), else the band's median. Box sums over the window make it O(1).
+        Some((u / scale, bg))
+    }
+
+    /// Projects every window pixel onto `u` (into `proj`), collects the band's
+    /// projections (into `band`) and builds the summed-area table of the band's
+    /// projections and counts (into `sum`), so that the background level around
+    /// any pixel is a box sum in O(1).
+    fn project(&mut self, u: &Vector3<f64>, bg: &Vector3<f64>, win: &Window) {
+        let (w, h) = (win.w, win.h);
         self.band.clear();
         self.proj.clear();
         self.sum.clear();
@@ -231,8 +258,14 @@ impl Refiner {
                 }
             }
         }
-        let mid = self.band.len() / 2;
-        let (_, &mut median, _) = self.band.select_nth_unstable_by(mid, f64::total_cmp);
+    }
+
+    /// The coverage-weighted moments (Σw, Σw·x, Σw·y) of the pixels within INNER
+    /// of the mask, in frame pixels. A pixel's background level is the mean
+    /// projection of the band pixels within LOCAL of it (a marker on a field
+    /// boundary sees each field on its own side), else the band's `median`.
+    fn coverage_moments(&self, win: &Window, median: f64) -> (f64, f64, f64) {
+        let (w, h) = (win.w, win.h);
         let boxed = |xa: usize, ya: usize, xb: usize, yb: usize| {
             let g =
                 |x: usize, y: usize| self.sum.get(y * (w + 1) + x).copied().unwrap_or((0.0, 0.0));
@@ -266,20 +299,47 @@ impl Refiner {
                     0.0
                 };
                 sw += wgt;
-                sx += wgt * f64::from(x0 + xx as u32);
-                sy += wgt * f64::from(y0 + yy as u32);
+                sx += wgt * f64::from(win.x0 + xx as u32);
+                sy += wgt * f64::from(win.y0 + yy as u32);
             }
         }
-        if sw.is_nan() || sw <= 0.0 {
-            return blob.centroid;
+        (sw, sx, sy)
+    }
+}
+
+/// The pixels refined around one blob: its box grown by `OUTER`, clipped to the
+/// frame.
+struct Window {
+    /// Frame column and row of the window's first pixel.
+    x0: u32,
+    y0: u32,
+    /// Width and height, pixels: at least 3 and at most `MAX_WINDOW` + 1.
+    w: usize,
+    h: usize,
+}
+
+impl Window {
+    /// The window around `blob`, or `None` when it is thinner than 3 pixels or
+    /// wider or taller than `MAX_WINDOW` + 1.
+    fn around(frame: &Frame, blob: &Blob) -> Option<Self> {
+        let [bx0, by0, bx1, by1] = blob.bbox;
+        let x0 = bx0.saturating_sub(OUTER);
+        let y0 = by0.saturating_sub(OUTER);
+        let x1 = bx1
+            .saturating_add(OUTER)
+            .min(frame.width().saturating_sub(1));
+        let y1 = by1
+            .saturating_add(OUTER)
+            .min(frame.height().saturating_sub(1));
+        if x1 < x0 + 2 || y1 < y0 + 2 || x1 - x0 > MAX_WINDOW || y1 - y0 > MAX_WINDOW {
+            return None;
         }
-        let c = [sx / sw, sy / sw];
-        let shift = ((c[0] - blob.centroid[0]).powi(2) + (c[1] - blob.centroid[1]).powi(2)).sqrt();
-        if c[0].is_finite() && c[1].is_finite() && shift <= max_shift_px {
-            c
-        } else {
-            blob.centroid
-        }
+        Some(Self {
+            x0,
+            y0,
+            w: (x1 - x0 + 1) as usize,
+            h: (y1 - y0 + 1) as usize,
+        })
     }
 }
 
