@@ -410,12 +410,37 @@ fn matching(m: Option<&RawMatching>, markers: usize) -> MatchParams {
     }
 }
 
+/// Which of two alternative keys (say `rotation` or `euler_deg`) was given.
+enum OneOf<A, B> {
+    First(A),
+    Second(B),
+}
+
+/// Exactly one of the alternative keys `a` and `b` of `[section]`: the value of
+/// the one given, or an error naming both when both or neither are.
+fn one_of<A, B>(
+    section: &str,
+    (a_name, a): (&str, Option<A>),
+    (b_name, b): (&str, Option<B>),
+) -> Result<OneOf<A, B>> {
+    match (a, b) {
+        (Some(a), None) => Ok(OneOf::First(a)),
+        (None, Some(b)) => Ok(OneOf::Second(b)),
+        (Some(_), Some(_)) => Err(conflict(&format!(
+            "[{section}]: give either `{a_name}` or `{b_name}`, not both"
+        ))),
+        (None, None) => Err(conflict(&format!(
+            "[{section}]: missing `{a_name}` (or `{b_name}`)"
+        ))),
+    }
+}
+
 /// `[pose]`: a rotation (matrix rows or Euler angles) and a position.
 fn pose(p: &RawPose) -> Result<Pose> {
-    match (p.rotation, p.euler_deg) {
-        (Some(r), None) => Pose::from_rows(r, p.position),
+    match one_of("pose", ("rotation", p.rotation), ("euler_deg", p.euler_deg))? {
+        OneOf::First(r) => Pose::from_rows(r, p.position),
         // The angles' own names (psi, theta, phi) say which entry of the key.
-        (None, Some(e)) => {
+        OneOf::Second(e) => {
             Pose::from_euler_deg(e[0], e[1], e[2], p.position).map_err(|e| match e {
                 Error::OutOfRange { field, .. } | Error::NonFinite { field, .. }
                     if field != "position" =>
@@ -427,12 +452,6 @@ fn pose(p: &RawPose) -> Result<Pose> {
                 e => e,
             })
         }
-        (Some(_), Some(_)) => {
-            return Err(conflict(
-                "[pose]: give either `rotation` or `euler_deg`, not both",
-            ))
-        }
-        (None, None) => return Err(conflict("[pose]: missing `rotation` (or `euler_deg`)")),
     }
     .map_err(|e| in_section("pose", e))
 }
@@ -442,27 +461,17 @@ fn pose(p: &RawPose) -> Result<Pose> {
 #[cfg(feature = "nav")]
 fn nav_pose(n: &RawNav) -> Result<(Pose, Nav)> {
     let [lat, lon, h] = n.station;
-    let uav = match (n.uav, n.uav_ned) {
-        (Some([lat, lon, h]), None) => UavPosition::Geodetic(Geodetic::new(lat, lon, h)),
-        (None, Some(ned)) => UavPosition::Ned(ned),
-        (Some(_), Some(_)) => {
-            return Err(conflict("[nav]: give either `uav` or `uav_ned`, not both"))
-        }
-        (None, None) => return Err(conflict("[nav]: missing `uav` (or `uav_ned`)")),
+    let uav = match one_of("nav", ("uav", n.uav), ("uav_ned", n.uav_ned))? {
+        OneOf::First([lat, lon, h]) => UavPosition::Geodetic(Geodetic::new(lat, lon, h)),
+        OneOf::Second(ned) => UavPosition::Ned(ned),
     };
-    let attitude = match (n.attitude_deg, n.attitude_quat) {
-        (Some(a), None) => Attitude::EulerDeg(a),
-        (None, Some(q)) => Attitude::Quaternion(q),
-        (Some(_), Some(_)) => {
-            return Err(conflict(
-                "[nav]: give either `attitude_deg` or `attitude_quat`, not both",
-            ))
-        }
-        (None, None) => {
-            return Err(conflict(
-                "[nav]: missing `attitude_deg` (or `attitude_quat`)",
-            ))
-        }
+    let attitude = match one_of(
+        "nav",
+        ("attitude_deg", n.attitude_deg),
+        ("attitude_quat", n.attitude_quat),
+    )? {
+        OneOf::First(a) => Attitude::EulerDeg(a),
+        OneOf::Second(q) => Attitude::Quaternion(q),
     };
     let nav = Nav::new(Geodetic::new(lat, lon, h), uav, attitude)
         .with_mount_deg(n.mount_deg.unwrap_or([0.0; 3]));

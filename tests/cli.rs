@@ -3,11 +3,14 @@
 //! exit status 1, and the good images still processed, one JSON line each on
 //! stdout in input order (README, "The CLI").
 
-use std::ffi::OsString;
+use std::ffi::{OsStr, OsString};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
+
+use colormark::synth::SceneSpec;
+use image::RgbImage;
 
 /// The `detect` example binary, built for this test's target and profile.
 ///
@@ -296,18 +299,22 @@ fn missing_image() {
     bad_between_good(&s, &png, &png, &["image"]);
 }
 
+/// The fixture's sidecar with `from` replaced by `to` is refused among good
+/// images, naming the config file and `mentions`.
+fn bad_config_variant(name: &str, from: &str, to: &str, mentions: &[&str]) {
+    let s = Scratch::new(name);
+    let png = s.config_variant(name, from, to);
+    bad_between_good(&s, &png, &s.path(&format!("{name}.toml")), mentions);
+}
+
 #[test]
 fn config_with_nan() {
-    let s = Scratch::new("nan");
-    let png = s.config_variant("nan", "fx = 14492.753623188406", "fx = nan");
-    bad_between_good(&s, &png, &s.path("nan.toml"), &["fx"]);
+    bad_config_variant("nan", "fx = 14492.753623188406", "fx = nan", &["fx"]);
 }
 
 #[test]
 fn config_with_a_wrong_type() {
-    let s = Scratch::new("type");
-    let png = s.config_variant("type", "width = 1280", "width = \"wide\"");
-    bad_between_good(&s, &png, &s.path("type.toml"), &["width"]);
+    bad_config_variant("type", "width = 1280", "width = \"wide\"", &["width"]);
 }
 
 #[test]
@@ -328,9 +335,7 @@ fn config_with_a_missing_section() {
 
 #[test]
 fn config_with_an_unknown_key() {
-    let s = Scratch::new("unknown");
-    let png = s.config_variant("unknown", "cy = 359.5", "cy = 359.5\nzoom = 2.0");
-    bad_between_good(&s, &png, &s.path("unknown.toml"), &["zoom"]);
+    bad_config_variant("unknown", "cy = 359.5", "cy = 359.5\nzoom = 2.0", &["zoom"]);
 }
 
 #[test]
@@ -508,7 +513,7 @@ fn json_keys_in_contract_order() {
 mod sequence;
 
 /// A few frames of the rendered flight sequence: their specs and RGB images.
-fn flight_frames(n: usize) -> Vec<(colormark::synth::SceneSpec, image::RgbImage)> {
+fn flight_frames(n: usize) -> Vec<(SceneSpec, RgbImage)> {
     (0..n)
         .map(|i| {
             let spec = sequence::flight_spec(i);
@@ -518,8 +523,37 @@ fn flight_frames(n: usize) -> Vec<(colormark::synth::SceneSpec, image::RgbImage)
         .collect()
 }
 
+/// A stream test's scene in `scratch`: the first `n` frames of the flight
+/// sequence, and `flight.toml` holding the first frame's config.
+fn stream_scene(scratch: &Scratch, n: usize) -> (Vec<(SceneSpec, RgbImage)>, PathBuf) {
+    let frames = flight_frames(n);
+    let cfg = scratch.path("flight.toml");
+    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
+    (frames, cfg)
+}
+
+/// `frames` as one I420 stream, back to back.
+fn i420_stream(frames: &[(SceneSpec, RgbImage)]) -> Vec<u8> {
+    frames
+        .iter()
+        .flat_map(|(_, img)| sequence::i420(img))
+        .collect()
+}
+
+/// `stream`'s arguments: `--config cfg --format format`, then `rest`.
+fn stream_args<'a>(cfg: &'a Path, format: &'a str, rest: &[&'a OsStr]) -> Vec<&'a OsStr> {
+    let mut args = vec![
+        OsStr::new("--config"),
+        cfg.as_os_str(),
+        OsStr::new("--format"),
+        OsStr::new(format),
+    ];
+    args.extend_from_slice(rest);
+    args
+}
+
 /// Runs `stream` with `args`, feeding `stdin` when given.
-fn run_stream(args: &[&std::ffi::OsStr], stdin: Option<Vec<u8>>) -> Output {
+fn run_stream(args: &[&OsStr], stdin: Option<Vec<u8>>) -> Output {
     use std::io::Write as _;
     use std::process::Stdio;
     let mut cmd = command(stream_bin());
@@ -559,7 +593,7 @@ fn run_stream(args: &[&std::ffi::OsStr], stdin: Option<Vec<u8>>) -> Output {
 
 /// Each line found its frame's RCM within the fixtures' tolerance of the truth,
 /// with the detect CLI's keys after `frame` (and `t`).
-fn check_found(lines: &[String], frames: &[(colormark::synth::SceneSpec, image::RgbImage)]) {
+fn check_found(lines: &[String], frames: &[(SceneSpec, RgbImage)]) {
     for (i, (line, (spec, _))) in lines.iter().zip(frames).enumerate() {
         let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
         assert_eq!(v["frame"], i as u64, "{line}");
@@ -584,34 +618,21 @@ fn check_found(lines: &[String], frames: &[(colormark::synth::SceneSpec, image::
 #[test]
 fn stream_i420_file_with_poses() {
     let s = Scratch::new("stream_i420");
-    let frames = flight_frames(3);
-    let cfg = s.path("flight.toml");
-    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
-    let raw: Vec<u8> = frames
-        .iter()
-        .flat_map(|(_, img)| sequence::i420(img))
-        .collect();
-    fs::write(s.path("flight.i420"), &raw).unwrap();
+    let (frames, cfg) = stream_scene(&s, 3);
+    let f = s.path("flight.i420");
+    fs::write(&f, i420_stream(&frames)).unwrap();
     let poses: String = frames
         .iter()
         .enumerate()
         .map(|(i, (spec, _))| sequence::pose_record(&spec.pose, Some(0.1 * i as f64)) + "\n")
         .collect();
-    fs::write(s.path("poses.jsonl"), poses).unwrap();
-    let (c, p, f) = (
-        s.path("flight.toml"),
-        s.path("poses.jsonl"),
-        s.path("flight.i420"),
+    let p = s.path("poses.jsonl");
+    fs::write(&p, poses).unwrap();
+    let args = stream_args(
+        &cfg,
+        "i420",
+        &["--poses".as_ref(), p.as_os_str(), f.as_os_str()],
     );
-    let args = [
-        "--config".as_ref(),
-        c.as_os_str(),
-        "--format".as_ref(),
-        "i420".as_ref(),
-        "--poses".as_ref(),
-        p.as_os_str(),
-        f.as_os_str(),
-    ];
     let out = run_stream(&args, None);
     assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
     assert!(out.stderr.is_empty(), "{:?}", out.stderr);
@@ -629,19 +650,11 @@ fn stream_i420_file_with_poses() {
 #[test]
 fn stream_yuyv_stdin_with_the_config_pose() {
     let s = Scratch::new("stream_yuyv");
-    let frames = flight_frames(1);
-    let cfg = s.path("flight.toml");
-    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
+    let (frames, cfg) = stream_scene(&s, 1);
     // The same frame twice: the second is searched in the window first.
     let one = sequence::yuyv(&frames[0].1);
     let raw = [one.clone(), one].concat();
-    let args = [
-        "--config".as_ref(),
-        cfg.as_os_str(),
-        "--format".as_ref(),
-        "yuyv".as_ref(),
-        "-".as_ref(),
-    ];
+    let args = stream_args(&cfg, "yuyv", &["-".as_ref()]);
     let out = run_stream(&args, Some(raw));
     assert_eq!(out.code, Some(0), "stderr: {:?}", out.stderr);
     assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
@@ -656,21 +669,11 @@ fn stream_yuyv_stdin_with_the_config_pose() {
 #[test]
 fn stream_ending_inside_a_frame() {
     let s = Scratch::new("stream_cut");
-    let frames = flight_frames(2);
-    let cfg = s.path("flight.toml");
-    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
-    let mut raw: Vec<u8> = frames
-        .iter()
-        .flat_map(|(_, img)| sequence::i420(img))
-        .collect();
+    let (frames, cfg) = stream_scene(&s, 2);
+    let mut raw = i420_stream(&frames);
     let half = sequence::i420(&frames[0].1);
     raw.extend_from_slice(&half[..half.len() / 2]);
-    let args = [
-        "--config".as_ref(),
-        cfg.as_os_str(),
-        "--format".as_ref(),
-        "i420".as_ref(),
-    ];
+    let args = stream_args(&cfg, "i420", &[]);
     let out = run_stream(&args, Some(raw));
     assert_eq!(out.code, Some(1), "stderr: {:?}", out.stderr);
     // Every complete frame answered (with the config's pose for both), then
@@ -687,27 +690,15 @@ fn stream_ending_inside_a_frame() {
 #[test]
 fn poses_file_shorter_than_the_stream() {
     let s = Scratch::new("stream_short_poses");
-    let frames = flight_frames(3);
-    let cfg = s.path("flight.toml");
-    fs::write(&cfg, sequence::config_toml(&frames[0].0)).unwrap();
-    let raw: Vec<u8> = frames
-        .iter()
-        .flat_map(|(_, img)| sequence::i420(img))
-        .collect();
+    let (frames, cfg) = stream_scene(&s, 3);
+    let raw = i420_stream(&frames);
     let poses: String = frames[..2]
         .iter()
         .map(|(spec, _)| sequence::pose_record(&spec.pose, None) + "\n")
         .collect();
     let p = s.path("poses.jsonl");
     fs::write(&p, poses).unwrap();
-    let args = [
-        "--config".as_ref(),
-        cfg.as_os_str(),
-        "--format".as_ref(),
-        "i420".as_ref(),
-        "--poses".as_ref(),
-        p.as_os_str(),
-    ];
+    let args = stream_args(&cfg, "i420", &["--poses".as_ref(), p.as_os_str()]);
     let out = run_stream(&args, Some(raw));
     assert_eq!(out.code, Some(1), "stderr: {:?}", out.stderr);
     assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
