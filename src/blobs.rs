@@ -3,7 +3,11 @@
 
 // Bounds: Run coordinates are below 2^14 (`camera::MAX_SIDE`) and run counts below 2^28,
 // so the u32 index arithmetic cannot overflow; moment sums are u64 and stay below
-// 2^14·2^14·2^14 = 2^42. `prev[i]`/`cur[j]` are guarded by the loop conditions.
+// 2^14·2^14·2^14 = 2^42. Indexing is allowed where the bound is shown beside it
+// (`// in bounds:`): `prev[i]`/`cur[j]` are guarded by the loop conditions,
+// `parent` has an entry for every run (one-pass: every component) and parents
+// point at earlier entries, and component ids index `moments` and `parent`, which
+// grow together.
 #![cfg_attr(
     not(test),
     allow(clippy::arithmetic_side_effects, clippy::indexing_slicing)
@@ -130,20 +134,21 @@ pub(crate) struct Labeller {
 /// `blob_of` mark of a component found past the blob limit.
 const OVERFLOW: u32 = u32::MAX - 1;
 
+/// The root of `i`'s component, halving the path on the way. `i` must be an
+/// index of `parent`.
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
-    // Path halving; indices are always in range because parents only point at
-    // earlier runs of the same buffer.
-    while let Some(&p) = parent.get(i as usize) {
+    loop {
+        // in bounds: `i` is an index of `parent` (the caller's, then a parent's,
+        // and parents only point at earlier entries of the same buffer).
+        let p = parent[i as usize];
         if p == i {
-            break;
+            return i;
         }
-        let gp = parent.get(p as usize).copied().unwrap_or(p);
-        if let Some(slot) = parent.get_mut(i as usize) {
-            *slot = gp;
-        }
+        // in bounds: `p` is a parent.
+        let gp = parent[p as usize];
+        parent[i as usize] = gp;
         i = gp;
     }
-    i
 }
 
 impl Labeller {
@@ -224,21 +229,19 @@ impl Labeller {
                     if a.x0 > b.x1 {
                         break;
                     }
-                    let c = self.blob_of.get(prev_base + k).copied().unwrap_or(0);
-                    let r = find(&mut self.parent, c);
+                    // in bounds: `blob_of` has an entry for every run before this
+                    // row's, and `prev_base + k` is one of the previous row's.
+                    let r = find(&mut self.parent, self.blob_of[prev_base + k]);
                     if id == u32::MAX {
                         id = r;
                     } else if r != id {
                         // Two components meet: the later-started one joins the
                         // earlier, moments and all.
                         let (keep, gone) = (id.min(r), id.max(r));
-                        if let Some(p) = self.parent.get_mut(gone as usize) {
-                            *p = keep;
-                        }
-                        let m = self.moments.get(gone as usize).copied();
-                        if let (Some(m), Some(dst)) = (m, self.moments.get_mut(keep as usize)) {
-                            dst.merge(&m);
-                        }
+                        // in bounds: both are roots `find` returned, component ids.
+                        self.parent[gone as usize] = keep;
+                        let m = self.moments[gone as usize];
+                        self.moments[keep as usize].merge(&m);
                         merges += 1;
                         id = keep;
                     }
@@ -253,9 +256,9 @@ impl Labeller {
                     self.parent.push(id);
                 }
                 self.blob_of.push(id);
-                if let Some(m) = self.moments.get_mut(id as usize) {
-                    m.add_run(*b, y as u32);
-                }
+                // in bounds: `id` is a root `find` returned or the component
+                // just pushed.
+                self.moments[id as usize].add_run(*b, y as u32);
             }
             prev_base = cur_base;
             prev = cur;
@@ -309,9 +312,8 @@ impl Labeller {
                     };
                     let root = ra.min(rb);
                     if ra != rb {
-                        if let Some(s) = self.parent.get_mut(ra.max(rb) as usize) {
-                            *s = root;
-                        }
+                        // in bounds: both are roots `find` returned, run indices.
+                        self.parent[ra.max(rb) as usize] = root;
                     }
                     root_j = Some((j, root));
                 }
@@ -327,11 +329,9 @@ impl Labeller {
         // Every parent has a smaller index, so one forward sweep leaves each run
         // pointing straight at its root.
         for i in 0..n {
-            let p = self.parent.get(i).copied().unwrap_or(i as u32) as usize;
-            let root = self.parent.get(p).copied().unwrap_or(p as u32);
-            if let Some(s) = self.parent.get_mut(i) {
-                *s = root;
-            }
+            // in bounds: `parent` has the `n` runs' entries, and `p <= i`.
+            let p = self.parent[i] as usize;
+            self.parent[i] = self.parent[p];
         }
         // Accumulate exact integer moments per component.
         self.blob_of.clear();
@@ -343,35 +343,30 @@ impl Labeller {
         for y in 0..height as usize {
             let row = runs.row(y);
             for (k, run) in row.iter().enumerate() {
+                // in bounds: `idx` counts the runs of the rows so far, below
+                // `n`, the length of `parent` and `blob_of`; a root is a run index.
                 let idx = base + k;
-                let root = self.parent.get(idx).copied().unwrap_or(idx as u32) as usize;
-                let blob = match self.blob_of.get(root).copied() {
-                    Some(OVERFLOW) => continue,
-                    Some(b) if b != u32::MAX => b as usize,
-                    _ => {
+                let root = self.parent[idx] as usize;
+                let blob = match self.blob_of[root] {
+                    OVERFLOW => continue,
+                    u32::MAX => {
                         count += 1;
                         // Past the limit only count components, so memory stays
                         // bounded by `max_blobs` whatever the frame holds.
                         if self.moments.len() >= cap {
-                            if let Some(s) = self.blob_of.get_mut(root) {
-                                *s = OVERFLOW;
-                            }
+                            self.blob_of[root] = OVERFLOW;
                             continue;
                         }
                         let b = self.moments.len();
                         self.moments.push(Moments::ZERO);
-                        if let Some(s) = self.blob_of.get_mut(root) {
-                            *s = b as u32;
-                        }
+                        self.blob_of[root] = b as u32;
                         b
                     }
+                    b => b as usize,
                 };
-                if let Some(s) = self.blob_of.get_mut(idx) {
-                    *s = blob as u32;
-                }
-                if let Some(m) = self.moments.get_mut(blob) {
-                    m.add_run(*run, y as u32);
-                }
+                self.blob_of[idx] = blob as u32;
+                // in bounds: `blob` is an index of `moments`, pushed above.
+                self.moments[blob].add_run(*run, y as u32);
             }
             base += row.len();
         }

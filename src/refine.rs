@@ -92,11 +92,9 @@ fn chebyshev_distance(d: &mut [u8], row: &mut Vec<u8>, w: usize, h: usize) {
     let reach = OUTER as usize;
     for (y, out) in d.chunks_exact_mut(w).enumerate() {
         out.fill(far);
-        for yy in y.saturating_sub(reach)..(y + reach + 1).min(h) {
+        let (lo, hi) = (y.saturating_sub(reach), (y + reach + 1).min(h));
+        for (yy, src) in row.chunks_exact(w).enumerate().take(hi).skip(lo) {
             let dy = y.abs_diff(yy) as u8;
-            let Some(src) = row.get(yy * w..yy * w + w) else {
-                continue;
-            };
             for (o, &r) in out.iter_mut().zip(src) {
                 *o = (*o).min(r.max(dy));
             }
@@ -161,22 +159,30 @@ impl Refiner {
         let far = (OUTER + 1) as u8;
         self.dist.clear();
         self.dist.resize(w * h, far);
-        for y in by0..=by1 {
-            let row = (y - y0) as usize * w;
+        // The box lies inside the window, which is the box grown and clipped to
+        // the frame the box is in.
+        debug_assert!(
+            x0 <= bx0 && y0 <= by0 && ((bx1 - x0) as usize) < w && ((by1 - y0) as usize) < h
+        );
+        let box_rows = self.dist.chunks_exact_mut(w).skip((by0 - y0) as usize);
+        for (y, dist_row) in (by0..=by1).zip(box_rows) {
             for r in runs.row(y as usize) {
                 let (a, b) = (r.x0.max(bx0), r.x1.min(bx1 + 1));
                 if a < b {
-                    let span = row + (a - x0) as usize..row + (b - x0) as usize;
-                    if let Some(d) = self.dist.get_mut(span) {
-                        d.fill(0);
-                    }
+                    // x0 <= bx0 <= a < b <= bx1 + 1 <= x0 + w.
+                    let Some(d) = dist_row.get_mut((a - x0) as usize..(b - x0) as usize) else {
+                        debug_assert!(false, "run {a}..{b} outside the window");
+                        continue;
+                    };
+                    d.fill(0);
                 }
             }
         }
         chebyshev_distance(&mut self.dist, &mut self.row_dist, w, h);
     }
 
-    /// Reads the window's colours once, row by row, into `rgb`.
+    /// Reads the window's colours once, row by row, into `rgb` (one entry per
+    /// pixel of `dist`: the window lies inside the frame).
     fn read_colours(&mut self, frame: &Frame, win: &Window) {
         self.rgb.clear();
         for yy in 0..win.h as u32 {
@@ -188,6 +194,7 @@ impl Refiner {
                 );
             });
         }
+        debug_assert_eq!(self.rgb.len(), self.dist.len());
     }
 
     /// Fisher's discriminant between the blob (d = 0) and the band
@@ -233,30 +240,29 @@ impl Refiner {
         self.proj.clear();
         self.sum.clear();
         self.sum.resize((w + 1) * (h + 1), (0.0, 0.0));
-        for yy in 0..h {
+        // The table's row 0 and column 0 stay zero; entry (x + 1, y + 1) sums the
+        // window's pixels left of and above (x, y) inclusive.
+        let mut table = self.sum.chunks_exact_mut(w + 1);
+        let Some(mut above) = table.next() else {
+            debug_assert!(false, "summed-area table without rows");
+            return;
+        };
+        let pixel_rows = self.dist.chunks_exact(w).zip(self.rgb.chunks_exact(w));
+        for ((dist_row, rgb_row), sums) in pixel_rows.zip(table) {
             let mut row_acc = (0.0f64, 0.0f64);
-            for xx in 0..w {
-                let i = yy * w + xx;
-                let d = self.dist.get(i).copied().map_or(0, u32::from);
-                let q = self
-                    .rgb
-                    .get(i)
-                    .map_or(0.0, |p| u.dot(&(Vector3::from(*p) - bg)));
+            let cells = sums.iter_mut().zip(above.iter()).skip(1);
+            for ((&d, p), (slot, up)) in dist_row.iter().zip(rgb_row).zip(cells) {
+                let d = u32::from(d);
+                let q = u.dot(&(Vector3::from(*p) - bg));
                 self.proj.push(q);
                 if d > INNER && d <= OUTER {
                     self.band.push(q);
                     row_acc.0 += q;
                     row_acc.1 += 1.0;
                 }
-                let above = self
-                    .sum
-                    .get(yy * (w + 1) + xx + 1)
-                    .copied()
-                    .unwrap_or((0.0, 0.0));
-                if let Some(slot) = self.sum.get_mut((yy + 1) * (w + 1) + xx + 1) {
-                    *slot = (above.0 + row_acc.0, above.1 + row_acc.1);
-                }
+                *slot = (up.0 + row_acc.0, up.1 + row_acc.1);
             }
+            above = sums;
         }
     }
 
@@ -266,30 +272,30 @@ impl Refiner {
     /// boundary sees each field on its own side), else the band's `median`.
     fn coverage_moments(&self, win: &Window, median: f64) -> (f64, f64, f64) {
         let (w, h) = (win.w, win.h);
-        let boxed = |xa: usize, ya: usize, xb: usize, yb: usize| {
-            let g =
-                |x: usize, y: usize| self.sum.get(y * (w + 1) + x).copied().unwrap_or((0.0, 0.0));
-            let (a, b, c, d) = (g(xb, yb), g(xa, yb), g(xb, ya), g(xa, ya));
-            (a.0 - b.0 - c.0 + d.0, a.1 - b.1 - c.1 + d.1)
-        };
+        let table_row = |y: usize| self.sum.get(y * (w + 1)..(y + 1) * (w + 1));
         let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
-        for yy in 0..h {
-            for xx in 0..w {
-                let d = self
-                    .dist
-                    .get(yy * w + xx)
-                    .copied()
-                    .map_or(u32::MAX, u32::from);
-                if d > INNER {
+        let pixel_rows = self.dist.chunks_exact(w).zip(self.proj.chunks_exact(w));
+        for (yy, (dist_row, proj_row)) in pixel_rows.enumerate() {
+            // The box of rows within LOCAL of `yy`: table rows `ya` and `yb`,
+            // both at most `h`, of the `h + 1` rows.
+            let (ya, yb) = (yy.saturating_sub(LOCAL), (yy + LOCAL + 1).min(h));
+            let (Some(top), Some(bottom)) = (table_row(ya), table_row(yb)) else {
+                debug_assert!(false, "rows {ya}, {yb} of a {w}×{h} window's table");
+                continue;
+            };
+            for (xx, (&d, &q)) in dist_row.iter().zip(proj_row).enumerate() {
+                if u32::from(d) > INNER {
                     continue;
                 }
-                let q = self.proj.get(yy * w + xx).copied().unwrap_or(0.0);
-                let (bs, bn) = boxed(
-                    xx.saturating_sub(LOCAL),
-                    yy.saturating_sub(LOCAL),
-                    (xx + LOCAL + 1).min(w),
-                    (yy + LOCAL + 1).min(h),
-                );
+                // Columns `xa` and `xb` are at most `w`, of the `w + 1`.
+                let (xa, xb) = (xx.saturating_sub(LOCAL), (xx + LOCAL + 1).min(w));
+                let (Some(br), Some(bl), Some(tr), Some(tl)) =
+                    (bottom.get(xb), bottom.get(xa), top.get(xb), top.get(xa))
+                else {
+                    debug_assert!(false, "columns {xa}, {xb} of a {w}×{h} window's table");
+                    continue;
+                };
+                let (bs, bn) = (br.0 - bl.0 - tr.0 + tl.0, br.1 - bl.1 - tr.1 + tl.1);
                 let level = if bn >= 3.0 { bs / bn } else { median };
                 // Coverage c from q = c·1 + (1 − c)·level (the marker projects to 1).
                 let span = 1.0 - level;

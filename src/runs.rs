@@ -32,13 +32,19 @@ impl Runs {
 
     /// The runs of row `y` (empty past the last row).
     pub fn row(&self, y: usize) -> &[Run] {
-        let start = if y == 0 {
-            0
-        } else {
-            self.row_end.get(y - 1).copied().unwrap_or(0)
+        // Past the last row there are no runs: that answer is the contract, not a
+        // stand-in value.
+        let Some((before, [end, ..])) = self.row_end.split_at_checked(y) else {
+            return &[];
         };
-        let end = self.row_end.get(y).copied().unwrap_or(start);
-        self.runs.get(start as usize..end as usize).unwrap_or(&[])
+        // Row 0 starts at the first run; every other row where the one before ends.
+        let start = before.last().copied().unwrap_or(0);
+        // `row_end` only grows and ends at `runs.len()`, so this always holds.
+        let Some(row) = self.runs.get(start as usize..*end as usize) else {
+            debug_assert!(false, "row {y}: runs {start}..{end} of {}", self.runs.len());
+            return &[];
+        };
+        row
     }
     /// Number of rows.
     pub fn rows(&self) -> usize {

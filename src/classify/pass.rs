@@ -131,6 +131,9 @@ impl Band {
 
     /// One row by the portable loops: the value histogram, and each chunk's exact
     /// bits and value range into `chunks`.
+    // Out of line: inlined into `scan`, it changed the code of the vector path's
+    // row loop there and cost both paths instructions (callgrind counts).
+    #[inline(never)]
     fn scan_row_portable<const BPP: usize, const R: usize>(
         &mut self,
         row: &[u8],
@@ -199,8 +202,8 @@ impl Band {
                 self.sub[2][usize::from(qv[2 * BPP])] += 1;
                 self.sub[3][usize::from(qv[3 * BPP])] += 1;
             }
-            for pv in quads_v.remainder().chunks(BPP) {
-                self.sub[0][usize::from(pv.first().copied().unwrap_or(0))] += 1;
+            for &v in quads_v.remainder().iter().step_by(BPP) {
+                self.sub[0][usize::from(v)] += 1;
             }
             if max_byte(fc) > 0 {
                 let mut mask = 0u16;
@@ -209,8 +212,13 @@ impl Band {
                         mask |= 1 << i;
                     }
                 }
+                // `win_max` and `flag` are as long as the row, so chunk `c`'s
+                // bytes are there.
                 let at = c * CHUNK * BPP;
-                let px = row.get(at..(at + CHUNK * BPP).min(n_bytes)).unwrap_or(&[]);
+                let Some(px) = row.get(at..(at + CHUNK * BPP).min(n_bytes)) else {
+                    debug_assert!(false, "chunk {c} past the row's {n_bytes} bytes");
+                    continue;
+                };
                 note::<BPP, R>(px, mask, pre.tests, out);
             }
         }
@@ -262,7 +270,10 @@ fn note<const BPP: usize, const R: usize>(
     while bits != 0 {
         let i = bits.trailing_zeros();
         bits &= bits - 1;
+        // A flagged pixel's first byte has two more bytes after it in the row:
+        // the last two positions are never flagged.
         let Some(p) = px.get(i as usize * BPP..i as usize * BPP + 3) else {
+            debug_assert!(false, "pixel {i} of the mask lies past the chunk's bytes");
             continue;
         };
         let (r, g, b) = (p[ri], p[1], p[bi]);
@@ -302,6 +313,7 @@ impl Classifier {
             .iter()
             .map(|c| c.s_lo.clamp(0, 1 << 16) as u32)
             .min()
+            // Without a gamut nothing passes anyway; 0 lets every pixel through.
             .unwrap_or(0);
         let s_lo_256 = (s_lo_min / 256).min(256) as u16;
         // Which channel may be the largest: a hue range that stays within one
@@ -345,9 +357,11 @@ impl Classifier {
         }
         // Never shrunk: a one-thread window scan between two-thread frames keeps
         // the other band's buffers.
-        let bands = self.bands.get_mut(..n_bands).unwrap_or(&mut []);
+        // in bounds: `bands` was grown to `n_bands` above.
+        let bands = &mut self.bands[..n_bands];
         let next = AtomicUsize::new(0);
-        let blocks = self.blocks.get(..n_blocks).unwrap_or(&[]);
+        // in bounds: `blocks` was grown to `n_blocks` above.
+        let blocks = &self.blocks[..n_blocks];
         let work = |band: &mut Band| {
             band.reset();
             loop {
@@ -388,6 +402,7 @@ impl Classifier {
             }
             #[cfg(feature = "rayon")]
             Some((own, _)) => work(own),
+            // `n_bands` is at least 1.
             None => {}
         }
         let hist = &mut self.hist;
@@ -413,6 +428,9 @@ fn max_byte(bytes: &[u8]) -> u8 {
             *l = (*l).max(x);
         }
     }
+    // 0 is the identity of `max` on bytes, so no value is invented for an empty
+    // tail. (`fold(0, u8::max)` says the same but is not vectorised: 12 % more
+    // instructions on the portable path.)
     let tail = blocks.remainder().iter().copied().max().unwrap_or(0);
     lanes.iter().copied().max().unwrap_or(0).max(tail)
 }
