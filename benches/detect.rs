@@ -4,7 +4,10 @@
 //! `target/bench-frames/<name>/` (eight copies each) so that
 //! `../shared/tools/opencv_pipeline_speed.py` (or any OpenCV pipeline) can be timed
 //! on the very same pixels. The `photos` group times `detect` on the six
-//! real-photograph fixtures (`fixtures/photo_*`, shipped, so no download).
+//! real-photograph fixtures (`fixtures/photo_*`, shipped, so no download). The
+//! `photo-frames` group times `detect` (and `track` after each found frame) on
+//! the full-size real-photograph frames `evaluate --photo-bench-frames` writes
+//! to `target/photo-frames/`, and is skipped when they are not there.
 
 use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
@@ -288,6 +291,63 @@ fn photo_benches(c: &mut Criterion) {
     g.finish();
 }
 
+/// Where the evaluation writes the full-size real-photograph frames, and how.
+const PHOTO_FRAMES: &str = "target/photo-frames";
+const PHOTO_FRAMES_HOW: &str = "scripts/fetch-photos.sh target/photos, then \
+    cargo run --release --example evaluate -- --photos target/photos \
+    --photo-bench-frames target/photo-frames";
+
+/// `detect` on every full-size 1280×720 real-photograph frame the evaluation
+/// wrote to [`PHOTO_FRAMES`] (found and not found; the frame budget of one thread
+/// is about both), and `track` on the identical frame and pose after each found
+/// one. Short measurements: forty frames stay well under two minutes.
+fn photo_frame_benches(c: &mut Criterion) {
+    let Ok(dir) = std::fs::read_dir(PHOTO_FRAMES) else {
+        eprintln!("photo-frames: no {PHOTO_FRAMES}, skipped (make it with: {PHOTO_FRAMES_HOW})");
+        return;
+    };
+    let mut paths: Vec<_> = dir
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        .collect();
+    paths.sort();
+    let mut g = c.benchmark_group("photo-frames");
+    g.measurement_time(Duration::from_secs(1));
+    g.warm_up_time(Duration::from_millis(300));
+    g.sample_size(20);
+    for path in paths {
+        let img = colormark::image_io::open_rgb8(&path).expect("frame image");
+        let cfg = colormark::FileConfig::load(&path.with_extension("toml")).expect("frame sidecar");
+        let mut det = Detector::new(cfg.detector.with_threads(1)).expect("detector");
+        let frame = Frame::from_rgb_image(&img).expect("frame");
+        let found = det.detect(&frame, &cfg.pose).expect("detect").is_ok();
+        let name = path
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let what = if found { "found" } else { "not-found" };
+        g.bench_function(format!("{name}/{what}"), |b| {
+            b.iter(|| black_box(det.detect(black_box(&frame), &cfg.pose)))
+        });
+        if found {
+            // The last detect found the pattern: the next frame, identical, should
+            // be found in the window.
+            let _ = det.detect(&frame, &cfg.pose).expect("detect");
+            let _ = det.track(&frame, &cfg.pose).expect("track");
+            if !det.window_hit() {
+                println!(
+                    "photo-frames: {name}: track missed its window (full-frame fallback timed)"
+                );
+            }
+            g.bench_function(format!("{name}/track"), |b| {
+                b.iter(|| black_box(det.track(black_box(&frame), &cfg.pose)))
+            });
+        }
+    }
+    g.finish();
+}
+
 criterion_group!(detect, benches);
 criterion_group!(photos, photo_benches);
-criterion_main!(detect, photos);
+criterion_group!(photo_frames, photo_frame_benches);
+criterion_main!(detect, photos, photo_frames);

@@ -8,6 +8,12 @@
 //!     [--lenses] OUT_DIR
 //! ```
 //!
+//! `--photos DIR` runs the real-photograph sets of `evaluate/photos.rs` instead
+//! (`photos.md`, `photos.csv`); with `--photo-fixture SET:POINT:INDEX:PATH` it
+//! writes one scene as a fixture, and with `--photo-bench-frames FRAMES` (no
+//! OUT_DIR needed) it writes the fixed selection of full-size frames, with
+//! sidecars, that the `photo-frames` bench group times.
+//!
 //! `--lenses` runs the wide-angle and fisheye lens sets of `evaluate/lenses.rs`
 //! instead (`--scenes N` per set, `--quick` a few), into `lenses.md` and
 //! `lenses.csv`.
@@ -223,12 +229,15 @@ struct Args {
     photo_sets: Vec<usize>,
     photo_frames: bool,
     photo_fixture: Option<String>,
+    /// Where to write the bench's full-size real-photograph frames.
+    photo_bench_frames: Option<PathBuf>,
 }
 
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
                      [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] \
                      [--photos DIR [--photo-sets 1,..,7] [--photo-frames] \
-                     [--photo-fixture SET:POINT:INDEX:PATH]] [--lenses] OUT_DIR";
+                     [--photo-fixture SET:POINT:INDEX:PATH] [--photo-bench-frames DIR]] \
+                     [--lenses] OUT_DIR";
 
 /// A list of set numbers 1-4 (`--only 1,3`).
 fn parse_only(v: &str) -> Result<Vec<usize>, String> {
@@ -275,6 +284,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         photo_sets: Vec::new(),
         photo_frames: false,
         photo_fixture: None,
+        photo_bench_frames: None,
     };
     let mut out = None;
     let mut parser = lexopt::Parser::from_env();
@@ -302,13 +312,19 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
             }
             Long("photo-frames") => a.photo_frames = true,
             Long("photo-fixture") => a.photo_fixture = Some(parser.value()?.string()?),
+            Long("photo-bench-frames") => a.photo_bench_frames = Some(parser.value()?.into()),
             Short('h') | Long("help") => return Err(USAGE.into()),
             Value(v) if out.is_none() => out = Some(PathBuf::from(v)),
             Value(_) => return Err(format!("more than one OUT_DIR\n{USAGE}").into()),
             _ => return Err(format!("{}\n{USAGE}", arg.unexpected()).into()),
         }
     }
-    a.out = out.ok_or(USAGE)?;
+    // Writing the bench frames makes no report, so it needs no OUT_DIR.
+    a.out = match (out, &a.photo_bench_frames) {
+        (Some(o), _) => o,
+        (None, Some(d)) => d.clone(),
+        (None, None) => return Err(USAGE.into()),
+    };
     Ok(a)
 }
 
@@ -407,7 +423,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         FULL_PER_POINT
     });
     if let (Some(dir), Some(spec)) = (&args.photos, &args.photo_fixture) {
-        return photos::fixture(dir, spec, args.seed, per_point);
+        return photos::fixture(dir, spec, args.seed);
+    }
+    if let (Some(dir), Some(frames)) = (&args.photos, &args.photo_bench_frames) {
+        return photos::bench_frames(dir, frames, args.seed);
     }
     if let Some(dir) = &args.photos {
         return photos::main(

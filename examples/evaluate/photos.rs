@@ -284,6 +284,11 @@ pub struct POutcome {
     pub ours: Res,
     pub paper: Res,
     pub detect_ms: f64,
+    /// After a `detect` that found the pattern: whether `track` on the identical
+    /// frame and pose stayed in its window, and its time (median of
+    /// [`TRACK_REPEATS`]), ms.
+    pub track_hit: Option<bool>,
+    pub track_ms: Option<f64>,
     pub build_error: Option<String>,
 }
 
@@ -544,41 +549,64 @@ impl Occluder {
     }
 }
 
-/// Builds the frame of `job`.
-pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, BoxError> {
-    let c = job.cond;
-    let mut rng = Stream::new(job.seed);
-    let k = Camera::Flight.intrinsics()?;
-    let (w, h) = (f64::from(k.width()), f64::from(k.height()));
-    let photo_i =
-        (job.index + rng::mix(job.set as u64 * 131 + job.point as u64) as usize) % photos.len();
-    let photo = &photos[photo_i];
-    let mut buf = Buf::from_photo(&photo.image, &mut rng);
+/// Image points, px.
+type Pixels = Vec<[f64; 2]>;
 
-    let m = rng.range(c.marker_px.0, c.marker_px.1.max(c.marker_px.0));
-    let roll = rng.range(-scenes::ROLL_DEG, scenes::ROLL_DEG);
-    let tilt = rng.range(-scenes::TILT_DEG, scenes::TILT_DEG);
-    let axis = rng.range(0.0, 180.0);
-    let blur_px = c.motion_r * w;
-    let margin = 0.75 * m + 1.0 + blur_px / 2.0;
-    let inside = |p: &[f64; 2], mg: f64| {
+/// The pattern's scale and orientation in a scene, drawn before it is placed.
+struct Geometry {
+    k: Intrinsics,
+    /// Marker side, px.
+    m: f64,
+    roll: f64,
+    tilt: f64,
+    axis: f64,
+    /// How far every kept marker centre stays inside the frame, px.
+    margin: f64,
+}
+
+impl Geometry {
+    fn inside(&self, p: &[f64; 2], mg: f64) -> bool {
+        let (w, h) = (f64::from(self.k.width()), f64::from(self.k.height()));
         p[0] >= mg - 1.0 && p[0] <= w - mg && p[1] >= mg - 1.0 && p[1] <= h - mg
-    };
+    }
 
-    // Placement: the whole pattern in the frame, or, for a frame-edge scene, two
-    // or three markers beyond one border.
-    let frame_edge = c.kind == Kind::Edge && rng.unit() < 0.4;
-    let mut placed = None;
+    /// The pose that puts the RCM at pixel `rcm`, and every marker's pixel (none
+    /// when a marker falls behind the camera).
+    fn project_at(
+        &self,
+        pattern: &Pattern,
+        rcm: [f64; 2],
+    ) -> Result<(Pose, Option<Pixels>), BoxError> {
+        let pose = scenes::pose_for(&self.k, self.m, rcm, self.roll, self.tilt, self.axis)?;
+        let px = pattern
+            .markers()
+            .iter()
+            .map(|q| project(&self.k, &pose, [q.x, q.y, q.z]))
+            .collect();
+        Ok((pose, px))
+    }
+}
+
+/// Where the pattern lies: its pose, the markers' pixels, the markers hidden
+/// beyond the frame's border, and whether the scene is a frame-edge one.
+type Placement = (Pose, Pixels, Vec<usize>, bool);
+
+/// Places the whole pattern in the frame or, for a frame-edge scene, with two
+/// or three markers beyond one border; a frame-edge draw that never cuts 2-3
+/// markers falls back to a whole pattern (the caller then draws a wing edge).
+fn place(
+    g: &Geometry,
+    pattern: &Pattern,
+    frame_edge: bool,
+    rng: &mut Stream,
+) -> Result<Placement, BoxError> {
+    let (w, h) = (f64::from(g.k.width()), f64::from(g.k.height()));
+    let (m, margin) = (g.m, g.margin);
     // A frame-edge draw lets the RCM come within a pitch (2 marker sides) of a border.
     let reach = if frame_edge { margin - 2.2 * m } else { margin };
     for _ in 0..400 {
         let rcm = [rng.range(reach, w - reach), rng.range(reach, h - reach)];
-        let pose = scenes::pose_for(&k, m, rcm, roll, tilt, axis)?;
-        let px: Option<Vec<[f64; 2]>> = pattern
-            .markers()
-            .iter()
-            .map(|q| project(&k, &pose, [q.x, q.y, q.z]))
-            .collect();
+        let (pose, px) = g.project_at(pattern, rcm)?;
         let Some(px) = px else { continue };
         if frame_edge {
             // Hidden: centre more than 0.75 side off the frame; kept: inside by margin.
@@ -595,40 +623,28 @@ pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, B
                 && px
                     .iter()
                     .enumerate()
-                    .all(|(i, p)| off.contains(&i) || inside(p, margin));
+                    .all(|(i, p)| off.contains(&i) || g.inside(p, margin));
             if ok {
-                placed = Some((rcm, pose, px, off));
-                break;
+                return Ok((pose, px, off, true));
             }
-        } else if px.iter().all(|p| inside(p, margin)) {
-            placed = Some((rcm, pose, px, Vec::new()));
-            break;
+        } else if px.iter().all(|p| g.inside(p, margin)) {
+            return Ok((pose, px, Vec::new(), false));
         }
     }
-    // A frame-edge draw that never cut 2-3 markers falls back to a wing edge.
-    let (pose, px, mut hidden, frame_edge) = match placed {
-        Some((_, pose, px, off)) => (pose, px, off, frame_edge),
-        None if frame_edge => {
-            let mut found = None;
-            for _ in 0..200 {
-                let rcm = [rng.range(margin, w - margin), rng.range(margin, h - margin)];
-                let pose = scenes::pose_for(&k, m, rcm, roll, tilt, axis)?;
-                let px: Option<Vec<[f64; 2]>> = pattern
-                    .markers()
-                    .iter()
-                    .map(|q| project(&k, &pose, [q.x, q.y, q.z]))
-                    .collect();
-                if let Some(px) = px.filter(|px| px.iter().all(|p| inside(p, margin))) {
-                    found = Some((pose, px));
-                    break;
-                }
+    if frame_edge {
+        for _ in 0..200 {
+            let rcm = [rng.range(margin, w - margin), rng.range(margin, h - margin)];
+            let (pose, px) = g.project_at(pattern, rcm)?;
+            if let Some(px) = px.filter(|px| px.iter().all(|p| g.inside(p, margin))) {
+                return Ok((pose, px, Vec::new(), false));
             }
-            let (pose, px) = found.ok_or("no placement keeps the pattern in the frame")?;
-            (pose, px, Vec::new(), false)
         }
-        None => return Err("no placement keeps the pattern in the frame".into()),
-    };
+    }
+    Err("no placement keeps the pattern in the frame".into())
+}
 
+/// The renderer's scene of the pattern's nine red markers at `pose`.
+fn marker_spec(pattern: &Pattern, m: f64, pose: Pose) -> Result<SceneSpec, BoxError> {
     let mut spec = SceneSpec::flight(m, [0.0, 0.0], 0.0, 0.0, 0.0)?;
     spec.pose = pose;
     spec.markers = pattern
@@ -640,167 +656,145 @@ pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, B
             visible: true,
         })
         .collect();
-    let mut variant = String::new();
-    match c.kind {
-        Kind::OneHidden => hidden.push(rng.int(1, 8) as usize),
-        Kind::RcmHidden => hidden.push(0),
-        _ => {}
-    }
+    Ok(spec)
+}
 
-    // A wing edge: a half-plane or a strip that covers 2-3 marker centres deeply
-    // enough and leaves the others clear.
-    let mut wing = None;
-    if c.kind == Kind::Edge && !frame_edge {
-        for _ in 0..4000 {
-            let t = rng.range(0.0, std::f64::consts::TAU);
-            let n = [t.cos(), t.sin()];
-            let proj: Vec<f64> = px.iter().map(|p| n[0] * p[0] + n[1] * p[1]).collect();
-            let strip = rng.unit() < 0.4;
-            let (lo, hi) = proj
-                .iter()
-                .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
-            let cc = rng.range(lo, hi);
-            let occ = Occluder {
-                n,
-                c: cc,
-                strip: strip.then(|| rng.range(0.8, 2.5) * m),
-            };
-            let d: Vec<f64> = px.iter().map(|&p| occ.depth(p)).collect();
-            let covered: Vec<usize> = (0..d.len()).filter(|&i| d[i] > 0.0).collect();
-            let clean = d.iter().all(|&x| x > 0.6 * m || x < -0.6 * m);
-            if (2..=3).contains(&covered.len()) && clean {
-                wing = Some(occ);
-                hidden = covered;
-                break;
-            }
-        }
-        if wing.is_none() {
-            return Err("no wing edge hides two or three markers".into());
-        }
-        variant = if wing.is_some_and(|o| o.strip.is_some()) {
-            "wing strip".into()
-        } else {
-            "wing edge".into()
+/// A wing edge: a half-plane or a strip that covers 2-3 marker centres deeply
+/// enough and leaves the others clear; with the markers it covers.
+fn wing_edge(
+    px: &[[f64; 2]],
+    m: f64,
+    rng: &mut Stream,
+) -> Result<(Occluder, Vec<usize>), BoxError> {
+    for _ in 0..4000 {
+        let t = rng.range(0.0, std::f64::consts::TAU);
+        let n = [t.cos(), t.sin()];
+        let proj: Vec<f64> = px.iter().map(|p| n[0] * p[0] + n[1] * p[1]).collect();
+        let strip = rng.unit() < 0.4;
+        let (lo, hi) = proj
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        let cc = rng.range(lo, hi);
+        let occ = Occluder {
+            n,
+            c: cc,
+            strip: strip.then(|| rng.range(0.8, 2.5) * m),
         };
-    } else if frame_edge {
-        variant = "frame edge".into();
-    }
-    for &i in &hidden {
-        if let Some(mk) = spec.markers.get_mut(i) {
-            mk.visible = false;
+        let d: Vec<f64> = px.iter().map(|&p| occ.depth(p)).collect();
+        let covered: Vec<usize> = (0..d.len()).filter(|&i| d[i] > 0.0).collect();
+        let clean = d.iter().all(|&x| x > 0.6 * m || x < -0.6 * m);
+        if (2..=3).contains(&covered.len()) && clean {
+            return Ok((occ, covered));
         }
     }
+    Err("no wing edge hides two or three markers".into())
+}
 
-    // The board, in the marker plane.
-    if c.kind != Kind::ClutterOnly && rng.unit() < BOARD_P {
-        let side = rng.range(BOARD_SIDE_M.0, BOARD_SIDE_M.1);
-        let off = [
-            rng.range(-BOARD_OFFSET_M, BOARD_OFFSET_M),
-            rng.range(-BOARD_OFFSET_M, BOARD_OFFSET_M),
-        ];
-        let a = rng.range(0.0, 90.0).to_radians();
-        let rgb = loop {
-            let hue = rng.range(0.0, 360.0);
-            let s = rng.unit();
-            let v = rng.range(0.08, 1.0);
-            let d = (hue - 0.0 + 180.0).rem_euclid(360.0) - 180.0;
-            if !(d.abs() < BOARD_RED_HUE_DEG && s > BOARD_RED_SAT) {
-                break hsv_to_rgb(hue, s, v);
-            }
-        };
-        let mut board = spec.clone();
-        board.marker_size_m = side;
-        board.plane_axes = ([a.cos(), a.sin(), 0.0], [-a.sin(), a.cos(), 0.0]);
-        board.markers = vec![Marker {
-            position: [off[0], off[1], 0.0],
-            rgb: [255; 3],
-            visible: true,
-        }];
-        if let Ok(cov) = coverage(&board) {
-            buf.blend(&cov, rgb);
-            variant = format!(
-                "{}board #{:02x}{:02x}{:02x}",
-                if variant.is_empty() {
-                    String::new()
-                } else {
-                    format!("{variant}, ")
-                },
-                rgb[0] as u8,
-                rgb[1] as u8,
-                rgb[2] as u8
-            );
+/// `variant` with `more` appended, comma-separated.
+fn add_variant(variant: &str, more: &str) -> String {
+    if variant.is_empty() {
+        more.to_string()
+    } else {
+        format!("{variant}, {more}")
+    }
+}
+
+/// A plain square board of a random colour (not the markers' red) in the marker
+/// plane of `spec`; returns its label, or `None` when its coverage could not be
+/// drawn.
+fn draw_board(buf: &mut Buf, spec: &SceneSpec, rng: &mut Stream) -> Option<String> {
+    let side = rng.range(BOARD_SIDE_M.0, BOARD_SIDE_M.1);
+    let off = [
+        rng.range(-BOARD_OFFSET_M, BOARD_OFFSET_M),
+        rng.range(-BOARD_OFFSET_M, BOARD_OFFSET_M),
+    ];
+    let a = rng.range(0.0, 90.0).to_radians();
+    let rgb = loop {
+        let hue = rng.range(0.0, 360.0);
+        let s = rng.unit();
+        let v = rng.range(0.08, 1.0);
+        let d = (hue - 0.0 + 180.0).rem_euclid(360.0) - 180.0;
+        if !(d.abs() < BOARD_RED_HUE_DEG && s > BOARD_RED_SAT) {
+            break hsv_to_rgb(hue, s, v);
         }
-    }
+    };
+    let mut board = spec.clone();
+    board.marker_size_m = side;
+    board.plane_axes = ([a.cos(), a.sin(), 0.0], [-a.sin(), a.cos(), 0.0]);
+    board.markers = vec![Marker {
+        position: [off[0], off[1], 0.0],
+        rgb: [255; 3],
+        visible: true,
+    }];
+    let cov = coverage(&board).ok()?;
+    buf.blend(&cov, rgb);
+    Some(format!(
+        "board #{:02x}{:02x}{:02x}",
+        rgb[0] as u8, rgb[1] as u8, rgb[2] as u8
+    ))
+}
 
-    if c.kind == Kind::ClutterOnly {
-        draw_clutter(&mut buf, &mut rng, m);
-    } else if spec.markers.iter().any(|mk| mk.visible) {
-        let cov = coverage(&spec)?;
-        buf.blend(&cov, MARKER_RED.map(f64::from));
-    }
-
-    if let Some(occ) = wing {
-        // The wing: a plain light or dark grey surface, slightly graded.
-        let base = rng.range(40.0, 235.0);
-        let tint = [rng.range(0.95, 1.05), 1.0, rng.range(0.95, 1.05)];
-        for v in 0..buf.h {
-            for u in 0..buf.w {
-                let d = occ.depth([u as f64, v as f64]);
-                let a = (d + 0.5).clamp(0.0, 1.0);
-                if a > 0.0 {
-                    let p = &mut buf.px[v * buf.w + u];
-                    let shade = base * (1.0 + 0.1 * (d / 200.0).tanh());
-                    for ch in 0..3 {
-                        p[ch] = p[ch] * (1.0 - a) + (shade * tint[ch]).min(255.0) * a;
-                    }
-                }
-            }
-        }
-    }
-
-    if c.kind == Kind::Discoloured {
-        let t = rng.range(TEMPERATURE_K.0, TEMPERATURE_K.1);
-        let ev = rng.range(-EXPOSURE_EV, EXPOSURE_EV);
-        let gains = temperature_gains(t).map(|g| g * 2f64.powf(ev));
-        let shadow = (rng.unit() < SHADOW_P).then(|| {
-            let th = rng.range(0.0, std::f64::consts::TAU);
-            let n = [th.cos(), th.sin()];
-            let centre = px[0];
-            let cc = n[0] * centre[0] + n[1] * centre[1] + rng.range(-1.5, 1.5) * m * 2.0;
-            (
-                n,
-                cc,
-                rng.range(SHADOW_LIGHT.0, SHADOW_LIGHT.1),
-                rng.range(1.0, 4.0),
-            )
-        });
-        for v in 0..buf.h {
-            for u in 0..buf.w {
+/// The wing over `occ`: a plain light or dark grey surface, slightly graded.
+fn draw_wing(buf: &mut Buf, occ: Occluder, rng: &mut Stream) {
+    let base = rng.range(40.0, 235.0);
+    let tint = [rng.range(0.95, 1.05), 1.0, rng.range(0.95, 1.05)];
+    for v in 0..buf.h {
+        for u in 0..buf.w {
+            let d = occ.depth([u as f64, v as f64]);
+            let a = (d + 0.5).clamp(0.0, 1.0);
+            if a > 0.0 {
                 let p = &mut buf.px[v * buf.w + u];
-                let mut g = gains;
-                if let Some((n, cc, f, pen)) = shadow {
-                    let d = n[0] * u as f64 + n[1] * v as f64 - cc;
-                    let a = (0.5 + d / pen).clamp(0.0, 1.0);
-                    for ch in 0..3 {
-                        g[ch] *= 1.0 - a + a * f * SKY_TINT[ch];
-                    }
-                }
+                let shade = base * (1.0 + 0.1 * (d / 200.0).tanh());
                 for ch in 0..3 {
-                    p[ch] = unlin(lin(p[ch]) * g[ch]);
+                    p[ch] = p[ch] * (1.0 - a) + (shade * tint[ch]).min(255.0) * a;
                 }
             }
         }
-        variant = format!(
-            "{}{t:.0} K, {ev:+.2} EV{}",
-            if variant.is_empty() {
-                String::new()
-            } else {
-                format!("{variant}, ")
-            },
-            if shadow.is_some() { ", shadow" } else { "" }
-        );
     }
+}
 
+/// Cause 4: light of another colour temperature, an exposure error and maybe a
+/// bluish shadow edge near the RCM at `rcm`; returns the label.
+fn discolour(buf: &mut Buf, rcm: [f64; 2], m: f64, rng: &mut Stream) -> String {
+    let t = rng.range(TEMPERATURE_K.0, TEMPERATURE_K.1);
+    let ev = rng.range(-EXPOSURE_EV, EXPOSURE_EV);
+    let gains = temperature_gains(t).map(|g| g * 2f64.powf(ev));
+    let shadow = (rng.unit() < SHADOW_P).then(|| {
+        let th = rng.range(0.0, std::f64::consts::TAU);
+        let n = [th.cos(), th.sin()];
+        let cc = n[0] * rcm[0] + n[1] * rcm[1] + rng.range(-1.5, 1.5) * m * 2.0;
+        (
+            n,
+            cc,
+            rng.range(SHADOW_LIGHT.0, SHADOW_LIGHT.1),
+            rng.range(1.0, 4.0),
+        )
+    });
+    for v in 0..buf.h {
+        for u in 0..buf.w {
+            let p = &mut buf.px[v * buf.w + u];
+            let mut g = gains;
+            if let Some((n, cc, f, pen)) = shadow {
+                let d = n[0] * u as f64 + n[1] * v as f64 - cc;
+                let a = (0.5 + d / pen).clamp(0.0, 1.0);
+                for ch in 0..3 {
+                    g[ch] *= 1.0 - a + a * f * SKY_TINT[ch];
+                }
+            }
+            for ch in 0..3 {
+                p[ch] = unlin(lin(p[ch]) * g[ch]);
+            }
+        }
+    }
+    format!(
+        "{t:.0} K, {ev:+.2} EV{}",
+        if shadow.is_some() { ", shadow" } else { "" }
+    )
+}
+
+/// The camera's last steps: motion blur of `blur_px`, lens blur, sensor noise
+/// and JPEG.
+fn degrade(mut buf: Buf, blur_px: f64, rng: &mut Stream) -> Result<RgbImage, BoxError> {
     if blur_px > 0.0 {
         let ang = rng.range(0.0, 360.0);
         buf = motion_blur(&buf, blur_px, ang);
@@ -815,7 +809,78 @@ pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, B
         }
     }
     let q = rng.int(scenes::JPEG_Q.0, scenes::JPEG_Q.1) as u8;
-    let image = jpeg(&buf.to_image(), q)?;
+    jpeg(&buf.to_image(), q)
+}
+
+/// Builds the frame of `job`.
+pub fn build(job: &PJob, photos: &[Photo], pattern: &Pattern) -> Result<Built, BoxError> {
+    let c = job.cond;
+    let mut rng = Stream::new(job.seed);
+    let k = Camera::Flight.intrinsics()?;
+    let photo_i =
+        (job.index + rng::mix(job.set as u64 * 131 + job.point as u64) as usize) % photos.len();
+    let mut buf = Buf::from_photo(&photos[photo_i].image, &mut rng);
+
+    let m = rng.range(c.marker_px.0, c.marker_px.1.max(c.marker_px.0));
+    let roll = rng.range(-scenes::ROLL_DEG, scenes::ROLL_DEG);
+    let tilt = rng.range(-scenes::TILT_DEG, scenes::TILT_DEG);
+    let axis = rng.range(0.0, 180.0);
+    let blur_px = c.motion_r * f64::from(k.width());
+    let geometry = Geometry {
+        k,
+        m,
+        roll,
+        tilt,
+        axis,
+        margin: 0.75 * m + 1.0 + blur_px / 2.0,
+    };
+    let frame_edge = c.kind == Kind::Edge && rng.unit() < 0.4;
+    let (pose, px, mut hidden, frame_edge) = place(&geometry, pattern, frame_edge, &mut rng)?;
+
+    let mut spec = marker_spec(pattern, m, pose)?;
+    match c.kind {
+        Kind::OneHidden => hidden.push(rng.int(1, 8) as usize),
+        Kind::RcmHidden => hidden.push(0),
+        _ => {}
+    }
+    let mut variant = String::new();
+    let mut wing = None;
+    if c.kind == Kind::Edge && !frame_edge {
+        let (occ, covered) = wing_edge(&px, m, &mut rng)?;
+        hidden = covered;
+        variant = if occ.strip.is_some() {
+            "wing strip".into()
+        } else {
+            "wing edge".into()
+        };
+        wing = Some(occ);
+    } else if frame_edge {
+        variant = "frame edge".into();
+    }
+    for &i in &hidden {
+        if let Some(mk) = spec.markers.get_mut(i) {
+            mk.visible = false;
+        }
+    }
+    if c.kind != Kind::ClutterOnly && rng.unit() < BOARD_P {
+        if let Some(board) = draw_board(&mut buf, &spec, &mut rng) {
+            variant = add_variant(&variant, &board);
+        }
+    }
+    if c.kind == Kind::ClutterOnly {
+        draw_clutter(&mut buf, &mut rng, m);
+    } else if spec.markers.iter().any(|mk| mk.visible) {
+        let cov = coverage(&spec)?;
+        buf.blend(&cov, MARKER_RED.map(f64::from));
+    }
+    if let Some(occ) = wing {
+        draw_wing(&mut buf, occ, &mut rng);
+    }
+    if c.kind == Kind::Discoloured {
+        let light = discolour(&mut buf, px[0], m, &mut rng);
+        variant = add_variant(&variant, &light);
+    }
+    let image = degrade(buf, blur_px, &mut rng)?;
     let (noisy, _, _) = scenes::perturb(&spec.pose, &mut rng)?;
     let rcm_px = (c.kind != Kind::ClutterOnly).then(|| px[0]);
     hidden.sort_unstable();
@@ -933,6 +998,29 @@ fn error_res(e: &str) -> Res {
     }
 }
 
+/// `track` calls timed per found scene; their median is reported.
+pub const TRACK_REPEATS: usize = 3;
+
+/// `track` on the frame and pose `detect` has just found the pattern in, as a
+/// flight's next frame would be if nothing moved: whether the first call stayed
+/// in its window, and the median time of [`TRACK_REPEATS`] calls, each right
+/// after a `detect` of the same frame (so each starts from the same state).
+fn track_after_detect(det: &mut Detector, frame: &Frame, pose: &Pose) -> (bool, f64) {
+    let mut times = Vec::with_capacity(TRACK_REPEATS);
+    let mut first_hit = None;
+    for i in 0..TRACK_REPEATS {
+        if i > 0 {
+            let _ = det.detect(frame, pose);
+        }
+        let t = Instant::now();
+        let _ = det.track(frame, pose);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        first_hit.get_or_insert(det.window_hit());
+    }
+    times.sort_by(f64::total_cmp);
+    (first_hit.unwrap_or(false), percentile(&times, 0.5))
+}
+
 /// Builds and detects one scene; with `dump`, writes the frame when colormark is
 /// not correct (and the first frame of every point).
 pub fn run(job: &PJob, photos: &[Photo], pattern: &Pattern, dump: Option<&Path>) -> POutcome {
@@ -947,6 +1035,8 @@ pub fn run(job: &PJob, photos: &[Photo], pattern: &Pattern, dump: Option<&Path>)
         ours: error_res("not built"),
         paper: error_res("not built"),
         detect_ms: 0.0,
+        track_hit: None,
+        track_ms: None,
         build_error: None,
     };
     let b = match build(job, photos, pattern) {
@@ -989,6 +1079,11 @@ pub fn run(job: &PJob, photos: &[Photo], pattern: &Pattern, dump: Option<&Path>)
             let r = a.detect(&frame, &b.noisy);
             out.detect_ms = t.elapsed().as_secs_f64() * 1e3;
             out.ours = judge(&r, b.rcm_px);
+            if matches!(r, Ok(Ok(_))) {
+                let (hit, ms) = track_after_detect(&mut a, &frame, &b.noisy);
+                out.track_hit = Some(hit);
+                out.track_ms = Some(ms);
+            }
             let r = p.detect(&frame, &b.noisy);
             out.paper = judge(&r, b.rcm_px);
         }
@@ -1026,35 +1121,56 @@ pub fn run(job: &PJob, photos: &[Photo], pattern: &Pattern, dump: Option<&Path>)
 /// small enough to commit.
 pub const FIXTURE_WINDOW: (u32, u32) = (384, 288);
 
-/// Writes scene `SETID:POINT:INDEX` as a fixture `PATH.png`, `PATH.toml` (the
-/// window's camera and the perturbed pose) and `PATH.truth.toml`, and prints the
-/// scene's photograph, variant and truth.
-pub fn fixture(dir: &Path, spec: &str, seed: u64, per_point: usize) -> Result<(), Box<dyn Error>> {
-    let parts: Vec<&str> = spec.splitn(4, ':').collect();
-    let [set_id, point, index, path] = parts[..] else {
-        return Err(format!("--photo-fixture {spec}: expected SET:POINT:INDEX:PATH").into());
-    };
-    let (set_id, point, index): (usize, usize, usize) =
-        (set_id.parse()?, point.parse()?, index.parse()?);
-    let _ = per_point;
-    let photos = load(dir)?;
-    let pattern = Pattern::grid3x3(scenes::MARKER_M, scenes::PITCH_M)?;
-    let sets = sets();
+/// The job of scene `SET:POINT:INDEX` (`set_id` 1-7) under run seed `seed`: the
+/// same scene `main` builds.
+fn scene_job(
+    sets: &[PSet],
+    set_id: usize,
+    point: usize,
+    index: usize,
+    seed: u64,
+) -> Result<PJob, BoxError> {
     let si = sets
         .iter()
         .position(|s| s.id == set_id)
-        .ok_or("no such set")?;
-    let cond = sets[si].points.get(point).ok_or("no such point")?.1;
-    let job = PJob {
+        .ok_or_else(|| format!("no set P{set_id}"))?;
+    let cond = sets[si]
+        .points
+        .get(point)
+        .ok_or_else(|| format!("set P{set_id} has no point {point}"))?
+        .1;
+    Ok(PJob {
         set: si,
         point,
         index,
         seed: rng::scene_seed(seed ^ 0x5048_4f54, si as u64, point as u64, index as u64),
         cond,
-    };
-    let b = build(&job, &photos, &pattern).map_err(|e| e.to_string())?;
+    })
+}
+
+/// Writes the frame `b` of scene `scene` (its `P1:2:3` name) as `PATH.png`,
+/// `PATH.toml` (camera, perturbed pose, pattern and colour, loadable by
+/// `colormark::FileConfig::load`) and `PATH.truth.toml`, cropped to a `window`
+/// of the flight camera's frame around the RCM (or the frame's centre); a window
+/// of the whole frame keeps the flight camera itself.
+fn write_scene(
+    path: &Path,
+    b: &Built,
+    photo: &Photo,
+    pattern: &Pattern,
+    scene: &str,
+    window: (u32, u32),
+) -> Result<(), BoxError> {
     let k = Camera::Flight.intrinsics()?;
-    let (ww, wh) = FIXTURE_WINDOW;
+    let (ww, wh) = window;
+    if ww > k.width() || wh > k.height() {
+        return Err(format!("window {ww}x{wh} larger than the frame").into());
+    }
+    let file = |ext: &str| {
+        let mut p = path.as_os_str().to_owned();
+        p.push(ext);
+        PathBuf::from(p)
+    };
     let c = b.rcm_px.unwrap_or([640.0, 360.0]);
     let x0 = (c[0] - f64::from(ww) / 2.0)
         .round()
@@ -1063,7 +1179,7 @@ pub fn fixture(dir: &Path, spec: &str, seed: u64, per_point: usize) -> Result<()
         .round()
         .clamp(0.0, f64::from(k.height() - wh)) as u32;
     let img = imageops::crop_imm(&b.image, x0, y0, ww, wh).to_image();
-    img.save(format!("{path}.png"))?;
+    img.save(file(".png"))?;
     let (cx, cy) = (k.cx() - f64::from(x0), k.cy() - f64::from(y0));
     let r = b.noisy.rotation();
     let t = b.noisy.position();
@@ -1078,12 +1194,12 @@ pub fn fixture(dir: &Path, spec: &str, seed: u64, per_point: usize) -> Result<()
     let mut toml = String::new();
     let _ = writeln!(
         toml,
-        "# {} ({}), {}; scene P{set_id}:{point}:{index} of `evaluate --photos`\n\
+        "# {} ({}), {}; scene {scene} of `evaluate --photos`\n\
          [camera]\nwidth = {ww}\nheight = {wh}\nfx = {:?}\nfy = {:?}\ncx = {cx:?}\ncy = {cy:?}\n\n\
          [pose]\nrotation = [{}]\nposition = [{:?}, {:?}, {:?}]\n\n\
          [pattern]\nmarker_size = {:?}\nmarkers = [{}]\n\n[color]\npreset = \"red\"",
-        photos[b.photo].name,
-        photos[b.photo].licence,
+        photo.name,
+        photo.licence,
         if b.variant.is_empty() {
             "on the photograph"
         } else {
@@ -1098,7 +1214,7 @@ pub fn fixture(dir: &Path, spec: &str, seed: u64, per_point: usize) -> Result<()
         scenes::MARKER_M,
         markers.join(", ")
     );
-    std::fs::write(format!("{path}.toml"), toml)?;
+    std::fs::write(file(".toml"), toml)?;
     let truth = match b.rcm_px {
         Some(p) => {
             let (u, v) = (p[0] - f64::from(x0), p[1] - f64::from(y0));
@@ -1113,12 +1229,102 @@ pub fn fixture(dir: &Path, spec: &str, seed: u64, per_point: usize) -> Result<()
         }
         None => "found = false\n".to_string(),
     };
-    std::fs::write(format!("{path}.truth.toml"), truth)?;
+    std::fs::write(file(".truth.toml"), truth)?;
+    Ok(())
+}
+
+/// Writes scene `SETID:POINT:INDEX` as a fixture `PATH.png`, `PATH.toml` (the
+/// window's camera and the perturbed pose) and `PATH.truth.toml`, and prints the
+/// scene's photograph, variant and truth.
+pub fn fixture(dir: &Path, spec: &str, seed: u64) -> Result<(), Box<dyn Error>> {
+    let parts: Vec<&str> = spec.splitn(4, ':').collect();
+    let [set_id, point, index, path] = parts[..] else {
+        return Err(format!("--photo-fixture {spec}: expected SET:POINT:INDEX:PATH").into());
+    };
+    let (set_id, point, index): (usize, usize, usize) =
+        (set_id.parse()?, point.parse()?, index.parse()?);
+    let photos = load(dir)?;
+    let pattern = Pattern::grid3x3(scenes::MARKER_M, scenes::PITCH_M)?;
+    let job = scene_job(&sets(), set_id, point, index, seed).map_err(|e| e.to_string())?;
+    let b = build(&job, &photos, &pattern).map_err(|e| e.to_string())?;
+    let scene = format!("P{set_id}:{point}:{index}");
+    let photo = &photos[b.photo];
+    write_scene(Path::new(path), &b, photo, &pattern, &scene, FIXTURE_WINDOW)
+        .map_err(|e| e.to_string())?;
     // The true pose, for reference: how far off the sidecar's is.
     let d = (b.pose.position() - b.noisy.position()).norm();
     println!(
         "{path}: {} ({}), {}, hidden {:?}, {:.1} px markers, sidecar pose {d:.2} m off",
-        photos[b.photo].name, photos[b.photo].category, b.variant, b.hidden, b.marker_px
+        photo.name, photo.category, b.variant, b.hidden, b.marker_px
+    );
+    Ok(())
+}
+
+/// The bench frames' scenes, `(set id, points, indices)`: every set, the ends and
+/// the middle of the size and blur ranges, several scenes of each single-point
+/// set (consecutive indices cycle through the photographs, so every category is
+/// in), the clutter-only set's included. 40 frames.
+const BENCH_SCENES: [(usize, &[usize], usize); 7] = [
+    (1, &[0, 2, 4, 6, 8], 2),
+    (2, &[0, 2, 4, 6], 2),
+    (3, &[0], 4),
+    (4, &[0], 4),
+    (5, &[0], 4),
+    (6, &[0], 4),
+    (7, &[0], 6),
+];
+
+/// Writes the bench frames ([`BENCH_SCENES`] under run seed `seed`) into `out`
+/// at the flight camera's full 1280×720, each as `NAME.png` with `NAME.toml` and
+/// `NAME.truth.toml` as a fixture, and `frames.tsv` listing what each shows.
+pub fn bench_frames(dir: &Path, out: &Path, seed: u64) -> Result<(), Box<dyn Error>> {
+    let photos = load(dir)?;
+    let pattern = Pattern::grid3x3(scenes::MARKER_M, scenes::PITCH_M)?;
+    let sets = sets();
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+    let mut list = Vec::new();
+    for &(set_id, points, n) in &BENCH_SCENES {
+        for &point in points {
+            for index in 0..n {
+                list.push((set_id, point, index));
+            }
+        }
+    }
+    let full = {
+        let k = Camera::Flight.intrinsics()?;
+        (k.width(), k.height())
+    };
+    let rows: Vec<Result<String, String>> = list
+        .par_iter()
+        .map(|&(set_id, point, index)| {
+            let job = scene_job(&sets, set_id, point, index, seed).map_err(|e| e.to_string())?;
+            let b = build(&job, &photos, &pattern).map_err(|e| e.to_string())?;
+            let photo = &photos[b.photo];
+            let name = format!("p{set_id}_{point:02}_{index:02}_{}", photo.name);
+            let scene = format!("P{set_id}:{point}:{index}");
+            write_scene(&out.join(&name), &b, photo, &pattern, &scene, full)
+                .map_err(|e| format!("{name}: {e}"))?;
+            Ok(format!(
+                "{name}\t{scene}\t{}\t{}\t{:.2}\t{}\t{}",
+                photo.name,
+                photo.category,
+                b.marker_px,
+                b.rcm_px.is_some(),
+                b.variant
+            ))
+        })
+        .collect();
+    let mut tsv = String::from("name\tscene\tphoto\tcategory\tmarker_px\tpattern\tvariant\n");
+    for r in rows {
+        let _ = writeln!(tsv, "{}", r?);
+    }
+    std::fs::write(out.join("frames.tsv"), &tsv)?;
+    eprintln!(
+        "wrote {} frames ({}x{}) with sidecars to {}",
+        list.len(),
+        full.0,
+        full.1,
+        out.display()
     );
     Ok(())
 }
@@ -1195,14 +1401,14 @@ pub fn main(
 
 fn csv(sets: &[PSet], photos: &[Photo], o: &[POutcome]) -> String {
     let mut s = String::from(
-        "set,point,index,photo,category,marker_px,truth_u,truth_v,hidden,variant,ours,ours_err_px,ours_reason,ours_inferred,ours_matched,paper,paper_err_px,paper_reason,detect_ms,build_error\n",
+        "set,point,index,photo,category,marker_px,truth_u,truth_v,hidden,variant,ours,ours_err_px,ours_reason,ours_inferred,ours_matched,paper,paper_err_px,paper_reason,detect_ms,track_hit,track_ms,build_error\n",
     );
     for x in o {
         let f = |e: Option<f64>| e.map_or(String::new(), |e| format!("{e:.4}"));
         let _ =
             writeln!(
             s,
-            "{},{},{},{},{},{:.2},{:.2},{:.2},{},\"{}\",{:?},{},{},{},{},{:?},{},{},{:.3},\"{}\"",
+            "{},{},{},{},{},{:.2},{:.2},{:.2},{},\"{}\",{:?},{},{},{},{},{:?},{},{},{:.3},{},{},\"{}\"",
             sets[x.job.set].id,
             sets[x.job.set].points[x.job.point].0,
             x.job.index,
@@ -1222,6 +1428,8 @@ fn csv(sets: &[PSet], photos: &[Photo], o: &[POutcome]) -> String {
             f(x.paper.err_px),
             x.paper.reason,
             x.detect_ms,
+            x.track_hit.map_or(String::new(), |h| h.to_string()),
+            x.track_ms.map_or(String::new(), |t| format!("{t:.3}")),
             x.build_error.clone().unwrap_or_default()
         );
     }
@@ -1271,6 +1479,58 @@ impl Tally {
             )
         }
     }
+}
+
+/// Tracking on the found scenes of `o`: window hits and the time of a window
+/// hit; `None` when nothing was found.
+fn track_line(o: &[&POutcome]) -> Option<String> {
+    let tracked: Vec<&POutcome> = o
+        .iter()
+        .copied()
+        .filter(|x| x.track_hit.is_some())
+        .collect();
+    if tracked.is_empty() {
+        return None;
+    }
+    let hit_ms = |want: bool| {
+        let mut v: Vec<f64> = tracked
+            .iter()
+            .filter(|x| x.track_hit == Some(want))
+            .filter_map(|x| x.track_ms)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let (hits, misses) = (hit_ms(true), hit_ms(false));
+    let n = tracked.len();
+    let mut line = format!(
+        "`track` right after a `detect` that found the pattern, identical frame and pose: \
+         window hits {}/{n} ({:.1} %)",
+        hits.len(),
+        100.0 * hits.len() as f64 / n as f64
+    );
+    if !hits.is_empty() {
+        let _ = write!(
+            line,
+            "; window-hit time median {:.3} ms, p95 {:.3} ms, max {:.3} ms",
+            percentile(&hits, 0.5),
+            percentile(&hits, 0.95),
+            hits.last().copied().unwrap_or(0.0)
+        );
+    }
+    if !misses.is_empty() {
+        let _ = write!(
+            line,
+            "; {} fell back to the full frame (median {:.2} ms)",
+            misses.len(),
+            percentile(&misses, 0.5)
+        );
+    }
+    let _ = write!(
+        line,
+        " (median of {TRACK_REPEATS} calls per scene; scenes run in parallel, so times are indicative)."
+    );
+    Some(line)
 }
 
 fn report(
@@ -1362,6 +1622,9 @@ fn report(
             let list: Vec<String> = why.iter().map(|(k, v)| format!("{k} {v}")).collect();
             let _ = writeln!(s, "\ncolormark's not-found reasons: {}", list.join(", "));
         }
+        if let Some(t) = track_line(&of_set) {
+            let _ = writeln!(s, "\n{t}");
+        }
         let _ = writeln!(s);
     }
     // RCM accuracy at 15 px and timing.
@@ -1413,6 +1676,10 @@ fn report(
         line(&found),
         line(&nf)
     );
+    let all: Vec<&POutcome> = o.iter().collect();
+    if let Some(t) = track_line(&all) {
+        let _ = writeln!(s, "All sets: {t}\n");
+    }
     let _ = writeln!(s, "Photographs:\n");
     let _ = writeln!(s, "| photo | category | licence |");
     let _ = writeln!(s, "|---|---|---|");
