@@ -10,6 +10,11 @@ Run from the crate root after `cargo bench --bench detect` has written its frame
 
     python3 scripts/opencv_pipeline_speed.py target/bench-frames/flight [threads]
 
+or on the real-photograph frames of the `photo-frames` bench group (the first 40
+PNGs of the folder; their .toml sidecars are not read):
+
+    python3 scripts/opencv_pipeline_speed.py target/photo-frames 1
+
 Stages timed per frame: RGB->HSV, equalizeHist on V, red gamut (hue wraps) with
 inRange on H, S and equalised V, connectedComponentsWithStats (8-connected) which
 yields each blob's area and centroid. Prints the median and p90 milliseconds per
