@@ -1533,6 +1533,72 @@ fn track_line(o: &[&POutcome]) -> Option<String> {
     Some(line)
 }
 
+/// The tables of one set: by point, by photograph category, why colormark
+/// missed, and tracking.
+fn set_report(s: &mut String, set: &PSet, of_set: &[&POutcome]) {
+    let absent = set
+        .points
+        .first()
+        .is_some_and(|p| p.1.kind == Kind::ClutterOnly);
+    let _ = writeln!(s, "## {}\n", set.name);
+    let _ = writeln!(
+        s,
+        "| point | n | colormark | paper's method | colormark median / max ms |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for (pi, (label, _)) in set.points.iter().enumerate() {
+        let (mut a, mut b) = (Tally::default(), Tally::default());
+        let mut ms = Vec::new();
+        for x in of_set.iter().filter(|x| x.job.point == pi) {
+            a.add(x.ours.verdict);
+            b.add(x.paper.verdict);
+            ms.push(x.detect_ms);
+        }
+        ms.sort_by(f64::total_cmp);
+        let _ = writeln!(
+            s,
+            "| {label} | {} | {} | {} | {:.2} / {:.2} |",
+            a.n,
+            a.row(absent),
+            b.row(absent),
+            percentile(&ms, 0.5),
+            ms.last().copied().unwrap_or(0.0)
+        );
+    }
+    // By photo category.
+    let mut cats: BTreeMap<&str, (Tally, Tally)> = BTreeMap::new();
+    for x in of_set {
+        let e = cats.entry(x.category.as_str()).or_default();
+        e.0.add(x.ours.verdict);
+        e.1.add(x.paper.verdict);
+    }
+    let _ = writeln!(s, "\nBy photograph category:\n");
+    let _ = writeln!(s, "| category | n | colormark | paper's method |");
+    let _ = writeln!(s, "|---|---|---|---|");
+    for (c, (a, b)) in &cats {
+        let _ = writeln!(
+            s,
+            "| {c} | {} | {} | {} |",
+            a.n,
+            a.row(absent),
+            b.row(absent)
+        );
+    }
+    // Why colormark missed.
+    let mut why: BTreeMap<&str, usize> = BTreeMap::new();
+    for x in of_set.iter().filter(|x| x.ours.verdict == Verdict::Missed) {
+        *why.entry(x.ours.reason.as_str()).or_default() += 1;
+    }
+    if !why.is_empty() && !absent {
+        let list: Vec<String> = why.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        let _ = writeln!(s, "\ncolormark's not-found reasons: {}", list.join(", "));
+    }
+    if let Some(t) = track_line(of_set) {
+        let _ = writeln!(s, "\n{t}");
+    }
+    let _ = writeln!(s);
+}
+
 fn report(
     sets: &[PSet],
     photos: &[Photo],
@@ -1562,70 +1628,9 @@ fn report(
     }
     for (si, set) in sets.iter().enumerate() {
         let of_set: Vec<&POutcome> = o.iter().filter(|x| x.job.set == si).collect();
-        if of_set.is_empty() {
-            continue;
+        if !of_set.is_empty() {
+            set_report(&mut s, set, &of_set);
         }
-        let absent = set
-            .points
-            .first()
-            .is_some_and(|p| p.1.kind == Kind::ClutterOnly);
-        let _ = writeln!(s, "## {}\n", set.name);
-        let _ = writeln!(
-            s,
-            "| point | n | colormark | paper's method | colormark median / max ms |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|");
-        for (pi, (label, _)) in set.points.iter().enumerate() {
-            let (mut a, mut b) = (Tally::default(), Tally::default());
-            let mut ms = Vec::new();
-            for x in of_set.iter().filter(|x| x.job.point == pi) {
-                a.add(x.ours.verdict);
-                b.add(x.paper.verdict);
-                ms.push(x.detect_ms);
-            }
-            ms.sort_by(f64::total_cmp);
-            let _ = writeln!(
-                s,
-                "| {label} | {} | {} | {} | {:.2} / {:.2} |",
-                a.n,
-                a.row(absent),
-                b.row(absent),
-                percentile(&ms, 0.5),
-                ms.last().copied().unwrap_or(0.0)
-            );
-        }
-        // By photo category.
-        let mut cats: BTreeMap<&str, (Tally, Tally)> = BTreeMap::new();
-        for x in &of_set {
-            let e = cats.entry(x.category.as_str()).or_default();
-            e.0.add(x.ours.verdict);
-            e.1.add(x.paper.verdict);
-        }
-        let _ = writeln!(s, "\nBy photograph category:\n");
-        let _ = writeln!(s, "| category | n | colormark | paper's method |");
-        let _ = writeln!(s, "|---|---|---|---|");
-        for (c, (a, b)) in &cats {
-            let _ = writeln!(
-                s,
-                "| {c} | {} | {} | {} |",
-                a.n,
-                a.row(absent),
-                b.row(absent)
-            );
-        }
-        // Why colormark missed.
-        let mut why: BTreeMap<&str, usize> = BTreeMap::new();
-        for x in of_set.iter().filter(|x| x.ours.verdict == Verdict::Missed) {
-            *why.entry(x.ours.reason.as_str()).or_default() += 1;
-        }
-        if !why.is_empty() && !absent {
-            let list: Vec<String> = why.iter().map(|(k, v)| format!("{k} {v}")).collect();
-            let _ = writeln!(s, "\ncolormark's not-found reasons: {}", list.join(", "));
-        }
-        if let Some(t) = track_line(&of_set) {
-            let _ = writeln!(s, "\n{t}");
-        }
-        let _ = writeln!(s);
     }
     // RCM accuracy at 15 px and timing.
     let acc: Vec<f64> = {
