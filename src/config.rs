@@ -45,6 +45,7 @@
 //! max_residual_fraction = 0.15
 //! max_ambiguity = 0.7
 //! blur_merged = true   # find markers merged by motion blur as one group
+//! recovery_budget = 700000  # pixel visits the retries may spend after a failed first match
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
@@ -201,6 +202,7 @@ struct RawMatching {
     max_residual_fraction: Option<f64>,
     max_ambiguity: Option<f64>,
     blur_merged: Option<bool>,
+    recovery_budget: Option<u64>,
 }
 
 /// A validation error as a config error prefixed by its section; a config error
@@ -407,6 +409,7 @@ fn matching(m: Option<&RawMatching>, markers: usize) -> MatchParams {
         max_residual_fraction: m.max_residual_fraction.unwrap_or(d.max_residual_fraction),
         max_ambiguity: m.max_ambiguity.unwrap_or(d.max_ambiguity),
         blur_merged: m.blur_merged.unwrap_or(d.blur_merged),
+        recovery_budget: m.recovery_budget.unwrap_or(d.recovery_budget),
     }
 }
 

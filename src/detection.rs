@@ -57,6 +57,13 @@ pub enum NotFound {
         /// Where the RCM appears in the frame, pixels.
         rcm_px: [f64; 2],
     },
+    /// The first match failed and the recovery's retries stopped at their work
+    /// budget ([`crate::MatchParams::recovery_budget`]) before one found the
+    /// pattern.
+    RecoveryBudget {
+        /// Candidate pixels the retries visited.
+        spent_px: u64,
+    },
 }
 
 impl fmt::Display for NotFound {
@@ -104,6 +111,10 @@ impl fmt::Display for NotFound {
                     rcm_px[0], rcm_px[1]
                 )
             }
+            Self::RecoveryBudget { spent_px } => write!(
+                f,
+                "no match, and the retries stopped at their work budget ({spent_px} pixels)"
+            ),
         }
     }
 }

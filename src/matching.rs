@@ -47,6 +47,16 @@ pub struct MatchParams {
     /// Whether, when no marker-by-marker match is found, the pattern may be found
     /// as one group of streaks that motion blur merged (single-colour patterns).
     pub blur_merged: bool,
+    /// Work the recovery step (see [`crate::Detector::detect`]) may spend on a
+    /// frame whose first match failed, in pixel visits: every re-cut and
+    /// relabelling charges the candidate pixels it visits, every match
+    /// [`MATCH_VISITS_PER_BLOB`] a blob, the blur-merged search a visit a blob it
+    /// gathers. When the next retry would overspend, the recovery stops and the
+    /// frame is [`crate::NotFound::RecoveryBudget`]. This bounds the worst frames'
+    /// time (a frame full of marker-coloured ground otherwise pays for every retry
+    /// over a large part of the frame); a visit takes about 2-3 ns on one x86-64
+    /// core. `u64::MAX` lets every retry run.
+    pub recovery_budget: u64,
 }
 
 impl Default for MatchParams {
@@ -60,6 +70,7 @@ impl Default for MatchParams {
             max_residual_fraction: 0.15,
             max_ambiguity: 0.7,
             blur_merged: true,
+            recovery_budget: DEFAULT_RECOVERY_BUDGET,
         }
     }
 }
@@ -75,6 +86,17 @@ impl MatchParams {
         }
     }
 }
+
+/// Default [`MatchParams::recovery_budget`]: about 1.5-2 ms of retries on one
+/// x86-64 core, so that with the pass and the first match no real-photograph
+/// frame of 1280×720 took over 3 ms (`docs/performance.md` says what larger
+/// budgets find and cost).
+pub const DEFAULT_RECOVERY_BUDGET: u64 = 700_000;
+
+/// What matching costs a blob, in pixel visits of re-cutting that take as long:
+/// every marker-sized blob is tried as the RCM and walks the pattern graph
+/// (Eq. 6), about 0.3 µs a blob against about 2 ns a re-cut pixel.
+pub const MATCH_VISITS_PER_BLOB: u64 = 150;
 
 /// Hard cap on `max_blobs`: bounds the per-frame buffers whatever the config says.
 pub const MAX_BLOBS_LIMIT: usize = 1 << 22;

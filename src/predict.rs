@@ -97,12 +97,23 @@ impl Prediction {
     /// markers' bounding box (clipped to the frame; empty when the box is wholly
     /// outside it).
     pub(crate) fn window(&self, margin_px: f64, width: u32, height: u32) -> Window {
+        self.window_at([0.0, 0.0], margin_px, width, height)
+    }
+
+    /// [`Prediction::window`] of the predicted markers moved by `shift_px`.
+    pub(crate) fn window_at(
+        &self,
+        shift_px: [f64; 2],
+        margin_px: f64,
+        width: u32,
+        height: u32,
+    ) -> Window {
         let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for p in self.pixels() {
-            x0 = x0.min(p.x);
-            y0 = y0.min(p.y);
-            x1 = x1.max(p.x);
-            y1 = y1.max(p.y);
+            x0 = x0.min(p.x + shift_px[0]);
+            y0 = y0.min(p.y + shift_px[1]);
+            x1 = x1.max(p.x + shift_px[0]);
+            y1 = y1.max(p.y + shift_px[1]);
         }
         // NaN or infinite edges clamp to the frame's sides (an `as` cast of NaN is 0).
         let clip = |v: f64, max: u32| v.clamp(0.0, f64::from(max)) as u32;

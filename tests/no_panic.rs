@@ -261,6 +261,7 @@ struct MatchingSpec {
     infer_rcm: Option<bool>,
     max_residual_fraction: Option<f64>,
     max_ambiguity: Option<f64>,
+    recovery_budget: Option<u64>,
 }
 
 fn sometimes<T: std::fmt::Debug>(s: impl Strategy<Value = T>) -> impl Strategy<Value = Option<T>> {
@@ -289,8 +290,9 @@ fn matching_spec(wild: bool) -> BoxedStrategy<MatchingSpec> {
         sometimes(any::<bool>()),
         sometimes(num(0.15, 0.5, wild)),
         sometimes(num(0.7, 0.5, wild)),
+        sometimes(prop::sample::select(vec![0, 1, 1_000, 700_000, u64::MAX])),
     )
-        .prop_map(|(g, a, m, b, i, r, am)| MatchingSpec {
+        .prop_map(|(g, a, m, b, i, r, am, rb)| MatchingSpec {
             gate_fraction: g,
             area_ratio: a,
             max_missing: m,
@@ -298,6 +300,7 @@ fn matching_spec(wild: bool) -> BoxedStrategy<MatchingSpec> {
             infer_rcm: i,
             max_residual_fraction: r,
             max_ambiguity: am,
+            recovery_budget: rb,
         })
         .boxed()
 }
@@ -314,6 +317,7 @@ fn matching(spec: &MatchingSpec, markers: usize) -> MatchParams {
         .max_residual_fraction
         .unwrap_or(d.max_residual_fraction);
     m.max_ambiguity = spec.max_ambiguity.unwrap_or(d.max_ambiguity);
+    m.recovery_budget = spec.recovery_budget.unwrap_or(d.recovery_budget);
     m
 }
 

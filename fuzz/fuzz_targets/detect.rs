@@ -227,6 +227,9 @@ fn matching(g: &mut Gen, markers: usize) -> Result<MatchParams> {
     if g.chance(1, 4)? {
         m.max_ambiguity = g.num(d.max_ambiguity, 0.5)?;
     }
+    if g.chance(1, 4)? {
+        m.recovery_budget = *g.u.choose(&[0, 1, 1_000, 700_000, u64::MAX])?;
+    }
     Ok(m)
 }
 

@@ -21,6 +21,39 @@ const HUE_CODES: u8 = 254;
 /// A full turn in 1/[`HUE_SCALE`] degree.
 const FULL_TURN: i32 = 360 * HUE_SCALE;
 
+/// Bits of the fixed-point reciprocals that replace the per-pixel divisions.
+const RECIP_BITS: u32 = 40;
+
+/// `⌈2^40 / v⌉` for v in 1..=255 (0 for 0): `(n · RECIP_40[v]) >> 40` is `⌊n / v⌋`
+/// exactly for every n < 2^18 (the rounding error stays below n / 2^40 < 2^-22,
+/// less than the 1/v a quotient's fraction keeps from the next integer).
+const RECIP_40: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut v = 1;
+    while v < 256 {
+        t[v] = (1u64 << RECIP_BITS).div_ceil(v as u64);
+        v += 1;
+    }
+    t
+};
+
+/// `n / d` rounded toward zero, as Rust's `/`, for |n| < 2^18 and d in 1..=255, by
+/// reciprocal: an integer division costs tens of cycles and the hue codes take two
+/// a candidate pixel.
+#[inline(always)]
+fn div_small(n: i32, d: i32) -> i32 {
+    let m = RECIP_40
+        .get(d.unsigned_abs() as usize)
+        .copied()
+        .unwrap_or(0);
+    let q = ((u64::from(n.unsigned_abs()) * m) >> RECIP_BITS) as i32;
+    if n < 0 {
+        -q
+    } else {
+        q
+    }
+}
+
 /// Hexcone hue in 1/[`HUE_SCALE`] degree (0 for grey), rounded toward zero in the
 /// sector: the integer form of `gamut::rgb_to_hsv`'s hue, so that a frame's
 /// candidates cost no float work.
@@ -31,14 +64,15 @@ fn hue_16(r: u8, g: u8, b: u8) -> i32 {
     if d == 0 {
         return 0;
     }
-    // 60° a sector; |the channel difference| ≤ d, so each term stays below 2^16.
+    // 60° a sector; |the channel difference| ≤ d ≤ 255, so each numerator stays
+    // below 960 · 255 < 2^18.
     let k = 60 * HUE_SCALE;
     let h = if max == r {
-        k * (g - b) / d
+        div_small(k * (g - b), d)
     } else if max == g {
-        2 * k + k * (b - r) / d
+        2 * k + div_small(k * (b - r), d)
     } else {
-        4 * k + k * (r - g) / d
+        4 * k + div_small(k * (r - g), d)
     };
     h.rem_euclid(FULL_TURN)
 }
@@ -68,6 +102,9 @@ impl Classifier {
                 0 => FULL_TURN,
                 s => s,
             };
+            // t · 254 / span by reciprocal, like the hue: t · 254 < 2^21, so
+            // `⌈2^40 / span⌉` is exact (error below 2^-19 < 1/span).
+            let span_recip = (1u64 << RECIP_BITS).div_ceil(span.unsigned_abs().into());
             cand.h.clear();
             let h = &mut cand.h;
             win.for_each_run(&cand.runs, |y, run| {
@@ -76,9 +113,9 @@ impl Classifier {
                     h.extend(piece.iter().map(|c| {
                         let t = (hue_16(c[0], c[1], c[2]) - lo).rem_euclid(FULL_TURN);
                         if t <= span {
-                            // t ≤ span ≤ 5760: the product fits in i32, the
-                            // quotient in 0..=254.
-                            (t * i32::from(HUE_CODES) / span) as u8
+                            // 0 ≤ t ≤ span ≤ 5760: the quotient is in 0..=254.
+                            let n = u64::from(t.unsigned_abs()) * u64::from(HUE_CODES);
+                            ((n * span_recip) >> RECIP_BITS) as u8
                         } else {
                             OUTSIDE
                         }
@@ -96,6 +133,26 @@ impl Classifier {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reciprocal_division_is_exact() {
+        // Every numerator the hue and its code use, against Rust's division.
+        for d in 1..=255 {
+            for n in (-(1 << 18) + 1..1 << 18).step_by(7) {
+                assert_eq!(div_small(n, d), n / d, "{n} / {d}");
+            }
+            for n in [-(1 << 18) + 1, -1, 0, 1, (1 << 18) - 1] {
+                assert_eq!(div_small(n, d), n / d, "{n} / {d}");
+            }
+        }
+        for span in 1..=FULL_TURN {
+            let recip = (1u64 << RECIP_BITS).div_ceil(span as u64);
+            for t in [0, 1, span / 3, span / 2, span - 1, span] {
+                let n = t as u64 * u64::from(HUE_CODES);
+                assert_eq!((n * recip) >> RECIP_BITS, n / span as u64, "{t} / {span}");
+            }
+        }
+    }
 
     #[test]
     fn integer_hue_follows_the_float_hue() {

@@ -6,7 +6,7 @@
 // Bounds: f64 only.
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
-use super::streaks;
+use super::{streaks, Budget};
 use crate::blobs::Blob;
 use crate::classify::Classified;
 use crate::detection::{Detection, NotFound};
@@ -23,6 +23,7 @@ pub(super) fn merged(
     classified: &Classified<'_>,
     pred: &Prediction,
     miss: NotFound,
+    budget: &mut Budget,
 ) -> Option<Detection> {
     let config = &setup.config;
     if !config.matching.blur_merged
@@ -34,6 +35,12 @@ pub(super) fn merged(
     {
         return None;
     }
+    // Labelling the whole frame's candidates visits their pixels; the streak
+    // search then visits blobs (a visit costs about what a pixel does).
+    let frame_px = classified.candidates(0).map_or(0, |r| r.pixels());
+    if !budget.take(frame_px) {
+        return None;
+    }
     // The re-cuts labelled into the one blob list the detector reserves (memory
     // stays one list, whatever `max_blobs` is), so the candidates' blobs are
     // labelled again.
@@ -41,12 +48,14 @@ pub(super) fn merged(
     let n = config.pattern.len();
     let k = config.intrinsics;
     let side_px = pred.side_px();
+    let visits = budget.take_up_to(streaks::visits(stages.blobs.len()));
     let fit = streaks::find(
         &stages.blobs,
         0,
         pred.pixels(),
         side_px,
         (k.width(), k.height()),
+        visits,
     )?;
     // The binary centre of mass shifts with the threshold under the streaks'
     // faint ends; weigh the group's pixels by colour strength instead, as for a

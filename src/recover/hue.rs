@@ -8,9 +8,8 @@ use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{label, locate_with, Setup, Stages};
 use crate::predict::Prediction;
-use crate::runs::Window;
 
-use super::label_base;
+use super::{label_base, Area, Budget};
 
 /// Width of a hue window, in 1/254 of the gamut's hue range: a third of
 /// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
@@ -19,7 +18,7 @@ use super::label_base;
 const HUE_WINDOW: u8 = 85;
 /// First code of each window: they overlap by half a window, so a marker's hue
 /// spread falls wholly inside one of them.
-const HUE_STARTS: [u8; 5] = [0, 42, 85, 127, 169];
+const HUE_STARTS: [u8; 5] = [42, 85, 127, 0, 169];
 
 /// Largest RMS fit residual of a match found in a hue window, as a fraction of the
 /// marker side (the default accepts 0.15; a true pattern cut out of a merged
@@ -35,21 +34,29 @@ pub(super) fn windows(
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
-    win: &Window,
+    area: Area,
+    budget: &mut Budget,
 ) -> Option<Detection> {
+    let (win, pixels) = (&area.win, area.pixels);
     let side_px = pred.side_px();
     let mut params = setup.config.matching;
     let amax = side_px * side_px * params.area_ratio.1;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     // The re-cuts labelled last; the candidates' own blobs decide.
-    if !label_base(setup, stages, classified, win) {
+    if !budget.take(pixels) || !label_base(setup, stages, classified, win) {
         return None;
     }
     if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
         return None;
     }
     params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
-    for &start in &HUE_STARTS {
+    for (i, &start) in HUE_STARTS.iter().enumerate() {
+        // A cut and its labelling visit the window's candidates (the first cut
+        // also reads their hues).
+        let cost = pixels.saturating_mul(if i == 0 { 3 } else { 2 });
+        if !budget.take(cost) {
+            return None;
+        }
         let window = (start, start.saturating_add(HUE_WINDOW));
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut_hue(g, window, win, runs);
@@ -57,7 +64,7 @@ pub(super) fn windows(
         // The cut runs move out while the stages label and match them.
         let runs = core::mem::take(&mut stages.runs);
         let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
-            Ok(()) => locate_with(
+            Ok(()) if budget.take_match(stages.blobs.len()) => locate_with(
                 setup,
                 stages,
                 classified.frame(),
@@ -66,7 +73,7 @@ pub(super) fn windows(
                 &params,
             )
             .ok(),
-            Err(_) => None,
+            _ => None,
         };
         stages.runs = runs;
         if found.is_some() {

@@ -1,9 +1,12 @@
-//! The recovery step, after the paper's four steps found no pattern: first the
+//! The recovery step, after the paper's four steps found no pattern: the
 //! classified pixels re-cut at stricter saturation floors (which separates markers
-//! that blur or haze has bridged), then at narrower hue windows (which separates
-//! markers from regions of similar hue, see `hue`), then a match that may miss
+//! that blur or haze has bridged) and at narrower hue windows (which separates
+//! markers from regions of similar hue, see `hue`), first where a partial match
+//! puts the pattern, then over the pose error's reach; then a match that may miss
 //! more markers under a tight fit (see `relaxed`), and last the pattern looked
-//! for as one group of streaks that motion blur merged (see `streaks`).
+//! for as one group of streaks that motion blur merged (see `streaks`). Every
+//! retry is charged to a work budget (`MatchParams::recovery_budget`), which
+//! bounds the time a frame costs.
 
 mod blur;
 mod hue;
@@ -27,8 +30,65 @@ const POSE_ERROR_M: f64 = 4.5;
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;
 
+/// A window of the frame and the candidates' pixels inside it.
+#[derive(Clone, Copy)]
+pub(super) struct Area {
+    pub(super) win: Window,
+    pub(super) pixels: u64,
+}
+
+/// The work the retries may still spend, in candidate pixels visited (see
+/// [`crate::MatchParams::recovery_budget`]).
+pub(super) struct Budget {
+    left: u64,
+    spent: u64,
+    /// A retry was refused for want of budget.
+    refused: bool,
+}
+
+impl Budget {
+    fn new(setup: &Setup) -> Self {
+        Self {
+            left: setup.config.matching.recovery_budget,
+            spent: 0,
+            refused: false,
+        }
+    }
+
+    /// Takes `cost` pixels of work for the next retry; `false` (and the retries
+    /// end) when that would overspend.
+    pub(super) fn take(&mut self, cost: u64) -> bool {
+        if self.refused || cost > self.left {
+            self.refused = true;
+            return false;
+        }
+        self.left = self.left.saturating_sub(cost);
+        self.spent = self.spent.saturating_add(cost);
+        true
+    }
+
+    /// Takes the work of matching `blobs` blobs and refining a match (see
+    /// [`crate::matching::MATCH_VISITS_PER_BLOB`]).
+    pub(super) fn take_match(&mut self, blobs: usize) -> bool {
+        self.take((blobs as u64).saturating_mul(crate::matching::MATCH_VISITS_PER_BLOB))
+    }
+
+    /// Takes as much of `cost` as is left, and returns it; a cut short take
+    /// counts as refused.
+    pub(super) fn take_up_to(&mut self, cost: u64) -> u64 {
+        let got = if self.refused { 0 } else { cost.min(self.left) };
+        if got < cost {
+            self.refused = true;
+        }
+        self.left = self.left.saturating_sub(got);
+        self.spent = self.spent.saturating_add(got);
+        got
+    }
+}
+
 /// Recovers a detection from a frame whose first match failed for `miss`, which
-/// stays the reason when no retry finds the pattern. Every retry looks in the
+/// stays the reason when no retry finds the pattern, unless the retries stopped
+/// at their work budget ([`NotFound::RecoveryBudget`]). Every retry looks in the
 /// window where the pose's error lets the pattern be (see [`POSE_ERROR_DEG`]).
 /// `every_floor`: try every stricter floor (see [`recut::stricter_floors`]).
 pub(crate) fn recover(
@@ -44,24 +104,44 @@ pub(crate) fn recover(
         return Err(miss);
     }
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    let pixels = window_pixels(classified, &win, n_gamuts);
-    if let Some(d) =
-        recut::stricter_floors(setup, stages, classified, pred, &win, pixels, every_floor)
-    {
-        return Ok(d);
+    let area = |win: Window| Area {
+        win,
+        pixels: window_pixels(classified, &win, n_gamuts),
+    };
+    let whole = area(win);
+    // The re-cuts only part blobs too large to be markers: they look near those.
+    let (focus, base_big) = focus(setup, stages, pred, &win);
+    let focus = area(focus);
+    let (strictest, looser) = recut::RETRY_SATURATIONS.split_at(1);
+    let floors = |list| recut::Floors {
+        list,
+        base_big,
+        every: every_floor,
+    };
+    let mut budget = Budget::new(setup);
+    let b = &mut budget;
+    // Cheapest first: the re-cuts where a partial match puts the pattern, then
+    // over the whole reach of the pose error the strictest floor and the hue
+    // windows (which part most merges), then the looser floors.
+    let found = local(setup, stages, classified, pred, &win, every_floor, b)
+        .or_else(|| {
+            recut::stricter_floors(setup, stages, classified, pred, focus, floors(strictest), b)
+        })
+        .or_else(|| hue::windows(setup, stages, classified, pred, focus, b))
+        .or_else(|| {
+            recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
+        })
+        .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
+        // The blur-merged search looks at the whole frame: a streak group must be
+        // isolated from other colour, which a window's edge would hide.
+        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
+    match found {
+        Some(d) => Ok(d),
+        None if budget.refused => Err(NotFound::RecoveryBudget {
+            spent_px: budget.spent,
+        }),
+        None => Err(miss),
     }
-    if let Some(d) = hue::windows(setup, stages, classified, pred, &win) {
-        return Ok(d);
-    }
-    if let Some(d) = relaxed::relaxed(setup, stages, classified, pred, &win) {
-        return Ok(d);
-    }
-    // The blur-merged search looks at the whole frame: a streak group must be
-    // isolated from other colour, which a window's edge would hide.
-    if let Some(d) = blur::merged(setup, stages, classified, pred, miss) {
-        return Ok(d);
-    }
-    Err(miss)
 }
 
 /// The frame's part within the pose error's reach of the predicted pattern.
@@ -72,6 +152,134 @@ fn window(setup: &Setup, pred: &Prediction) -> Window {
     let shift_px = side * POSE_ERROR_M / setup.config.pattern.marker_size_m();
     let margin = angle_px + shift_px + MARGIN_SIDES * side;
     pred.window(margin, k.width(), k.height())
+}
+
+/// The part of `win` where re-cutting can change the match: within the
+/// pattern's extent (and [`MARGIN_SIDES`]) of the blobs that meet `win` and are
+/// too large to be markers. A stricter cut only shrinks and parts blobs, so the
+/// pattern it could complete holds one of those; markers farther from them keep
+/// their blobs. All of `win` when no blob is that large (the re-cuts then stop at
+/// once).
+fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool) {
+    let side = pred.side_px();
+    let amax = side * side * setup.config.matching.area_ratio.1;
+    let mut bx = [u32::MAX, u32::MAX, 0u32, 0u32];
+    let mut any = false;
+    for b in &stages.blobs {
+        if f64::from(b.area) > amax && win.meets(b.bbox) {
+            any = true;
+            bx = [
+                bx[0].min(b.bbox[0]),
+                bx[1].min(b.bbox[1]),
+                bx[2].max(b.bbox[2]),
+                bx[3].max(b.bbox[3]),
+            ];
+        }
+    }
+    if !any {
+        return (*win, false);
+    }
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in pred.pixels() {
+        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+    }
+    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]) + MARGIN_SIDES * side;
+    // A NaN or huge extent (a degenerate prediction) keeps the whole window.
+    if !(extent.is_finite() && extent < f64::from(u32::MAX / 4)) {
+        return (*win, true);
+    }
+    let e = extent.ceil() as u32;
+    let focus = Window {
+        x0: bx[0].saturating_sub(e).max(win.x0),
+        y0: bx[1].saturating_sub(e).max(win.y0),
+        x1: bx[2].saturating_add(1).saturating_add(e).min(win.x1),
+        y1: bx[3].saturating_add(1).saturating_add(e).min(win.y1),
+    };
+    (focus, true)
+}
+
+/// Markers a locating match may miss (see [`locus`]).
+const LOCUS_MISSING: usize = 6;
+/// Marker sides around the located pattern that its local re-cuts look at: the
+/// marker's own half side, its blur, and the matcher's gate.
+const LOCUS_MARGIN_SIDES: f64 = 3.5;
+
+/// Where the pattern most likely is when the first match failed: the best match
+/// of the first labelling's blobs that may miss up to [`LOCUS_MISSING`] markers
+/// (the ones merged into a region of their hue, or bridged by blur), moved by its
+/// markers' mean offset from the prediction, with [`LOCUS_MARGIN_SIDES`] around
+/// it. `None` when no such match exists.
+fn locus(setup: &Setup, stages: &mut Stages, pred: &Prediction, win: &Window) -> Option<Window> {
+    let config = &setup.config;
+    // Only blobs within the pose error's reach of the prediction may place the
+    // pattern (every later retry labels again, so the list may shrink here).
+    stages.blobs.retain(|b| win.meets(b.bbox));
+    let n = config.pattern.len();
+    let mut params = config.matching;
+    params.max_missing = LOCUS_MISSING.min(n.saturating_sub(3));
+    // Every candidate blob may serve: the prediction's rival check is the full
+    // match's business.
+    params.max_ambiguity = 1.0;
+    let side = pred.side_px();
+    let target = crate::matching::Target {
+        pixels: pred.pixels(),
+        pattern: &config.pattern,
+        gamut: &setup.canon_gamut,
+        marker_area_px: side * side,
+    };
+    let k = config.intrinsics;
+    let m = stages
+        .matcher
+        .run(&stages.blobs, &target, &params, k.width(), k.height())?;
+    let (mut shift, mut count) = ([0.0f64; 2], 0u32);
+    for (slot, p) in m.blob.iter().zip(pred.pixels()) {
+        let Some(b) = slot.and_then(|i| stages.blobs.get(i as usize)) else {
+            continue;
+        };
+        shift = [
+            shift[0] + b.centroid[0] - p.x,
+            shift[1] + b.centroid[1] - p.y,
+        ];
+        count = count.saturating_add(1);
+    }
+    if count < 3 {
+        return None;
+    }
+    let c = f64::from(count);
+    let shift = [shift[0] / c, shift[1] / c];
+    let win = pred.window_at(shift, LOCUS_MARGIN_SIDES * side, k.width(), k.height());
+    (win.x0 < win.x1 && win.y0 < win.y1).then_some(win)
+}
+
+/// The re-cuts (saturation floors, then hue windows) first where [`locus`] puts
+/// the pattern: a window of little more than the pattern, so that a pattern
+/// whose markers merged with a large region of their hue costs a few retries over
+/// it rather than over the whole reach of the pose's error.
+fn local(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &mut Classified<'_>,
+    pred: &Prediction,
+    win: &Window,
+    every_floor: bool,
+    budget: &mut Budget,
+) -> Option<crate::detection::Detection> {
+    let win = locus(setup, stages, pred, win)?;
+    let n_gamuts = classified.gamuts().min(stages.runs.len());
+    let area = Area {
+        win,
+        pixels: window_pixels(classified, &win, n_gamuts),
+    };
+    // The partial match stands in for a blob too large (its missing markers
+    // merged into something): every floor may part them.
+    let floors = recut::Floors {
+        list: &recut::RETRY_SATURATIONS,
+        base_big: true,
+        every: every_floor,
+    };
+    recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
+        .or_else(|| hue::windows(setup, stages, classified, pred, area, budget))
 }
 
 /// Labels each gamut's candidates inside `win` (cut into the stages' runs), as

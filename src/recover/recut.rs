@@ -7,50 +7,68 @@ use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{label, locate, Setup, Stages};
 use crate::predict::Prediction;
-use crate::runs::{Runs, Window};
+use crate::runs::Runs;
 
-/// Saturation floors (1/255) tried, in order, above the gamuts' own.
-const RETRY_SATURATIONS: [u8; 8] = [115, 125, 135, 145, 155, 165, 180, 200];
+use super::{Area, Budget};
 
-/// Labels and matches again at each stricter floor until one gives a detection;
-/// `pixels` are the candidates' pixels inside `win`.
+/// Saturation floors (1/255) above the gamuts' own, strictest first: the
+/// strictest keeps only the markers' own saturated core, which is what most often
+/// parts them from what they merged with, so it is tried before the retries
+/// spend their budget on the looser ones.
+pub(super) const RETRY_SATURATIONS: [u8; 8] = [200, 180, 165, 155, 145, 135, 125, 115];
+
+/// Which floors a call tries.
+#[derive(Clone, Copy)]
+pub(super) struct Floors<'a> {
+    /// The floors, in order (a part of [`RETRY_SATURATIONS`]).
+    pub(super) list: &'a [u8],
+    /// Whether the base cut held a blob too large for a marker.
+    pub(super) base_big: bool,
+    /// Try them even without such a blob (tracking's window, whose few pixels
+    /// make a retry cheap, so that the window reaches the floors the whole frame
+    /// reached).
+    pub(super) every: bool,
+}
+
+/// Labels and matches again at each of `floors` until one gives a detection;
+/// `area.pixels` are the candidates' pixels inside `area.win`.
 ///
 /// Re-cutting can only help while some blob is too large to be a marker (markers
-/// bridged together), and a floor that removes no pixel is not labelled and
-/// matched again. Both keep adversarial frames (all red, colour noise) from paying
-/// for every retry.
-///
-/// The first rule looks at every blob of the pass, so on a whole frame a large
-/// object anywhere keeps the retries going. A window holds only the blobs near
-/// the pattern: with `every_floor` (tracking's window, whose few pixels make a
-/// retry cheap) the rule is not applied, so that the window reaches the floors
-/// the whole frame reached.
+/// bridged together), and a floor that removes no pixel more than the one before
+/// is not labelled and matched again. With the budget, that keeps adversarial
+/// frames (all red, colour noise) from paying for every retry.
 pub(super) fn stricter_floors(
     setup: &Setup,
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
-    win: &Window,
-    pixels: u64,
-    every_floor: bool,
+    area: Area,
+    floors: Floors<'_>,
+    budget: &mut Budget,
 ) -> Option<Detection> {
     let base = base_saturation(setup);
-    let side_px = pred.side_px();
-    let amax = side_px * side_px * setup.config.matching.area_ratio.1;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    // Only blobs that reach into the window are the retries' business.
-    let big = |stages: &Stages| {
-        stages
-            .blobs
-            .iter()
-            .any(|b| f64::from(b.area) > amax && win.meets(b.bbox))
-    };
+    // Re-cutting parts blobs too large for markers: with none in the base cut
+    // (the stages' blobs may be another window's by now) it cannot help.
+    if !floors.every && !floors.base_big {
+        return None;
+    }
+    let win = &area.win;
     // A floor that removes none of the candidates' pixels inside the window is
     // not labelled and matched again.
-    let mut pixels = pixels;
-    for &s_min in RETRY_SATURATIONS.iter().filter(|&&s| s > base) {
-        if !every_floor && !big(stages) {
-            break;
+    let window_px = area.pixels;
+    let first_floor = RETRY_SATURATIONS
+        .iter()
+        .copied()
+        .find(|&s| s > base)
+        .unwrap_or(0);
+    let mut pixels = area.pixels;
+    for &s_min in floors.list.iter().filter(|&&s| s > base) {
+        // A cut visits the window's candidates (the first also reads their
+        // saturations), the labelling at most as many.
+        let first = if s_min == first_floor { window_px } else { 0 };
+        if !budget.take(window_px.saturating_mul(2).saturating_add(first)) {
+            return None;
         }
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut(g, s_min, win, runs);
@@ -63,8 +81,10 @@ pub(super) fn stricter_floors(
         // The cut runs move out while the stages label and match them.
         let runs = core::mem::take(&mut stages.runs);
         let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
-            Ok(()) => Some(locate(setup, stages, classified.frame(), |g| runs.get(g), pred).ok()),
-            Err(_) => None,
+            Ok(()) if budget.take_match(stages.blobs.len()) => {
+                Some(locate(setup, stages, classified.frame(), |g| runs.get(g), pred).ok())
+            }
+            _ => None,
         };
         stages.runs = runs;
         match found {

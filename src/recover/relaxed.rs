@@ -8,13 +8,12 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
-use super::label_base;
+use super::{label_base, Area, Budget};
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
 use crate::pattern::Pattern;
 use crate::predict::Prediction;
-use crate::runs::Window;
 
 /// Most markers a relaxed match may miss.
 const RELAXED_MISSING: usize = 3;
@@ -32,15 +31,20 @@ pub(super) fn relaxed(
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
-    win: &Window,
+    area: Area,
+    budget: &mut Budget,
 ) -> Option<Detection> {
+    let (win, pixels) = (&area.win, area.pixels);
     let config = &setup.config;
     let mut params = config.matching;
     let most = RELAXED_MISSING.min(config.pattern.len().saturating_sub(3));
     if params.max_missing == 0 || most <= params.max_missing {
         return None;
     }
-    if !label_base(setup, stages, classified, win) {
+    if !budget.take(pixels) || !label_base(setup, stages, classified, win) {
+        return None;
+    }
+    if !budget.take_match(stages.blobs.len()) {
         return None;
     }
     params.max_missing = most;

@@ -194,17 +194,38 @@ fn orientation(
     Some((deg, sx.hypot(sy) / total))
 }
 
+/// Blob visits a seed costs: up to STEPS + 2 gathers of two passes over the blobs.
+fn per_seed(blobs: usize) -> u64 {
+    (blobs as u64).saturating_mul(2 * (STEPS as u64 + 2)).max(1)
+}
+
+/// Seeds tried when each costs `per_seed` visits: as many as [`MAX_VISITS`]
+/// allows, at least one, at most [`MAX_SEEDS`].
+fn seed_count(per_seed: u64) -> usize {
+    usize::try_from(MAX_VISITS as u64 / per_seed.max(1))
+        .unwrap_or(MAX_SEEDS)
+        .clamp(1, MAX_SEEDS)
+}
+
+/// Blob visits [`find`] makes over `blobs` blobs when nothing limits it.
+pub(crate) fn visits(blobs: usize) -> u64 {
+    let p = per_seed(blobs);
+    p.saturating_mul(seed_count(p) as u64)
+}
+
 /// Looks for the pattern (predicted marker pixels `predicted`, RCM first, all of
 /// one gamut `gamut`; marker side `side_px`) as one blur-merged group of `blobs`
 /// in a `width × height` frame. `None` when no group qualifies or two separate
 /// ones do. A group that touches the frame's edge is not taken: part of it may lie
-/// outside, and its centre of mass with it.
+/// outside, and its centre of mass with it. The search makes at most
+/// `max_visits` blob visits ([`visits`] is what it makes without that limit).
 pub(crate) fn find(
     blobs: &[Blob],
     gamut: u8,
     predicted: &[Point2<f64>],
     side_px: f64,
     (width, height): (u32, u32),
+    max_visits: u64,
 ) -> Option<StreakFit> {
     let n = predicted.len();
     let rcm = *predicted.first()?;
@@ -253,9 +274,13 @@ pub(crate) fn find(
 
     let mut best: Option<StreakFit> = None;
     let mut rival = false;
-    // Each seed costs up to STEPS + 2 gathers of two passes over the blobs.
-    let per_seed = blobs.len().saturating_mul(2 * (STEPS + 2)).max(1);
-    let n_seeds = (MAX_VISITS / per_seed).clamp(1, MAX_SEEDS);
+    let per_seed = per_seed(blobs.len());
+    let n_seeds = usize::try_from(max_visits / per_seed)
+        .unwrap_or(usize::MAX)
+        .min(seed_count(per_seed));
+    if n_seeds == 0 {
+        return None;
+    }
     for &(_, i) in seeds.iter().filter(|s| s.1 != usize::MAX).take(n_seeds) {
         let Some(seed) = blobs.get(i) else { continue };
         let mut c = seed.centroid;
@@ -382,7 +407,7 @@ mod tests {
         let blobs = merged_rows(truth, 30.0, 15.0, 32.0);
         // The prediction is off by 40 px (pose error); the shape is right.
         let pred = grid([440.0, 280.0], 30.0);
-        let f = find(&blobs, 0, &pred, 15.0, (1280, 720)).expect("found");
+        let f = find(&blobs, 0, &pred, 15.0, (1280, 720), u64::MAX).expect("found");
         assert!((f.rcm_px[0] - truth[0]).abs() < 1e-9 && (f.rcm_px[1] - truth[1]).abs() < 1e-9);
         assert!(f.blur_deg < 1e-6 || f.blur_deg > 180.0 - 1e-6, "{f:?}");
     }
@@ -397,14 +422,15 @@ mod tests {
                 0,
                 &pred,
                 15.0,
-                (1280, 720)
+                (1280, 720),
+                u64::MAX
             ),
             None
         );
         // Merged rows touching a larger red area just below them.
         let mut blobs = merged_rows([400.0, 300.0], 30.0, 15.0, 32.0);
         blobs.push(rect(400.0, 380.0, 200.0, 30.0));
-        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720)), None);
+        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720), u64::MAX), None);
     }
 
     #[test]
@@ -412,6 +438,6 @@ mod tests {
         let pred = grid([400.0, 300.0], 30.0);
         let mut blobs = merged_rows([300.0, 300.0], 30.0, 15.0, 32.0);
         blobs.extend(merged_rows([700.0, 300.0], 30.0, 15.0, 32.0));
-        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720)), None);
+        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720), u64::MAX), None);
     }
 }
