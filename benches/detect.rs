@@ -176,46 +176,7 @@ fn benches(c: &mut Criterion) {
     });
     g.finish();
 
-    // Adversarial 1280×720 frames, for their cost against the clean frame above:
-    // every pixel red; colour noise; a one-pixel red dot on every second pixel of
-    // every second row (230,400 blobs, past the default blob limit).
-    let (w, h) = (1280u32, 720u32);
-    let all_red: Vec<u8> = MARKER_RED
-        .iter()
-        .copied()
-        .cycle()
-        .take((w * h * 3) as usize)
-        .collect();
-    let mut noise = vec![0u8; (w * h * 3) as usize];
-    let mut x = 0x5EEDu64;
-    for b in noise.iter_mut() {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        *b = (x >> 24) as u8;
-    }
-    let mut dots = vec![0u8; (w * h * 3) as usize];
-    for y in (0..h as usize).step_by(2) {
-        for x in (0..w as usize).step_by(2) {
-            dots[(y * w as usize + x) * 3] = 255;
-        }
-    }
-    let mut cfg = DetectorConfig::new(k, Pattern::grid3x3(2.0, 4.0).expect("pattern"));
-    cfg.threads = 1;
-    let mut adv = Detector::new(cfg).expect("detector");
-    let mut g = c.benchmark_group("adversarial-1280x720");
-    g.sample_size(20);
-    for (name, buf) in [
-        ("all-red", &all_red),
-        ("colour-noise", &noise),
-        ("dot-grid", &dots),
-    ] {
-        let f = Frame::rgb8(buf, w, h, w as usize * 3).expect("frame");
-        g.bench_function(name, |b| {
-            b.iter(|| black_box(adv.detect(black_box(&f), &spec.pose)))
-        });
-    }
-    g.finish();
+    adversarial(c, k, &spec.pose);
 
     // 3840×2160: the same camera model with 3× the pixels a side; the pattern keeps
     // its pixel size, so only the per-pixel work grows.
@@ -343,6 +304,49 @@ fn photo_frame_benches(c: &mut Criterion) {
                 b.iter(|| black_box(det.track(black_box(&frame), &cfg.pose)))
             });
         }
+    }
+    g.finish();
+}
+
+/// Adversarial 1280×720 frames, for their cost against the clean frame of `benches`:
+/// every pixel red; colour noise; a one-pixel red dot on every second pixel of
+/// every second row (230,400 blobs, past the default blob limit).
+fn adversarial(c: &mut Criterion, k: Intrinsics, pose: &Pose) {
+    let (w, h) = (1280u32, 720u32);
+    let all_red: Vec<u8> = MARKER_RED
+        .iter()
+        .copied()
+        .cycle()
+        .take((w * h * 3) as usize)
+        .collect();
+    let mut noise = vec![0u8; (w * h * 3) as usize];
+    let mut x = 0x5EEDu64;
+    for b in noise.iter_mut() {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        *b = (x >> 24) as u8;
+    }
+    let mut dots = vec![0u8; (w * h * 3) as usize];
+    for y in (0..h as usize).step_by(2) {
+        for x in (0..w as usize).step_by(2) {
+            dots[(y * w as usize + x) * 3] = 255;
+        }
+    }
+    let mut cfg = DetectorConfig::new(k, Pattern::grid3x3(2.0, 4.0).expect("pattern"));
+    cfg.threads = 1;
+    let mut adv = Detector::new(cfg).expect("detector");
+    let mut g = c.benchmark_group("adversarial-1280x720");
+    g.sample_size(20);
+    for (name, buf) in [
+        ("all-red", &all_red),
+        ("colour-noise", &noise),
+        ("dot-grid", &dots),
+    ] {
+        let f = Frame::rgb8(buf, w, h, w as usize * 3).expect("frame");
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(adv.detect(black_box(&f), pose)))
+        });
     }
     g.finish();
 }

@@ -61,7 +61,8 @@ pub enum NotFound {
     /// budget ([`crate::MatchParams::recovery_budget`]) before one found the
     /// pattern.
     RecoveryBudget {
-        /// Candidate pixels the retries visited.
+        /// Work the retries spent, in pixel visits (matching and the streak
+        /// search charged as the pixel visits that take as long).
         spent_px: u64,
     },
 }
@@ -113,7 +114,7 @@ impl fmt::Display for NotFound {
             }
             Self::RecoveryBudget { spent_px } => write!(
                 f,
-                "no match, and the retries stopped at their work budget ({spent_px} pixels)"
+                "no match, and the retries stopped at their work budget ({spent_px} pixel visits)"
             ),
         }
     }

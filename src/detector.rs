@@ -264,13 +264,28 @@ impl Detector {
     /// the classification of the pixels and their blobs (Section 3.1.1, Eq. 1-3),
     /// the match (Eq. 6) with its fit, and the direction (Eq. 7-8). When no
     /// pattern matches, the recovery step re-cuts the classified pixels at
-    /// stricter saturation floors (which separates markers that blur has bridged)
-    /// and then looks for markers merged into streaks by motion blur.
+    /// stricter saturation floors and narrower hue windows (which separates markers
+    /// that blur has bridged or that merged with ground of their hue), first where
+    /// a partial match puts the pattern, then tries a match that misses more
+    /// markers under a tight fit, and last looks for markers merged into streaks
+    /// by motion blur; all of it within [`MatchParams::recovery_budget`].
     ///
     /// # Errors
     /// A frame whose size differs from the camera's, or a pose that puts a marker
     /// behind the camera.
     pub fn detect(&mut self, frame: &Frame, pose: &Pose) -> Result<Outcome> {
+        let mut budget = recover::Budget::new(&self.setup);
+        self.detect_within(frame, pose, &mut budget)
+    }
+
+    /// [`Detector::detect`] with the recovery's work taken from `budget`
+    /// (tracking's fallback spends what its window left).
+    pub(crate) fn detect_within(
+        &mut self,
+        frame: &Frame,
+        pose: &Pose,
+        budget: &mut recover::Budget,
+    ) -> Result<Outcome> {
         self.tracking.window_hit = false;
         self.tracking.last = None;
         self.stages.blobs.clear();
@@ -307,7 +322,9 @@ impl Detector {
         let first = locate(setup, stages, classified.frame(), cands, &pred);
         let outcome = match first {
             Ok(d) => Ok(d),
-            Err(miss) => recover::recover(setup, stages, &mut classified, &pred, miss, false),
+            Err(miss) => {
+                recover::recover(setup, stages, &mut classified, &pred, miss, false, budget)
+            }
         };
         self.tracking.last = outcome
             .ok()

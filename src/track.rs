@@ -51,6 +51,9 @@ impl Detector {
         let pred = Prediction::new(&setup.config.pattern, &k, pose, &mut self.stages.scratch)?;
         check_size(frame, &k)?;
         let v_ranges = self.tracking.v_ranges;
+        // One budget for the call: a window that fails leaves the full-frame
+        // search what it did not spend.
+        let mut budget = recover::Budget::new(setup);
         if let Some((last, last_pred, last_box)) = self.tracking.last {
             let shift = pred.rcm() - last_pred;
             let window = window(&last, last_pred, last_box, &pred, shift, &k);
@@ -65,7 +68,8 @@ impl Detector {
                     let found = match first {
                         Ok(d) => Ok(d),
                         Err(miss) => {
-                            recover::recover(setup, stages, &mut classified, &pred, miss, true)
+                            let b = &mut budget;
+                            recover::recover(setup, stages, &mut classified, &pred, miss, true, b)
                         }
                     };
                     if let Ok(d) = found {
@@ -76,7 +80,7 @@ impl Detector {
                 }
             }
         }
-        self.detect(frame, pose)
+        self.detect_within(frame, pose, &mut budget)
     }
 }
 

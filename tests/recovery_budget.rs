@@ -65,6 +65,33 @@ fn the_retries_spend_no_more_than_the_budget() {
 }
 
 #[test]
+fn a_first_match_does_not_depend_on_the_budget() {
+    // The fixtures the first match finds (no retry runs): the same detection
+    // with no budget as with no limit.
+    let mut checked = 0;
+    for stem in [
+        "fixtures/flight_14px",
+        "fixtures/clutter",
+        "fixtures/rolled_40deg",
+        "fixtures/tilted_30deg",
+        "fixtures/small_10px",
+        "fixtures/photo_pale",
+    ] {
+        let none = detect(stem, 0);
+        let all = detect(stem, u64::MAX);
+        if let Ok(d) = none {
+            assert_eq!(Ok(d), all, "{stem}");
+            checked += 1;
+        }
+    }
+    // At least most of them must be first-match finds, or this checked little.
+    assert!(
+        checked >= 4,
+        "only {checked} fixtures found without retries"
+    );
+}
+
+#[test]
 fn the_config_file_sets_the_budget() {
     let text = std::fs::read_to_string(format!("{SIMILAR_HUE}.toml")).unwrap();
     let default = FileConfig::parse(&text).unwrap();

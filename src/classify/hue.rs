@@ -136,18 +136,19 @@ mod tests {
 
     #[test]
     fn reciprocal_division_is_exact() {
-        // Every numerator the hue and its code use, against Rust's division.
+        // Every numerator the hue and its code can meet, against Rust's
+        // division: 960 · diff over d with |diff| ≤ d, and t · 254 over span
+        // for every t ≤ span.
+        let k = 60 * HUE_SCALE;
         for d in 1..=255 {
-            for n in (-(1 << 18) + 1..1 << 18).step_by(7) {
-                assert_eq!(div_small(n, d), n / d, "{n} / {d}");
-            }
-            for n in [-(1 << 18) + 1, -1, 0, 1, (1 << 18) - 1] {
+            for diff in -d..=d {
+                let n = k * diff;
                 assert_eq!(div_small(n, d), n / d, "{n} / {d}");
             }
         }
         for span in 1..=FULL_TURN {
             let recip = (1u64 << RECIP_BITS).div_ceil(span as u64);
-            for t in [0, 1, span / 3, span / 2, span - 1, span] {
+            for t in 0..=span {
                 let n = t as u64 * u64::from(HUE_CODES);
                 assert_eq!((n * recip) >> RECIP_BITS, n / span as u64, "{t} / {span}");
             }

@@ -48,7 +48,12 @@ pub(super) fn merged(
     let n = config.pattern.len();
     let k = config.intrinsics;
     let side_px = pred.side_px();
-    let visits = budget.take_up_to(streaks::visits(stages.blobs.len()));
+    // All or nothing: a search cut short could miss the rival group that makes
+    // a found one ambiguous.
+    let visits = streaks::visits(&stages.blobs, 0, side_px);
+    if !budget.take(visits) {
+        return None;
+    }
     let fit = streaks::find(
         &stages.blobs,
         0,

@@ -17,7 +17,9 @@ use super::{label_base, Area, Budget};
 /// region.
 const HUE_WINDOW: u8 = 85;
 /// First code of each window: they overlap by half a window, so a marker's hue
-/// spread falls wholly inside one of them.
+/// spread falls wholly inside one of them. The middle ones first: markers of the
+/// gamut's own colour sit near its middle, and on the photograph sets every
+/// pattern a hue window found was found in one of those three.
 const HUE_STARTS: [u8; 5] = [42, 85, 127, 0, 169];
 
 /// Largest RMS fit residual of a match found in a hue window, as a fraction of the
@@ -35,6 +37,7 @@ pub(super) fn windows(
     classified: &mut Classified<'_>,
     pred: &Prediction,
     area: Area,
+    base_big: bool,
     budget: &mut Budget,
 ) -> Option<Detection> {
     let (win, pixels) = (&area.win, area.pixels);
@@ -42,6 +45,11 @@ pub(super) fn windows(
     let mut params = setup.config.matching;
     let amax = side_px * side_px * params.area_ratio.1;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
+    // A window of the base cut holds no blob larger than the base cut's own: with
+    // none too large for a marker there, nothing is merged.
+    if !base_big {
+        return None;
+    }
     // The re-cuts labelled last; the candidates' own blobs decide.
     if !budget.take(pixels) || !label_base(setup, stages, classified, win) {
         return None;

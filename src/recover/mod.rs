@@ -2,7 +2,8 @@
 //! classified pixels re-cut at stricter saturation floors (which separates markers
 //! that blur or haze has bridged) and at narrower hue windows (which separates
 //! markers from regions of similar hue, see `hue`), first where a partial match
-//! puts the pattern, then over the pose error's reach; then a match that may miss
+//! puts the pattern, then near every blob too large for a marker within the pose
+//! error's reach; then a match that may miss
 //! more markers under a tight fit (see `relaxed`), and last the pattern looked
 //! for as one group of streaks that motion blur merged (see `streaks`). Every
 //! retry is charged to a work budget (`MatchParams::recovery_budget`), which
@@ -39,7 +40,7 @@ pub(super) struct Area {
 
 /// The work the retries may still spend, in candidate pixels visited (see
 /// [`crate::MatchParams::recovery_budget`]).
-pub(super) struct Budget {
+pub(crate) struct Budget {
     left: u64,
     spent: u64,
     /// A retry was refused for want of budget.
@@ -47,7 +48,8 @@ pub(super) struct Budget {
 }
 
 impl Budget {
-    fn new(setup: &Setup) -> Self {
+    /// The configuration's budget, for one `detect` or `track` call.
+    pub(crate) fn new(setup: &Setup) -> Self {
         Self {
             left: setup.config.matching.recovery_budget,
             spent: 0,
@@ -72,25 +74,14 @@ impl Budget {
     pub(super) fn take_match(&mut self, blobs: usize) -> bool {
         self.take((blobs as u64).saturating_mul(crate::matching::MATCH_VISITS_PER_BLOB))
     }
-
-    /// Takes as much of `cost` as is left, and returns it; a cut short take
-    /// counts as refused.
-    pub(super) fn take_up_to(&mut self, cost: u64) -> u64 {
-        let got = if self.refused { 0 } else { cost.min(self.left) };
-        if got < cost {
-            self.refused = true;
-        }
-        self.left = self.left.saturating_sub(got);
-        self.spent = self.spent.saturating_add(got);
-        got
-    }
 }
 
 /// Recovers a detection from a frame whose first match failed for `miss`, which
 /// stays the reason when no retry finds the pattern, unless the retries stopped
-/// at their work budget ([`NotFound::RecoveryBudget`]). Every retry looks in the
-/// window where the pose's error lets the pattern be (see [`POSE_ERROR_DEG`]).
-/// `every_floor`: try every stricter floor (see [`recut::stricter_floors`]).
+/// at their work `budget` ([`NotFound::RecoveryBudget`]; one budget serves a whole
+/// `detect` or `track` call). Every retry looks in the window where the pose's
+/// error lets the pattern be (see [`POSE_ERROR_DEG`]), or in part of it.
+/// `every_floor`: try every stricter floor (see [`recut::Floors`]).
 pub(crate) fn recover(
     setup: &Setup,
     stages: &mut Stages,
@@ -98,6 +89,7 @@ pub(crate) fn recover(
     pred: &Prediction,
     miss: NotFound,
     every_floor: bool,
+    budget: &mut Budget,
 ) -> Outcome {
     let win = window(setup, pred);
     if win.x0 >= win.x1 || win.y0 >= win.y1 {
@@ -118,16 +110,16 @@ pub(crate) fn recover(
         base_big,
         every: every_floor,
     };
-    let mut budget = Budget::new(setup);
-    let b = &mut budget;
+    let b = &mut *budget;
     // Cheapest first: the re-cuts where a partial match puts the pattern, then
-    // over the whole reach of the pose error the strictest floor and the hue
-    // windows (which part most merges), then the looser floors.
+    // near the blobs too large for markers (within the pose error's reach) the
+    // strictest floor and the hue windows, which part most merges, then the
+    // looser floors.
     let found = local(setup, stages, classified, pred, &win, every_floor, b)
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(strictest), b)
         })
-        .or_else(|| hue::windows(setup, stages, classified, pred, focus, b))
+        .or_else(|| hue::windows(setup, stages, classified, pred, focus, base_big, b))
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
         })
@@ -159,7 +151,7 @@ fn window(setup: &Setup, pred: &Prediction) -> Window {
 /// too large to be markers. A stricter cut only shrinks and parts blobs, so the
 /// pattern it could complete holds one of those; markers farther from them keep
 /// their blobs. All of `win` when no blob is that large (the re-cuts then stop at
-/// once).
+/// once, except in tracking's window, see [`recut::Floors`]).
 fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool) {
     let side = pred.side_px();
     let amax = side * side * setup.config.matching.area_ratio.1;
@@ -201,6 +193,9 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
 
 /// Markers a locating match may miss (see [`locus`]).
 const LOCUS_MISSING: usize = 6;
+/// Matches a locating match costs a blob: its walks may go on through up to
+/// [`LOCUS_MISSING`] misses, where the first match's stop at the second.
+const LOCUS_MATCH_COST: usize = 4;
 /// Marker sides around the located pattern that its local re-cuts look at: the
 /// marker's own half side, its blur, and the matcher's gate.
 const LOCUS_MARGIN_SIDES: f64 = 3.5;
@@ -210,7 +205,13 @@ const LOCUS_MARGIN_SIDES: f64 = 3.5;
 /// (the ones merged into a region of their hue, or bridged by blur), moved by its
 /// markers' mean offset from the prediction, with [`LOCUS_MARGIN_SIDES`] around
 /// it. `None` when no such match exists.
-fn locus(setup: &Setup, stages: &mut Stages, pred: &Prediction, win: &Window) -> Option<Window> {
+fn locus(
+    setup: &Setup,
+    stages: &mut Stages,
+    pred: &Prediction,
+    win: &Window,
+    budget: &mut Budget,
+) -> Option<Window> {
     let config = &setup.config;
     // Only blobs within the pose error's reach of the prediction may place the
     // pattern (every later retry labels again, so the list may shrink here).
@@ -218,9 +219,6 @@ fn locus(setup: &Setup, stages: &mut Stages, pred: &Prediction, win: &Window) ->
     let n = config.pattern.len();
     let mut params = config.matching;
     params.max_missing = LOCUS_MISSING.min(n.saturating_sub(3));
-    // Every candidate blob may serve: the prediction's rival check is the full
-    // match's business.
-    params.max_ambiguity = 1.0;
     let side = pred.side_px();
     let target = crate::matching::Target {
         pixels: pred.pixels(),
@@ -229,6 +227,12 @@ fn locus(setup: &Setup, stages: &mut Stages, pred: &Prediction, win: &Window) ->
         marker_area_px: side * side,
     };
     let k = config.intrinsics;
+    // Walks that may miss six markers go on where the first match's stopped:
+    // charged as that many matches.
+    let walks = stages.blobs.len().saturating_mul(LOCUS_MATCH_COST);
+    if !budget.take_match(walks) {
+        return None;
+    }
     let m = stages
         .matcher
         .run(&stages.blobs, &target, &params, k.width(), k.height())?;
@@ -248,8 +252,15 @@ fn locus(setup: &Setup, stages: &mut Stages, pred: &Prediction, win: &Window) ->
     }
     let c = f64::from(count);
     let shift = [shift[0] / c, shift[1] / c];
-    let win = pred.window_at(shift, LOCUS_MARGIN_SIDES * side, k.width(), k.height());
-    (win.x0 < win.x1 && win.y0 < win.y1).then_some(win)
+    let near = pred.window_at(shift, LOCUS_MARGIN_SIDES * side, k.width(), k.height());
+    // Within the pose error's reach, as every retry.
+    let local = Window {
+        x0: near.x0.max(win.x0),
+        y0: near.y0.max(win.y0),
+        x1: near.x1.min(win.x1),
+        y1: near.y1.min(win.y1),
+    };
+    (local.x0 < local.x1 && local.y0 < local.y1).then_some(local)
 }
 
 /// The re-cuts (saturation floors, then hue windows) first where [`locus`] puts
@@ -265,7 +276,7 @@ fn local(
     every_floor: bool,
     budget: &mut Budget,
 ) -> Option<crate::detection::Detection> {
-    let win = locus(setup, stages, pred, win)?;
+    let win = locus(setup, stages, pred, win, budget)?;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     let area = Area {
         win,
@@ -279,7 +290,7 @@ fn local(
         every: every_floor,
     };
     recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
-        .or_else(|| hue::windows(setup, stages, classified, pred, area, budget))
+        .or_else(|| hue::windows(setup, stages, classified, pred, area, true, budget))
 }
 
 /// Labels each gamut's candidates inside `win` (cut into the stages' runs), as

@@ -34,8 +34,8 @@ pub(super) struct Floors<'a> {
 /// `area.pixels` are the candidates' pixels inside `area.win`.
 ///
 /// Re-cutting can only help while some blob is too large to be a marker (markers
-/// bridged together), and a floor that removes no pixel more than the one before
-/// is not labelled and matched again. With the budget, that keeps adversarial
+/// bridged together), and a floor that keeps the same pixels as the one before
+/// (the cuts are nested, so the same count) is not labelled and matched again. With the budget, that keeps adversarial
 /// frames (all red, colour noise) from paying for every retry.
 pub(super) fn stricter_floors(
     setup: &Setup,

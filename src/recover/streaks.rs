@@ -21,6 +21,8 @@ use nalgebra::Point2;
 
 use crate::blobs::Blob;
 
+/// Smallest blob that seeds a search, in marker areas.
+const MIN_SEED_SIDES2: f64 = 0.5;
 /// Largest blobs tried as a starting point.
 const MAX_SEEDS: usize = 32;
 /// Blob visits the search may make in all (each seed's steps visit every blob):
@@ -207,10 +209,17 @@ fn seed_count(per_seed: u64) -> usize {
         .clamp(1, MAX_SEEDS)
 }
 
-/// Blob visits [`find`] makes over `blobs` blobs when nothing limits it.
-pub(crate) fn visits(blobs: usize) -> u64 {
-    let p = per_seed(blobs);
-    p.saturating_mul(seed_count(p) as u64)
+/// Blob visits [`find`] makes over `blobs` (gamut `gamut`, marker side
+/// `side_px`) when nothing limits it: a seed's cost for each blob large enough
+/// to seed, as many as it tries.
+pub(crate) fn visits(blobs: &[Blob], gamut: u8, side_px: f64) -> u64 {
+    let p = per_seed(blobs.len());
+    let min_seed = MIN_SEED_SIDES2 * side_px * side_px;
+    let eligible = blobs
+        .iter()
+        .filter(|b| b.gamut == gamut && f64::from(b.area) >= min_seed)
+        .count();
+    p.saturating_mul(eligible.min(seed_count(p)) as u64)
 }
 
 /// Looks for the pattern (predicted marker pixels `predicted`, RCM first, all of
@@ -259,7 +268,7 @@ pub(crate) fn find(
 
     // Seeds: the largest blobs of the gamut, at least half a marker each.
     let mut seeds: [(u32, usize); MAX_SEEDS] = [(0, usize::MAX); MAX_SEEDS];
-    let min_seed = 0.5 * side_px * side_px;
+    let min_seed = MIN_SEED_SIDES2 * side_px * side_px;
     for (i, b) in blobs.iter().enumerate() {
         if b.gamut != gamut || f64::from(b.area) < min_seed {
             continue;
