@@ -218,18 +218,19 @@ impl Grid {
                 }
             }
         }
-        for k in 0..ncell {
-            let prev = self.start.get(k).copied().unwrap_or(0);
-            if let Some(s) = self.start.get_mut(k + 1) {
-                *s += prev;
-            }
+        // Running sum: entry `k` becomes the first item of cell `k` (entry 0 was
+        // never counted into, so it stays 0) and the last entry the total.
+        let mut total = 0u32;
+        for s in &mut self.start {
+            total += *s;
+            *s = total;
         }
         self.items.clear();
         self.items.resize(cands.len(), 0);
-        // Fill with a moving cursor per cell (the prefix array shifted by one).
-        self.cursor.clear();
-        self.cursor
-            .extend_from_slice(self.start.get(..ncell).unwrap_or(&[]));
+        // Fill with a moving cursor per cell (the prefix array shifted by one);
+        // the total past the last cell is no cell's cursor.
+        self.cursor.clone_from(&self.start);
+        self.cursor.pop();
         for &c in cands {
             if let Some(b) = blobs.get(c as usize) {
                 let k = self.cell_of(b.centroid);
@@ -266,30 +267,42 @@ impl Grid {
         let y0 = ((p.y - radius) / c).floor().max(0.0) as usize;
         let x1 = (((p.x + radius) / c).floor().max(0.0) as usize).min(self.cols - 1);
         let y1 = (((p.y + radius) / c).floor().max(0.0) as usize).min(self.rows - 1);
+        if x0 > x1 || y0 > y1 {
+            // The gate lies past the frame's right or bottom edge.
+            return None;
+        }
         let r2 = radius * radius;
         let mut best: Option<(u32, f64)> = None;
         for cy in y0..=y1 {
-            for cx in x0..=x1 {
-                let k = cy * self.cols + cx;
-                let (s, e) = (
-                    self.start.get(k).copied().unwrap_or(0) as usize,
-                    self.start.get(k + 1).copied().unwrap_or(0) as usize,
-                );
-                for &i in self.items.get(s..e).unwrap_or(&[]) {
-                    let Some(b) = blobs.get(i as usize) else {
-                        continue;
-                    };
-                    let (dx, dy) = (b.centroid[0] - p.x, b.centroid[1] - p.y);
-                    let d2 = dx * dx + dy * dy;
-                    // Ties go to the lower blob index, so the result does not depend
-                    // on the order cells are visited in.
-                    let better = match best {
-                        None => true,
-                        Some((bi, bd)) => d2 < bd || (d2 == bd && i < bi),
-                    };
-                    if d2 <= r2 && better && b.gamut == gamut && !used.contains(&i) {
-                        best = Some((i, d2));
-                    }
+            // A row's cells are consecutive in `items`: cells `x0..=x1` of row
+            // `cy` are one slice, from the first's start to the next one's.
+            let (k0, k1) = (cy * self.cols + x0, cy * self.cols + x1 + 1);
+            // x0 <= x1 < cols and cy < rows, so k1 <= cols·rows, and the
+            // prefix offsets only grow up to `items.len()`.
+            let (Some(&s), Some(&e)) = (self.start.get(k0), self.start.get(k1)) else {
+                debug_assert!(false, "cells {k0}..{k1} of {}", self.start.len());
+                return None;
+            };
+            let Some(items) = self.items.get(s as usize..e as usize) else {
+                debug_assert!(false, "items {s}..{e} of {}", self.items.len());
+                return None;
+            };
+            for &i in items {
+                // `build` files only candidates that are blobs.
+                let Some(b) = blobs.get(i as usize) else {
+                    debug_assert!(false, "grid item {i} of {} blobs", blobs.len());
+                    continue;
+                };
+                let (dx, dy) = (b.centroid[0] - p.x, b.centroid[1] - p.y);
+                let d2 = dx * dx + dy * dy;
+                // Ties go to the lower blob index, so the result does not depend
+                // on the order cells are visited in.
+                let better = match best {
+                    None => true,
+                    Some((bi, bd)) => d2 < bd || (d2 == bd && i < bi),
+                };
+                if d2 <= r2 && better && b.gamut == gamut && !used.contains(&i) {
+                    best = Some((i, d2));
                 }
             }
         }
@@ -415,7 +428,11 @@ impl Matcher {
         anchor: usize,
     ) -> Option<Match> {
         let tree = pred.pattern.tree(anchor);
-        let anchor_gamut = pred.gamut.get(anchor).copied().unwrap_or(0);
+        // `gamut` has an entry per marker (canonical order) and `anchor` is one.
+        let Some(&anchor_gamut) = pred.gamut.get(anchor) else {
+            debug_assert!(false, "anchor {anchor} of {} gamuts", pred.gamut.len());
+            return None;
+        };
         let mut edge = [Vector2::zeros(); MAX_MARKERS];
         for &(c, p) in tree {
             if let (Some(pc), Some(pp), Some(e)) =
@@ -495,11 +512,13 @@ impl Matcher {
         let mut missing = 0usize;
         for &(child, parent) in tree {
             let p = *pos.get(parent)? + *edge.get(child)?;
-            let gamut = pred.gamut.get(child).copied().unwrap_or(0);
-            match self
-                .grid
-                .nearest(blobs, p, radius, gamut, used.get(..n_used).unwrap_or(&[]))
-            {
+            // A tree's markers each have a gamut; `n_used` only grows with an
+            // entry of `used`.
+            let (Some(&gamut), Some(used_now)) = (pred.gamut.get(child), used.get(..n_used)) else {
+                debug_assert!(false, "marker {child} or {n_used} used blobs out of range");
+                return None;
+            };
+            match self.grid.nearest(blobs, p, radius, gamut, used_now) {
                 Some((i, d)) => {
                     let b = blobs.get(i as usize)?;
                     *pos.get_mut(child)? = Point2::new(b.centroid[0], b.centroid[1]);

@@ -100,7 +100,10 @@ impl Classifier {
                             let c = wi * 64 + busy_bits.trailing_zeros() as usize;
                             busy_bits &= busy_bits - 1;
                             let Some(ch) = chunks.get(c) else { break };
-                            let exact = ch.exact.get(g).copied().unwrap_or(0);
+                            // in bounds: `g` is below `chroma.len()`, which
+                            // `Classifier::new` keeps within MAX_GAMUTS, the
+                            // length of `exact`.
+                            let exact = ch.exact[g];
                             let pass = if ch.vmin >= v_lo && ch.vmax <= v_hi {
                                 // Every passing pixel is within the value interval.
                                 exact
@@ -132,11 +135,10 @@ impl Classifier {
                         &mut self.starts,
                         &mut self.ends,
                     );
-                    let starts = self.starts.get(..n).unwrap_or(&[]);
-                    let ends = self.ends.get(..n).unwrap_or(&[]);
-                    cand.runs
-                        .runs
-                        .extend(starts.iter().zip(ends).map(|(&x0, &x1)| Run { x0, x1 }));
+                    // `row_runs` counts no more runs than either buffer holds.
+                    debug_assert!(n <= self.starts.len().min(self.ends.len()));
+                    let runs = self.starts.iter().zip(&self.ends).take(n);
+                    cand.runs.runs.extend(runs.map(|(&x0, &x1)| Run { x0, x1 }));
                 }
             }
             cand.end_rows_until(height);
@@ -209,8 +211,14 @@ pub(super) fn cut_by_code(
         for run in runs.row(y as usize) {
             let Some(run) = win.clip(run) else { continue };
             let len = (run.x1 - run.x0) as usize;
-            let these = codes.get(k..k + len).unwrap_or(&[]);
+            let at = k;
             k += len;
+            // `codes` was read from the same clipped runs, one a pixel; a run
+            // without its codes has no pixel that passes.
+            let Some(these) = codes.get(at..k) else {
+                debug_assert!(false, "codes {at}..{k} of {}", codes.len());
+                continue;
+            };
             let mut open: Option<u32> = None;
             for (i, &c) in these.iter().enumerate() {
                 let x = run.x0 + i as u32;
