@@ -126,6 +126,53 @@ fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
     ]
 }
 
+/// One row of a 4:2:0 frame's chroma, a U, V sample a pair of pixels: I420's
+/// two planes' rows, or NV12's row of interleaved pairs.
+#[derive(Debug, Clone, Copy)]
+enum ChromaRow<'a> {
+    Planar(&'a [u8], &'a [u8]),
+    Paired(&'a [[u8; 2]]),
+}
+
+impl ChromaRow<'_> {
+    /// The sample of pair `k` (pixels 2k and 2k + 1).
+    #[inline]
+    fn pair(&self, k: usize) -> Option<(u8, u8)> {
+        match *self {
+            Self::Planar(u, v) => Some((*u.get(k)?, *v.get(k)?)),
+            Self::Paired(uv) => uv.get(k).map(|&[u, v]| (u, v)),
+        }
+    }
+}
+
+/// A 4:2:0 luma row to RGB8 into `out`, each pair of pixels with the next
+/// chroma sample.
+#[inline]
+fn convert_420<'c>(luma: &[u8], chroma: impl Iterator<Item = (&'c u8, &'c u8)>, out: &mut Vec<u8>) {
+    for (ys, (&u, &v)) in luma.chunks(2).zip(chroma) {
+        for &l in ys {
+            out.extend_from_slice(&yuv_to_rgb(l, u, v));
+        }
+    }
+}
+
+/// Writes `out` from packed pixels `px` by `rgb`, in order; black past the
+/// row's end (the rest of `out`), as [`Frame::rgb_span`] documents.
+#[inline]
+fn fill_span<const BPP: usize>(
+    out: &mut [[u8; 3]],
+    px: &[[u8; BPP]],
+    rgb: impl Fn(&[u8; BPP]) -> [u8; 3],
+) {
+    for (o, p) in out.iter_mut().zip(px) {
+        *o = rgb(p);
+    }
+    // `None`: the row reaches past `out`'s end.
+    if let Some(past) = out.get_mut(px.len()..) {
+        past.fill([0; 3]);
+    }
+}
+
 impl<'a> Frame<'a> {
     /// A view of a packed frame with rows `stride` bytes apart.
     ///
@@ -260,50 +307,50 @@ impl<'a> Frame<'a> {
         }
         scratch.clear();
         let w = self.width as usize;
-        let cw = w.div_ceil(2);
         if self.format == PixelFormat::Yuyv {
             // Y0 U Y1 V: both pixels of a pair take its one chroma sample, as the
             // 4:2:0 formats' pairs do below; an odd width's last Y1 is padding.
-            for (k, quad) in self.row(y).chunks_exact(4).enumerate().take(cw) {
-                if let &[y0, u, y1, v] = quad {
-                    scratch.extend_from_slice(&yuv_to_rgb(y0, u, v));
-                    if 2 * k + 1 < w {
-                        scratch.extend_from_slice(&yuv_to_rgb(y1, u, v));
-                    }
+            // The row is ⌈w/2⌉ whole pairs.
+            for (k, &[y0, u, y1, v]) in self.row(y).as_chunks::<4>().0.iter().enumerate() {
+                scratch.extend_from_slice(&yuv_to_rgb(y0, u, v));
+                if 2 * k + 1 < w {
+                    scratch.extend_from_slice(&yuv_to_rgb(y1, u, v));
                 }
             }
             return scratch;
         }
         let luma = self.row(y);
-        // Two pixels share a chroma sample: convert in pairs.
-        for (k, ys) in luma.chunks(2).enumerate().take(cw) {
-            let (u, v) = self.chroma_420(y, 2 * k);
-            for &l in ys {
-                scratch.extend_from_slice(&yuv_to_rgb(l, u, v));
+        // Two pixels share a chroma sample: convert in pairs (the chroma row has
+        // one sample a pair, ⌈w/2⌉).
+        match self.chroma_row(y) {
+            ChromaRow::Planar(u, v) => convert_420(luma, u.iter().zip(v), scratch),
+            ChromaRow::Paired(uv) => {
+                convert_420(luma, uv.iter().map(|[u, v]| (u, v)), scratch);
             }
         }
         scratch
     }
 
-    /// The U, V sample a 4:2:0 frame (I420 or NV12) gives pixel `x` of row `y`:
-    /// each 2×2 block of pixels shares one. Neutral chroma past the plane's end,
-    /// which the constructors' plane checks rule out.
-    fn chroma_420(&self, y: u32, x: usize) -> (u8, u8) {
+    /// The chroma samples of row `y` of a 4:2:0 frame (I420 or NV12), one a
+    /// pair of pixels: each 2×2 block of pixels shares one. Empty past the last
+    /// row (the constructors' plane checks rule out a shorter plane).
+    fn chroma_row(&self, y: u32) -> ChromaRow<'a> {
+        let cw = self.width.div_ceil(2) as usize;
         let row = (y / 2) as usize * self.uv_stride;
-        let (iu, iv, v_plane) = match self.format {
-            PixelFormat::Nv12 => {
-                let i = row + 2 * (x / 2);
-                (i, i + 1, self.u)
-            }
-            _ => {
-                let i = row + x / 2;
-                (i, i, self.v)
-            }
+        let got = match self.format {
+            PixelFormat::Nv12 => self
+                .u
+                .get(row..row + 2 * cw)
+                .map(|uv| ChromaRow::Paired(uv.as_chunks().0)),
+            _ => (self.u.get(row..row + cw))
+                .zip(self.v.get(row..row + cw))
+                .map(|(u, v)| ChromaRow::Planar(u, v)),
         };
-        (
-            self.u.get(iu).copied().unwrap_or(128),
-            v_plane.get(iv).copied().unwrap_or(128),
-        )
+        let Some(chroma) = got else {
+            debug_assert!(y >= self.height, "chroma of row {y} past its plane");
+            return ChromaRow::Planar(&[], &[]);
+        };
+        chroma
     }
 
     /// Pixels `cols` of row `y` as packed bytes, as [`Frame::row_packed`] gives
@@ -315,33 +362,49 @@ impl<'a> Frame<'a> {
         cols: core::ops::Range<u32>,
         scratch: &'s mut Vec<u8>,
     ) -> &'s [u8] {
-        let end = cols.end.min(self.width);
-        let start = cols.start.min(end);
+        let end = cols.end.min(self.width) as usize;
+        let start = (cols.start as usize).min(end);
+        let row = self.row(y);
         if !self.format.is_yuv() {
             let bpp = self.format.bytes_per_pixel();
-            let row = self.row(y);
-            let (c0, c1) = (start as usize * bpp, (end as usize * bpp).min(row.len()));
-            return row.get(c0..c1).unwrap_or(&[]);
+            // A row holds `width` pixels, and none past the last row.
+            let Some(px) = row.get(start * bpp..end * bpp) else {
+                debug_assert!(row.is_empty(), "columns {start}..{end} of row {y}");
+                return &[];
+            };
+            return px;
         }
-        if start == 0 && end == self.width {
+        if start == 0 && end == self.width as usize {
             return self.row_packed(y, scratch);
         }
         scratch.clear();
-        let row = self.row(y);
-        let at = |i: usize| row.get(i).copied();
         if self.format == PixelFormat::Yuyv {
-            // Y0 U Y1 V, as in `row_packed`.
-            for x in start as usize..end as usize {
-                let q = 4 * (x / 2);
-                let l = at(q + 2 * (x % 2)).unwrap_or(0);
-                let (u, v) = (at(q + 1).unwrap_or(128), at(q + 3).unwrap_or(128));
+            // Y0 U Y1 V, as in `row_packed`: pixel x is in pair x / 2, and the
+            // row holds ⌈w/2⌉ pairs.
+            let pairs = row.as_chunks::<4>().0;
+            for x in start..end {
+                let Some(&[y0, u, y1, v]) = pairs.get(x / 2) else {
+                    debug_assert!(row.is_empty(), "pixel {x} of row {y}");
+                    break;
+                };
+                let l = if x % 2 == 0 { y0 } else { y1 };
                 scratch.extend_from_slice(&yuv_to_rgb(l, u, v));
             }
             return scratch;
         }
-        for x in start as usize..end as usize {
-            let (u, v) = self.chroma_420(y, x);
-            scratch.extend_from_slice(&yuv_to_rgb(at(x).unwrap_or(0), u, v));
+        // The Y row holds `width` bytes (none past the last row) and the chroma
+        // row a sample a pair.
+        let Some(luma) = row.get(start..end) else {
+            debug_assert!(row.is_empty(), "columns {start}..{end} of row {y}");
+            return scratch;
+        };
+        let chroma = self.chroma_row(y);
+        for (x, &l) in (start..end).zip(luma) {
+            let Some((u, v)) = chroma.pair(x / 2) else {
+                debug_assert!(false, "chroma of pixel {x} of row {y}");
+                break;
+            };
+            scratch.extend_from_slice(&yuv_to_rgb(l, u, v));
         }
         scratch
     }
@@ -384,9 +447,19 @@ impl<'a> Frame<'a> {
     /// The [`PixelFormat::row_bytes`] of row `y` (the Y row of YUV frames);
     /// empty past the last row.
     pub(crate) fn row(&self, y: u32) -> &'a [u8] {
+        // Past the last row there are no pixels: that answer is the contract.
+        if y >= self.height {
+            return &[];
+        }
         let start = y as usize * self.stride;
         let len = self.format.row_bytes(self.width);
-        self.data.get(start..start + len).unwrap_or(&[])
+        // The constructor checked `stride >= len` and `stride × height` against
+        // the buffer's length.
+        let Some(row) = self.data.get(start..start + len) else {
+            debug_assert!(false, "row {y} past the checked buffer");
+            return &[];
+        };
+        row
     }
 
     /// Calls `f` with the colours of pixels `x0 .. x0 + len` of row `y`, in order,
@@ -403,7 +476,11 @@ impl<'a> Frame<'a> {
         let mut done = 0usize;
         while done < len {
             let n = (len - done).min(part.len());
-            let piece = part.get_mut(..n).unwrap_or(&mut []);
+            // `n` is at most the buffer's length.
+            let Some(piece) = part.get_mut(..n) else {
+                debug_assert!(false, "piece of {n}");
+                return;
+            };
             // Saturating: a coordinate past the frame's edge reads black anyway.
             self.rgb_span(y, x0.saturating_add(done as u32), piece);
             f(piece);
@@ -415,24 +492,24 @@ impl<'a> Frame<'a> {
     /// (black past the frame's edge): packed rows are sliced once rather than
     /// looked up pixel by pixel.
     pub(crate) fn rgb_span(&self, y: u32, x0: u32, out: &mut [[u8; 3]]) {
-        if self.format.is_yuv() {
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = self.rgb_at(x0 + i as u32, y).unwrap_or([0; 3]);
+        let row = self.row(y);
+        // The row's pixels from `x0` on: none when `x0` is past its end.
+        let from = |bpp: usize| row.get(x0 as usize * bpp..).unwrap_or(&[]);
+        match self.format {
+            PixelFormat::Rgb8 => fill_span(out, from(3).as_chunks().0, |&[r, g, b]| [r, g, b]),
+            PixelFormat::Bgr8 => fill_span(out, from(3).as_chunks().0, |&[b, g, r]| [r, g, b]),
+            PixelFormat::Rgba8 => {
+                fill_span(out, from(4).as_chunks().0, |&[r, g, b, _]| [r, g, b]);
             }
-            return;
-        }
-        let bpp = self.format.bytes_per_pixel();
-        let [ro, go, bo] = self.format.rgb_offsets();
-        let start = x0 as usize * bpp;
-        let mut px = self.row(y).get(start..).unwrap_or(&[]).chunks_exact(bpp);
-        for o in out.iter_mut() {
-            *o = px.next().map_or([0; 3], |p| {
-                [
-                    p.get(ro).copied().unwrap_or(0),
-                    p.get(go).copied().unwrap_or(0),
-                    p.get(bo).copied().unwrap_or(0),
-                ]
-            });
+            PixelFormat::Bgra8 => {
+                fill_span(out, from(4).as_chunks().0, |&[b, g, r, _]| [r, g, b]);
+            }
+            PixelFormat::I420 | PixelFormat::Nv12 | PixelFormat::Yuyv => {
+                for (i, o) in out.iter_mut().enumerate() {
+                    // `None` only outside the frame: black there, as documented.
+                    *o = self.rgb_at(x0 + i as u32, y).unwrap_or([0; 3]);
+                }
+            }
         }
     }
 
