@@ -231,12 +231,15 @@ struct Args {
     photo_fixture: Option<String>,
     /// Where to write the bench's full-size real-photograph frames.
     photo_bench_frames: Option<PathBuf>,
+    /// colormark's recovery budget in the photograph sets (`none`: no limit).
+    recovery_budget: u64,
 }
 
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
                      [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] \
                      [--photos DIR [--photo-sets 1,..,7] [--photo-frames] \
-                     [--photo-fixture SET:POINT:INDEX:PATH] [--photo-bench-frames DIR]] \
+                     [--photo-fixture SET:POINT:INDEX:PATH] [--photo-bench-frames DIR] \
+                     [--recovery-budget N|none]] \
                      [--lenses] OUT_DIR";
 
 /// A list of set numbers 1-4 (`--only 1,3`).
@@ -285,6 +288,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         photo_frames: false,
         photo_fixture: None,
         photo_bench_frames: None,
+        recovery_budget: colormark::DEFAULT_RECOVERY_BUDGET,
     };
     let mut out = None;
     let mut parser = lexopt::Parser::from_env();
@@ -311,6 +315,12 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
                 }
             }
             Long("photo-frames") => a.photo_frames = true,
+            Long("recovery-budget") => {
+                a.recovery_budget = match parser.value()?.string()?.as_str() {
+                    "none" => u64::MAX,
+                    n => n.parse()?,
+                }
+            }
             Long("photo-fixture") => a.photo_fixture = Some(parser.value()?.string()?),
             Long("photo-bench-frames") => a.photo_bench_frames = Some(parser.value()?.into()),
             Short('h') | Long("help") => return Err(USAGE.into()),
@@ -436,6 +446,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             args.seed,
             &args.photo_sets,
             args.photo_frames,
+            args.recovery_budget,
         );
     }
     let plan = Plan::new(&args, per_point);

@@ -1023,7 +1023,13 @@ fn track_after_detect(det: &mut Detector, frame: &Frame, pose: &Pose) -> (bool, 
 
 /// Builds and detects one scene; with `dump`, writes the frame when colormark is
 /// not correct (and the first frame of every point).
-pub fn run(job: &PJob, photos: &[Photo], pattern: &Pattern, dump: Option<&Path>) -> POutcome {
+pub fn run(
+    job: &PJob,
+    photos: &[Photo],
+    pattern: &Pattern,
+    dump: Option<&Path>,
+    budget: u64,
+) -> POutcome {
     let mut out = POutcome {
         job: *job,
         photo: 0,
@@ -1066,7 +1072,8 @@ pub fn run(job: &PJob, photos: &[Photo], pattern: &Pattern, dump: Option<&Path>)
             return out;
         }
     };
-    let ours_cfg = DetectorConfig::new(k, pattern.clone());
+    let mut ours_cfg = DetectorConfig::new(k, pattern.clone());
+    ours_cfg.matching.recovery_budget = budget;
     let mut paper_cfg = ours_cfg.clone();
     paper_cfg.matching = paper_params();
     match (Detector::new(ours_cfg), Detector::new(paper_cfg)) {
@@ -1337,6 +1344,7 @@ pub fn main(
     seed: u64,
     only: &[usize],
     dump: bool,
+    budget: u64,
 ) -> Result<(), Box<dyn Error>> {
     let t0 = Instant::now();
     let photos = load(dir)?;
@@ -1375,7 +1383,7 @@ pub fn main(
     let outcomes: Vec<POutcome> = jobs
         .par_iter()
         .map(|j| {
-            let o = run(j, &photos, &pattern, dump_dir.as_deref());
+            let o = run(j, &photos, &pattern, dump_dir.as_deref(), budget);
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;
             if k.is_multiple_of((total / 10).max(1)) {
                 eprintln!(
@@ -1392,6 +1400,7 @@ pub fn main(
         &outcomes,
         per_point,
         started.elapsed().as_secs_f64(),
+        budget,
     );
     std::fs::write(out.join("photos.md"), &report)?;
     std::fs::write(out.join("photos.csv"), csv(&sets, &photos, &outcomes))?;
@@ -1605,14 +1614,21 @@ fn report(
     o: &[POutcome],
     per_point: usize,
     wall_s: f64,
+    budget: u64,
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Real-photograph sets\n");
+    let budget = if budget == u64::MAX {
+        "no limit".to_string()
+    } else {
+        budget.to_string()
+    };
     let _ = writeln!(
         s,
         "{} scenes ({} per point, ×factor per set) on {} photographs in {wall_s:.0} s. \
          Cells: correct / not found / wrong, % (correct: RCM within {CORRECT_PX} px of the truth), \
-         the detector given the perturbed pose (≤ {}°, ≤ {} m).\n",
+         the detector given the perturbed pose (≤ {}°, ≤ {} m); colormark's recovery \
+         budget {budget} pixel visits.\n",
         o.len(),
         per_point,
         photos.len(),
