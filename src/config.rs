@@ -49,6 +49,7 @@
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
+//! method = "colormark"  # or "paper": the paper's rules as published (MatchParams::paper)
 //! ```
 
 // Bounds: Counts of config entries only.
@@ -105,6 +106,7 @@ struct RawFile {
 #[serde(deny_unknown_fields)]
 struct RawDetector {
     threads: Option<usize>,
+    method: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -397,8 +399,12 @@ fn parse_gamut(c: Option<&RawColor>) -> Result<Gamut> {
     }
 }
 
-fn matching(m: Option<&RawMatching>, markers: usize) -> MatchParams {
-    let d = MatchParams::for_markers(markers);
+fn matching(m: Option<&RawMatching>, markers: usize, paper: bool) -> MatchParams {
+    let d = if paper {
+        MatchParams::paper(markers)
+    } else {
+        MatchParams::for_markers(markers)
+    };
     let Some(m) = m else { return d };
     MatchParams {
         gate_fraction: m.gate_fraction.unwrap_or(d.gate_fraction),
@@ -581,7 +587,20 @@ impl FileConfig {
                 Some(out)
             }
         };
-        let matching = matching(raw.matching.as_ref(), pattern.len());
+        // `[detector] method`: colormark's rules, or the paper's as published
+        // (MatchParams::paper), which `[matching]` keys may still adjust.
+        let paper = match raw.detector.as_ref().and_then(|d| d.method.as_deref()) {
+            None | Some("colormark") => false,
+            Some("paper") => true,
+            Some(other) => {
+                return Err(Error::Config {
+                    message: format!(
+                        "[detector]: `method` = {other:?} must be \"colormark\" or \"paper\""
+                    ),
+                })
+            }
+        };
+        let matching = matching(raw.matching.as_ref(), pattern.len(), paper);
         matching
             .validate(pattern.len())
             .map_err(|e| in_section("matching", e))?;

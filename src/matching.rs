@@ -87,6 +87,31 @@ impl MatchParams {
     }
 }
 
+impl MatchParams {
+    /// The paper's detection rules as published (Sections 3.1.1-3.1.3), for a
+    /// pattern of `markers` markers, on colormark's pixel pass: every blob may be
+    /// the RCM whatever its area, every marker must be matched (Eq. 6), a hidden
+    /// RCM is not inferred, no fit or rival match is checked, and nothing is
+    /// retried when the match fails (no recovery, no blur-merged search). What
+    /// remains of colormark is the pixel pass (the same equalisation and gamut)
+    /// and the matched RCM's sub-pixel centre. The config file selects it with
+    /// `[detector] method = "paper"`; the evaluation's "paper's method" column is
+    /// this.
+    pub fn paper(markers: usize) -> Self {
+        let d = Self::for_markers(markers);
+        Self {
+            area_ratio: (0.0, 1.0e9),
+            max_missing: 0,
+            infer_rcm: false,
+            max_residual_fraction: 1.0e6,
+            max_ambiguity: 1.0,
+            blur_merged: false,
+            recovery_budget: 0,
+            ..d
+        }
+    }
+}
+
 /// Default [`MatchParams::recovery_budget`]: about 1.5-2 ms of retries on one
 /// x86-64 core, so that with the pass and the first match no real-photograph
 /// frame of 1280×720 took over 3 ms (`docs/performance.md` says what larger

@@ -229,21 +229,13 @@ pub fn sets() -> Vec<PSet> {
     ]
 }
 
-/// The paper's method as far as the configuration reaches it: every blob may be
-/// the RCM or a marker whatever its size (no area gate), all nine markers must be
-/// matched (Fig. 21: one missing fails), no inferred RCM, no shape fit or rival
-/// test to speak of, no blur-merged fallback. The saturation re-cuts only run when
-/// a blob is larger than the area gate allows, so the open gate switches them off.
-/// What remains of colormark: the sub-pixel centres of the matched markers.
+/// The paper's method: `[detector] method = "paper"` ([`MatchParams::paper`]):
+/// every blob may be the RCM or a marker whatever its size (no area gate), all
+/// nine markers must be matched (Fig. 21: one missing fails), no inferred RCM, no
+/// shape fit or rival test, no retries. What remains of colormark: the sub-pixel
+/// centres of the matched markers.
 pub fn paper_params() -> MatchParams {
-    let mut p = MatchParams::default();
-    p.area_ratio = (0.0, 1.0e9);
-    p.max_missing = 0;
-    p.infer_rcm = false;
-    p.max_residual_fraction = 1.0e6;
-    p.max_ambiguity = 1.0;
-    p.blur_merged = false;
-    p
+    MatchParams::paper(9)
 }
 
 #[derive(Debug, Clone, Copy)]

@@ -113,6 +113,26 @@ fn detector_limits_are_config_errors() {
 }
 
 #[test]
+fn the_method_key_selects_the_papers_rules() {
+    let markers = FileConfig::parse(GOOD).unwrap().detector.pattern.len();
+    let ours = FileConfig::parse(&format!("{GOOD}\n[detector]\nmethod = \"colormark\"\n")).unwrap();
+    assert_eq!(ours.detector.matching, MatchParams::for_markers(markers));
+    let paper = FileConfig::parse(&format!("{GOOD}\n[detector]\nmethod = \"paper\"\n")).unwrap();
+    assert_eq!(paper.detector.matching, MatchParams::paper(markers));
+    assert_eq!(paper.detector.matching.max_missing, 0);
+    assert_eq!(paper.detector.matching.recovery_budget, 0);
+    // `[matching]` keys still adjust the paper's rules.
+    let adjusted = FileConfig::parse(&format!(
+        "{GOOD}\n[detector]\nmethod = \"paper\"\n[matching]\ngate_fraction = 0.2\n"
+    ))
+    .unwrap();
+    assert_eq!(adjusted.detector.matching.gate_fraction, 0.2);
+    assert_eq!(adjusted.detector.matching.max_missing, 0);
+    let m = err(&format!("{GOOD}\n[detector]\nmethod = \"aruco\"\n"));
+    assert!(m.contains("`method`"), "{m}");
+}
+
+#[test]
 fn out_of_range_values_name_the_key() {
     // (from, to, what the message must contain): one value past each range.
     let cases = [
