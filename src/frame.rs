@@ -83,6 +83,29 @@ pub struct Frame<'a> {
     uv_stride: usize,
 }
 
+impl<'a> Frame<'a> {
+    /// A frame whose pixels are all in `data` (packed RGB, YUYV): no chroma
+    /// planes. The caller has checked the sizes.
+    fn single_plane(
+        data: &'a [u8],
+        width: u32,
+        height: u32,
+        stride: usize,
+        format: PixelFormat,
+    ) -> Self {
+        Self {
+            data,
+            width,
+            height,
+            stride,
+            format,
+            u: &[],
+            v: &[],
+            uv_stride: 0,
+        }
+    }
+}
+
 /// One plane's stride and length check.
 fn check_plane(
     plane: usize,
@@ -203,16 +226,7 @@ impl<'a> Frame<'a> {
                     "a packed RGB format; use Frame::i420, Frame::nv12 or Frame::yuyv for YUV",
             });
         }
-        Ok(Self {
-            data,
-            width,
-            height,
-            stride,
-            format,
-            u: &[],
-            v: &[],
-            uv_stride: 0,
-        })
+        Ok(Self::single_plane(data, width, height, stride, format))
     }
 
     /// A view of a planar YUV 4:2:0 (I420) frame: Y plane with rows `y_stride`
@@ -287,16 +301,7 @@ impl<'a> Frame<'a> {
         check_side(width, height)?;
         let format = PixelFormat::Yuyv;
         check_plane(0, data, format.row_bytes(width), stride, height as usize)?;
-        Ok(Self {
-            data,
-            width,
-            height,
-            stride,
-            format,
-            u: &[],
-            v: &[],
-            uv_stride: 0,
-        })
+        Ok(Self::single_plane(data, width, height, stride, format))
     }
 
     /// Row `y` as packed bytes: packed formats return their row as it is; YUV rows

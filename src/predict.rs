@@ -93,6 +93,15 @@ impl Prediction {
         self.side_px
     }
 
+    /// The predicted markers' bounding box `[x0, y0, x1, y1]`, pixels.
+    pub(crate) fn bbox(&self) -> [f64; 4] {
+        let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+        for p in self.pixels() {
+            b = [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)];
+        }
+        b
+    }
+
     /// The part of a `width × height` frame within `margin_px` of the predicted
     /// markers' bounding box (clipped to the frame; empty when the box is wholly
     /// outside it).
@@ -108,13 +117,10 @@ impl Prediction {
         width: u32,
         height: u32,
     ) -> Window {
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for p in self.pixels() {
-            x0 = x0.min(p.x + shift_px[0]);
-            y0 = y0.min(p.y + shift_px[1]);
-            x1 = x1.max(p.x + shift_px[0]);
-            y1 = y1.max(p.y + shift_px[1]);
-        }
+        // Rounded addition is monotone: the shifted box is the box shifted.
+        let [x0, y0, x1, y1] = self.bbox();
+        let (x0, x1) = (x0 + shift_px[0], x1 + shift_px[0]);
+        let (y0, y1) = (y0 + shift_px[1], y1 + shift_px[1]);
         // NaN or infinite edges clamp to the frame's sides (an `as` cast of NaN is 0).
         let clip = |v: f64, max: u32| v.clamp(0.0, f64::from(max)) as u32;
         let m = margin_px.max(0.0);

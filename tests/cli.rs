@@ -157,17 +157,19 @@ struct Output {
     stderr: Vec<String>,
 }
 
+/// A program's output as text lines.
+fn lines(b: &[u8]) -> Vec<String> {
+    String::from_utf8_lossy(b)
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
 fn run_detect(images: &[&Path]) -> Output {
     let out = command(detect_bin())
         .args(images.iter().map(|p| OsString::from(p.as_os_str())))
         .output()
         .expect("run detect");
-    let lines = |b: &[u8]| {
-        String::from_utf8_lossy(b)
-            .lines()
-            .map(str::to_string)
-            .collect::<Vec<_>>()
-    };
     Output {
         code: out.status.code(),
         stdout: lines(&out.stdout),
@@ -574,12 +576,6 @@ fn run_stream(args: &[&OsStr], stdin: Option<Vec<u8>>) -> Output {
     if let Some(w) = writer {
         w.join().expect("writer").expect("write frames");
     }
-    let lines = |b: &[u8]| {
-        String::from_utf8_lossy(b)
-            .lines()
-            .map(str::to_string)
-            .collect::<Vec<_>>()
-    };
     Output {
         code: out.status.code(),
         stdout: lines(&out.stdout),

@@ -8,7 +8,7 @@
 //! of [`Classified::cut`], each candidate's place in the hue range is read from
 //! the frame once a frame, so that every window re-cuts without reading it again.
 
-use super::resolve::cut_by_code;
+use super::resolve::{cut_by_code, fill_codes};
 use super::{Classified, Classifier};
 use crate::frame::Frame;
 use crate::gamut::HUE_SCALE;
@@ -105,22 +105,15 @@ impl Classifier {
             // t · 254 / span by reciprocal, like the hue: t · 254 < 2^21, so
             // `⌈2^40 / span⌉` is exact (error below 2^-19 < 1/span).
             let span_recip = (1u64 << RECIP_BITS).div_ceil(span.unsigned_abs().into());
-            cand.h.clear();
-            let h = &mut cand.h;
-            win.for_each_run(&cand.runs, |y, run| {
-                let len = (run.x1 - run.x0) as usize;
-                frame.for_rgb_pieces(y, run.x0, len, |piece| {
-                    h.extend(piece.iter().map(|c| {
-                        let t = (hue_16(c[0], c[1], c[2]) - lo).rem_euclid(FULL_TURN);
-                        if t <= span {
-                            // 0 ≤ t ≤ span ≤ 5760: the quotient is in 0..=254.
-                            let n = u64::from(t.unsigned_abs()) * u64::from(HUE_CODES);
-                            ((n * span_recip) >> RECIP_BITS) as u8
-                        } else {
-                            OUTSIDE
-                        }
-                    }));
-                });
+            fill_codes(frame, &cand.runs, win, &mut cand.h, |c| {
+                let t = (hue_16(c[0], c[1], c[2]) - lo).rem_euclid(FULL_TURN);
+                if t <= span {
+                    // 0 ≤ t ≤ span ≤ 5760: the quotient is in 0..=254.
+                    let n = u64::from(t.unsigned_abs()) * u64::from(HUE_CODES);
+                    ((n * span_recip) >> RECIP_BITS) as u8
+                } else {
+                    OUTSIDE
+                }
             });
             cand.h_win = Some(*win);
         }

@@ -159,21 +159,33 @@ impl Classifier {
         if cand.s_win != Some(*win) {
             // First stricter floor in this window this frame: the candidates'
             // saturations, once.
-            cand.s.clear();
-            let s = &mut cand.s;
-            win.for_each_run(&cand.runs, |y, run| {
-                let len = (run.x1 - run.x0) as usize;
-                frame.for_rgb_pieces(y, run.x0, len, |piece| {
-                    s.extend(piece.iter().map(|c| {
-                        simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
-                    }));
-                });
+            fill_codes(frame, &cand.runs, win, &mut cand.s, |c| {
+                simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
             });
             cand.s_win = Some(*win);
         }
         let cand = &*cand;
         cut_by_code(&cand.runs, &cand.s, win, out, |s| s >= s_min);
     }
+}
+
+/// Each pixel of `runs` inside `win`, in the order [`cut_by_code`] reads them,
+/// as `code(rgb)` into `codes` (cleared first): a re-cut's per-pixel codes, read
+/// from `frame` once a window.
+pub(super) fn fill_codes(
+    frame: &Frame,
+    runs: &Runs,
+    win: &Window,
+    codes: &mut Vec<u8>,
+    code: impl Fn(&[u8; 3]) -> u8,
+) {
+    codes.clear();
+    win.for_each_run(runs, |y, run| {
+        let len = (run.x1 - run.x0) as usize;
+        frame.for_rgb_pieces(y, run.x0, len, |piece| {
+            codes.extend(piece.iter().map(&code));
+        });
+    });
 }
 
 /// `runs` inside `win`, clipped to it, into `out`: empty rows above the window,

@@ -6,10 +6,10 @@
 
 use crate::classify::Classified;
 use crate::detection::Detection;
-use crate::detector::{label, locate_with, Setup, Stages};
+use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 
-use super::{label_base, Area, Budget};
+use super::{label_and_locate, label_base, Area, Budget};
 
 /// Width of a hue window, in 1/254 of the gamut's hue range: a third of
 /// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
@@ -69,23 +69,8 @@ pub(super) fn windows(
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut_hue(g, window, win, runs);
         }
-        // The cut runs move out while the stages label and match them.
-        let runs = core::mem::take(&mut stages.runs);
-        let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
-            Ok(()) if budget.take_match(stages.blobs.len()) => locate_with(
-                setup,
-                stages,
-                classified.frame(),
-                |g| runs.get(g),
-                pred,
-                &params,
-            )
-            .ok(),
-            _ => None,
-        };
-        stages.runs = runs;
-        if found.is_some() {
-            return found;
+        if let Some(Ok(d)) = label_and_locate(setup, stages, classified, pred, &params, budget) {
+            return Some(d);
         }
     }
     None

@@ -17,7 +17,7 @@ mod streaks;
 
 use crate::classify::Classified;
 use crate::detection::{NotFound, Outcome};
-use crate::detector::{label, Setup, Stages};
+use crate::detector::{label, locate_with, Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::Window;
 
@@ -41,8 +41,9 @@ pub(super) struct Area {
 /// The work the retries may still spend, in candidate pixels visited (see
 /// [`crate::MatchParams::recovery_budget`]).
 pub(crate) struct Budget {
+    /// The budget the call began with.
+    limit: u64,
     left: u64,
-    spent: u64,
     /// A retry was refused for want of budget.
     refused: bool,
 }
@@ -50,11 +51,17 @@ pub(crate) struct Budget {
 impl Budget {
     /// The configuration's budget, for one `detect` or `track` call.
     pub(crate) fn new(setup: &Setup) -> Self {
+        let limit = setup.config.matching.recovery_budget;
         Self {
-            left: setup.config.matching.recovery_budget,
-            spent: 0,
+            limit,
+            left: limit,
             refused: false,
         }
+    }
+
+    /// Work spent so far.
+    fn spent(&self) -> u64 {
+        self.limit.saturating_sub(self.left)
     }
 
     /// Takes `cost` pixels of work for the next retry; `false` (and the retries
@@ -65,7 +72,6 @@ impl Budget {
             return false;
         }
         self.left = self.left.saturating_sub(cost);
-        self.spent = self.spent.saturating_add(cost);
         true
     }
 
@@ -130,7 +136,7 @@ pub(crate) fn recover(
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::RecoveryBudget {
-            spent_px: budget.spent,
+            spent_px: budget.spent(),
         }),
         None => Err(miss),
     }
@@ -171,12 +177,8 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
     if !any {
         return (*win, false);
     }
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for p in pred.pixels() {
-        lo = [lo[0].min(p.x), lo[1].min(p.y)];
-        hi = [hi[0].max(p.x), hi[1].max(p.y)];
-    }
-    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]) + MARGIN_SIDES * side;
+    let [x0, y0, x1, y1] = pred.bbox();
+    let extent = (x1 - x0).max(y1 - y0) + MARGIN_SIDES * side;
     // A NaN or huge extent (a degenerate prediction) keeps the whole window.
     if !(extent.is_finite() && extent < f64::from(u32::MAX / 4)) {
         return (*win, true);
@@ -291,6 +293,36 @@ fn local(
     };
     recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
         .or_else(|| hue::windows(setup, stages, classified, pred, area, true, budget))
+}
+
+/// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
+/// under `params`, the match charged to `budget`. `None` when the labelling
+/// gives up (too many blobs) or the budget refuses the match; otherwise the
+/// match's outcome.
+fn label_and_locate(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &Classified<'_>,
+    pred: &Prediction,
+    params: &crate::matching::MatchParams,
+    budget: &mut Budget,
+) -> Option<Outcome> {
+    let n_gamuts = classified.gamuts().min(stages.runs.len());
+    // The cut runs move out while the stages label and match them.
+    let runs = core::mem::take(&mut stages.runs);
+    let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
+        Ok(()) if budget.take_match(stages.blobs.len()) => Some(locate_with(
+            setup,
+            stages,
+            classified.frame(),
+            |g| runs.get(g),
+            pred,
+            params,
+        )),
+        _ => None,
+    };
+    stages.runs = runs;
+    found
 }
 
 /// Labels each gamut's candidates inside `win` (cut into the stages' runs), as

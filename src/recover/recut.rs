@@ -5,11 +5,11 @@
 
 use crate::classify::Classified;
 use crate::detection::Detection;
-use crate::detector::{label, locate, Setup, Stages};
+use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::Runs;
 
-use super::{Area, Budget};
+use super::{label_and_locate, Area, Budget};
 
 /// Saturation floors (1/255) above the gamuts' own, strictest first: the
 /// strictest keeps only the markers' own saturated core, which is what most often
@@ -78,19 +78,11 @@ pub(super) fn stricter_floors(
             continue;
         }
         pixels = now;
-        // The cut runs move out while the stages label and match them.
-        let runs = core::mem::take(&mut stages.runs);
-        let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
-            Ok(()) if budget.take_match(stages.blobs.len()) => {
-                Some(locate(setup, stages, classified.frame(), |g| runs.get(g), pred).ok())
-            }
-            _ => None,
-        };
-        stages.runs = runs;
-        match found {
+        let params = &setup.config.matching;
+        match label_and_locate(setup, stages, classified, pred, params, budget) {
             None => break,
-            Some(Some(d)) => return Some(d),
-            Some(None) => {}
+            Some(Ok(d)) => return Some(d),
+            Some(Err(_)) => {}
         }
     }
     None
