@@ -11,6 +11,7 @@
 
 mod blur;
 mod hue;
+mod occlusion;
 mod recut;
 mod relaxed;
 mod streaks;

@@ -60,7 +60,20 @@ pub(super) fn relaxed(
         &params,
     );
     stages.runs = runs;
-    found.ok().filter(|d| !shift_ambiguous(&config.pattern, d))
+    let d = found.ok()?;
+    if !shift_ambiguous(&config.pattern, &d) {
+        return Some(d);
+    }
+    // A hidden row: which reading is right, the frame's edge or an occluder's
+    // edge may tell (see `occlusion`).
+    let frame = classified.frame();
+    super::occlusion::resolve(
+        frame,
+        &config.pattern,
+        &config.intrinsics,
+        pred.side_px(),
+        &d,
+    )
 }
 
 /// Whether the markers `d` saw, each moved by the step between two markers of
@@ -68,7 +81,8 @@ pub(super) fn relaxed(
 /// pattern shifted by that step as well as here, and which marker is the RCM
 /// cannot be told (a wing edge along a row of the grid hides the whole row, and
 /// the two rows left fit either way). With at most one marker missing a grid has
-/// no such step; with more it may.
+/// no such step; with more it may. `occlusion::resolve` then looks for what hid
+/// the markers.
 pub(super) fn shift_ambiguous(pattern: &Pattern, d: &Detection) -> bool {
     let world = pattern.markers();
     let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();

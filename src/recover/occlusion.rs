@@ -1,0 +1,459 @@
+//! Which marker is the RCM when an edge hides a whole row of the grid. The
+//! markers left then fit the pattern shifted by one pitch as well as where the
+//! match put them (see [`super::relaxed::shift_ambiguous`]), and the pose from
+//! navigation is not precise enough to tell the two apart (its error is about a
+//! pitch at flight range). What tells them apart is what hides the row:
+//!
+//! - the frame's edge: under the right reading the hidden markers lie beyond
+//!   the frame, under the wrong one they would lie inside it, in plain view;
+//! - an occluder (a wing in a banked turn): under the right reading a step in
+//!   the image, from the ground around the pattern to the occluder, lies
+//!   between the last row seen and the hidden one, and beyond it the occluder
+//!   (out of focus, close to the lens) is plain; under the wrong reading the
+//!   hidden row's place shows the ground going on, texture and all, or at most
+//!   the edge of a board with ground beyond it.
+//!
+//! Each reading is scored by the weakest such evidence over its hidden markers
+//! (every hidden marker must be explained), and a reading is taken only when it
+//! is clearly better explained than every other; else the frame stays
+//! ambiguous and nothing is reported.
+
+// Bounds: f64 sums and marker counts at most `MAX_MARKERS`; pixel indices are
+// rounded from finite coordinates checked against the frame first.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+use crate::camera::Intrinsics;
+use crate::detection::{inside_frame, Detection};
+use crate::direction;
+use crate::frame::Frame;
+use crate::pattern::{Pattern, MAX_MARKERS};
+
+/// Two pattern positions closer than this fraction of the marker size are one.
+const SAME_POSITION_FRACTION: f64 = 0.25;
+/// A hidden marker whose centre lies this many marker sides beyond the frame's
+/// border cannot have been seen at all: the frame explains it.
+const OFF_FRAME_SIDES: f64 = 0.5;
+/// Evidence of a marker the frame's edge hides: certain, beyond any step.
+const OFF_FRAME_EVIDENCE: f64 = 1.0e6;
+/// The profiles run beside the line from a seen marker to a hidden one, this
+/// fraction of their distance to either side: through the gaps between the
+/// seen markers, where no marker's red (nor its blur) lies, so that an
+/// occluder's edge close to the seen row is measured from the row itself.
+const GAP_OFFSET: f64 = 0.5;
+/// The profile ends this far beyond the hidden marker's centre, in marker
+/// sides: the occluder covers the hidden marker and goes on past it.
+const PROFILE_END_SIDES: f64 = 0.6;
+/// The far side of a split begins at least this many marker sides before the
+/// hidden marker's centre (its near edge).
+const FAR_SIDE_SIDES: f64 = 0.5;
+/// Samples along the profile.
+const PROFILE_SAMPLES: usize = 24;
+/// Points averaged across the profile at each sample (suppresses texture).
+const ACROSS_POINTS: usize = 5;
+/// Half width of a profile, in marker sides: within the gap between two
+/// markers (a side wide on the grid) with a blurred edge's margin.
+const ACROSS_HALF_SIDES: f64 = 0.2;
+/// Fewest samples on either side of a split.
+const MIN_SIDE_SAMPLES: usize = 3;
+/// Noise floor added to the within-side spread, RGB levels: sensor noise and
+/// JPEG keep even a plain surface this uneven, so a step is measured against
+/// at least this.
+const NOISE_FLOOR: f64 = 4.0;
+/// Least step score (the step over the far side's spread) that counts as an
+/// occluder's edge: on the real-photograph edge set a wing scored 6-33 where
+/// it was seen, the wrong reading's ground 0.2-2.5.
+const MIN_EVIDENCE: f64 = 4.0;
+/// Largest ratio of the second-best reading's evidence to the best's.
+const RIVAL_RATIO: f64 = 0.5;
+
+/// Of the readings of `d` shifted by a step of the pattern (the matched
+/// markers taken as others), the one the frame and the image explain best:
+/// `d` itself, or `d` read shifted, its RCM another of its markers. `None`
+/// when no reading is clearly best, or the pattern is not planar.
+pub(super) fn resolve(
+    frame: &Frame,
+    pattern: &Pattern,
+    k: &Intrinsics,
+    side_px: f64,
+    d: &Detection,
+) -> Option<Detection> {
+    let world = pattern.markers();
+    let z0 = world.first()?.z;
+    let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
+    if world.iter().any(|m| (m.z - z0).abs() > tol) || side_px.is_nan() || side_px <= 0.0 {
+        return None;
+    }
+    let seen: Vec<(Vector3<f64>, [f64; 2])> = world
+        .iter()
+        .zip(d.markers_px())
+        .filter_map(|(m, px)| px.map(|p| (*m, p)))
+        .collect();
+    let map = Affine::fit(&seen)?;
+    let index_of = |p: Vector3<f64>| world.iter().position(|q| (q - p).norm() <= tol);
+
+    // Every step that carries each seen marker onto a marker is a reading;
+    // step 0 is the match's own.
+    let mut steps: Vec<Vector3<f64>> = Vec::with_capacity(MAX_MARKERS * MAX_MARKERS);
+    for a in world {
+        for b in world {
+            let s = b - a;
+            let fits = seen.iter().all(|(m, _)| index_of(m + s).is_some());
+            if fits && !steps.iter().any(|t| (t - s).norm() <= tol) {
+                steps.push(s);
+            }
+        }
+    }
+    let mut scored: Vec<(f64, Vector3<f64>)> = steps
+        .iter()
+        .map(|&s| {
+            // Under step s the markers hidden are those no seen one lands on;
+            // in the match's own coordinates they sit at m − s.
+            let hidden = world
+                .iter()
+                .filter(|&&m| !seen.iter().any(|(q, _)| (q + s - m).norm() <= tol))
+                .map(|&m| m - s);
+            let evidence = hidden
+                .map(|h| hidden_evidence(frame, k, side_px, &map, &seen, h))
+                .fold(f64::INFINITY, f64::min);
+            (evidence, s)
+        })
+        .collect();
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (best, step) = *scored.first()?;
+    let rival = scored.get(1).map_or(0.0, |r| r.0);
+    if best.is_nan() || best < MIN_EVIDENCE || rival > RIVAL_RATIO * best {
+        return None;
+    }
+    shifted(d, world, &seen, &map, step, tol, k, rival / best)
+}
+
+/// `d` read with its markers moved by `step`: marker k takes the pixel of the
+/// seen marker at m_k − step.
+#[allow(clippy::too_many_arguments)]
+fn shifted(
+    d: &Detection,
+    world: &[Vector3<f64>],
+    seen: &[(Vector3<f64>, [f64; 2])],
+    map: &Affine,
+    step: Vector3<f64>,
+    tol: f64,
+    k: &Intrinsics,
+    rival_ratio: f64,
+) -> Option<Detection> {
+    let mut markers = [None; MAX_MARKERS];
+    for (slot, m) in markers.iter_mut().zip(world) {
+        *slot = seen
+            .iter()
+            .find(|(q, _)| (q + step - m).norm() <= tol)
+            .map(|(_, px)| *px);
+    }
+    let rcm_world = *world.first()?;
+    let (rcm_px, inferred) = match markers.first().copied().flatten() {
+        Some(px) => (px, false),
+        None => (map.apply(rcm_world - step), true),
+    };
+    if !inside_frame(rcm_px, k) {
+        return None;
+    }
+    let ideal = k.undistort_pixel(rcm_px)?;
+    let (azimuth_deg, elevation_deg) = direction::angles_deg(k, ideal);
+    let mut out = Detection {
+        rcm_px,
+        azimuth_deg,
+        elevation_deg,
+        rcm_inferred: inferred,
+        ambiguity: d.ambiguity.max(rival_ratio),
+        markers,
+        ..*d
+    };
+    out.n_markers = world.len().min(MAX_MARKERS);
+    Some(out)
+}
+
+/// How well the marker the reading hides at pattern position `h` (in the
+/// match's coordinates) is explained: [`OFF_FRAME_EVIDENCE`] beyond the
+/// frame's border, else the strongest step along the line from the nearest
+/// seen marker to it (see [`step_score`]).
+fn hidden_evidence(
+    frame: &Frame,
+    k: &Intrinsics,
+    side_px: f64,
+    map: &Affine,
+    seen: &[(Vector3<f64>, [f64; 2])],
+    h: Vector3<f64>,
+) -> f64 {
+    let at = map.apply(h);
+    let beyond = OFF_FRAME_SIDES * side_px;
+    let (w, hgt) = (f64::from(k.width()), f64::from(k.height()));
+    if at[0] < -beyond || at[1] < -beyond || at[0] > w + beyond || at[1] > hgt + beyond {
+        return OFF_FRAME_EVIDENCE;
+    }
+    let Some((_, from)) = seen
+        .iter()
+        .min_by(|a, b| (a.0 - h).norm().total_cmp(&(b.0 - h).norm()))
+    else {
+        return 0.0;
+    };
+    let (p0, p1) = (Vector2::from(*from), Vector2::from(at));
+    let side = Vector2::new(p0.y - p1.y, p1.x - p0.x) * GAP_OFFSET;
+    let score = |o: Vector2<f64>| step_score(frame, side_px, p0 + o, p1 + o);
+    0.5 * (score(side) + score(-side))
+}
+
+/// The strongest step in the colour profile from `p0` (beside a seen marker's
+/// centre) to `p1` (beside a hidden one's), and a little beyond: the
+/// distance between the mean colours either side of the best split over the
+/// pooled spread within the sides (plus [`NOISE_FLOOR`]). 0 when too little of
+/// the profile lies in the frame.
+fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -> f64 {
+    let span = p1 - p0;
+    let len = span.norm();
+    if len.is_nan() || len <= side_px {
+        return 0.0;
+    }
+    let along = span / len;
+    let across = Vector2::new(-along.y, along.x);
+    let start = 0.0;
+    let end = len + PROFILE_END_SIDES * side_px;
+    let half = ACROSS_HALF_SIDES * side_px;
+    let mut profile = [[0.0f64; 3]; PROFILE_SAMPLES];
+    let mut n = 0;
+    for i in 0..PROFILE_SAMPLES {
+        let t = start + (end - start) * i as f64 / (PROFILE_SAMPLES - 1) as f64;
+        let mut sum = [0.0; 3];
+        let mut count = 0.0;
+        for j in 0..ACROSS_POINTS {
+            let o = -half + 2.0 * half * j as f64 / (ACROSS_POINTS - 1) as f64;
+            let q = p0 + along * t + across * o;
+            if let Some(rgb) = rgb_near(frame, q) {
+                for (s, v) in sum.iter_mut().zip(rgb) {
+                    *s += f64::from(v);
+                }
+                count += 1.0;
+            }
+        }
+        if count > 0.0 {
+            if let Some(slot) = profile.get_mut(n) {
+                *slot = sum.map(|s| s / count);
+                n += 1;
+            }
+        }
+    }
+    let profile = profile.get(..n).unwrap_or(&[]);
+    if n < 2 * MIN_SIDE_SAMPLES {
+        return 0.0;
+    }
+    // The occluder covers the hidden marker's centre by some margin, so its
+    // edge lies before the hidden marker's near edge: the far side always
+    // holds that marker's whole place.
+    let last = ((len - FAR_SIDE_SIDES * side_px - start) / (end - start)
+        * (PROFILE_SAMPLES - 1) as f64)
+        .floor();
+    let last = if last.is_finite() && last > 0.0 {
+        last as usize
+    } else {
+        0
+    };
+    (MIN_SIDE_SAMPLES..=last.min(n - MIN_SIDE_SAMPLES))
+        .map(|split| {
+            let (near, far) = profile.split_at(split);
+            let (mn, _) = mean_and_squares(near);
+            let (mf, sf) = mean_and_squares(far);
+            let step = distance(&mn, &mf);
+            // Only the far side's spread counts: an occluder close to the
+            // lens is out of focus and plain, while ground beyond a board's
+            // edge (the step a wrong reading may find) has texture.
+            let spread = (sf / far.len() as f64).sqrt();
+            step / (spread + NOISE_FLOOR)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The mean colour of `samples` and their summed squared distance from it.
+fn mean_and_squares(samples: &[[f64; 3]]) -> ([f64; 3], f64) {
+    let n = samples.len().max(1) as f64;
+    let mut mean = [0.0; 3];
+    for s in samples {
+        for (m, v) in mean.iter_mut().zip(s) {
+            *m += v / n;
+        }
+    }
+    let squares = samples.iter().map(|s| distance(s, &mean).powi(2)).sum();
+    (mean, squares)
+}
+
+/// The distance between two colours.
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The frame's colour at the pixel nearest `q`, `None` off the frame.
+fn rgb_near(frame: &Frame, q: Vector2<f64>) -> Option<[u8; 3]> {
+    let (x, y) = (q.x.round(), q.y.round());
+    if !(x >= 0.0 && y >= 0.0 && x < f64::from(frame.width()) && y < f64::from(frame.height())) {
+        return None;
+    }
+    // In range and finite, checked above.
+    frame.rgb_at(x as u32, y as u32)
+}
+
+/// The least-squares affine map from the pattern's plane (x, y) to pixels,
+/// fitted to the seen markers: over the pattern's extent plus a pitch the
+/// projection's perspective is small against the step profile's width.
+struct Affine {
+    /// Rows: u = a·(x, y, 1), v = b·(x, y, 1).
+    a: Vector3<f64>,
+    b: Vector3<f64>,
+}
+
+impl Affine {
+    /// `None` for fewer than three markers or markers on one line.
+    fn fit(seen: &[(Vector3<f64>, [f64; 2])]) -> Option<Self> {
+        if seen.len() < 3 {
+            return None;
+        }
+        let mut ata = Matrix3::zeros();
+        let (mut atu, mut atv) = (Vector3::zeros(), Vector3::zeros());
+        for (m, px) in seen {
+            let r = Vector3::new(m.x, m.y, 1.0);
+            ata += r * r.transpose();
+            atu += r * px[0];
+            atv += r * px[1];
+        }
+        let inv = ata.try_inverse()?;
+        let (a, b) = (inv * atu, inv * atv);
+        (a.iter().chain(b.iter()).all(|v| v.is_finite())).then_some(Self { a, b })
+    }
+
+    fn apply(&self, m: Vector3<f64>) -> [f64; 2] {
+        let r = Vector3::new(m.x, m.y, 1.0);
+        [self.a.dot(&r), self.b.dot(&r)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: u32 = 240;
+    const H: u32 = 200;
+    /// Marker side and pitch in pixels: the pattern seen head-on, 2 m markers
+    /// at a 4 m pitch drawn 12 px a side.
+    const SIDE: f64 = 12.0;
+    const PITCH: f64 = 24.0;
+    /// The RCM's pixel.
+    const C: [f64; 2] = [120.0, 100.0];
+
+    /// The 3×3 pattern, world (x, y) metres to pixels.
+    fn px_of(m: &Vector3<f64>) -> [f64; 2] {
+        [C[0] + m.x / 4.0 * PITCH, C[1] + m.y / 4.0 * PITCH]
+    }
+
+    /// A textured ground (a deterministic speckle of ±25 levels about grey
+    /// 120), the markers red except `hidden`, and with `occluder` the pixels
+    /// with y below it painted plain grey 60 (a wing across the top rows).
+    fn scene(pattern: &Pattern, hidden: &[usize], occluder: Option<f64>) -> Vec<u8> {
+        let mut rgb = vec![0u8; (W * H * 3) as usize];
+        for y in 0..H {
+            for x in 0..W {
+                let i = ((y * W + x) * 3) as usize;
+                let speckle = ((x * 7919 + y * 104_729) % 51) as u8;
+                rgb[i..i + 3].copy_from_slice(&[95 + speckle, 95 + speckle, 95 + speckle]);
+            }
+        }
+        for (j, m) in pattern.markers().iter().enumerate() {
+            if hidden.contains(&j) {
+                continue;
+            }
+            let p = px_of(m);
+            for y in (p[1] - SIDE / 2.0) as u32..(p[1] + SIDE / 2.0) as u32 {
+                for x in (p[0] - SIDE / 2.0) as u32..(p[0] + SIDE / 2.0) as u32 {
+                    let i = ((y * W + x) * 3) as usize;
+                    rgb[i..i + 3].copy_from_slice(&[220, 30, 30]);
+                }
+            }
+        }
+        if let Some(edge) = occluder {
+            for y in 0..(edge as u32) {
+                for x in 0..W {
+                    let i = ((y * W + x) * 3) as usize;
+                    rgb[i..i + 3].copy_from_slice(&[60, 60, 60]);
+                }
+            }
+        }
+        rgb
+    }
+
+    /// The match of the markers not in `hidden`, read with marker m taking
+    /// the blob of the marker at m + `shift` (the other reading a matcher may
+    /// have chosen).
+    fn detection(pattern: &Pattern, hidden: &[usize], shift: Vector3<f64>) -> Detection {
+        let world = pattern.markers();
+        let px: Vec<Option<[f64; 2]>> = world
+            .iter()
+            .map(|m| {
+                let j = world.iter().position(|q| (q - (m + shift)).norm() < 0.1)?;
+                (!hidden.contains(&j)).then(|| px_of(&world[j]))
+            })
+            .collect();
+        Detection::new(px[0].unwrap_or([0.0, 0.0]), 0.0, 0.0, &px).unwrap()
+    }
+
+    fn intrinsics() -> Intrinsics {
+        Intrinsics::new(W, H, 800.0, 800.0, 119.5, 99.5).unwrap()
+    }
+
+    /// The top row (y = −p) hidden: markers 1, 2, 3 of `Pattern::grid3x3`.
+    const TOP_ROW: [usize; 3] = [1, 2, 3];
+
+    #[test]
+    fn an_occluders_edge_picks_the_reading_it_explains() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        // The wing's edge half way between the hidden top row and the row below.
+        let rgb = scene(&pattern, &TOP_ROW, Some(C[1] - PITCH / 2.0));
+        let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
+        let k = intrinsics();
+        // Whichever reading the match chose, the RCM comes out at the centre.
+        for shift in [Vector3::zeros(), Vector3::new(0.0, 4.0, 0.0)] {
+            let d = detection(&pattern, &TOP_ROW, shift);
+            let r = resolve(&frame, &pattern, &k, SIDE, &d).expect("the wing explains one reading");
+            assert_eq!(r.rcm_px, C, "shift {shift:?}");
+            assert!(!r.rcm_inferred);
+            assert!(r.ambiguity <= RIVAL_RATIO);
+        }
+    }
+
+    #[test]
+    fn without_an_occluder_or_with_the_frames_edge() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let k = intrinsics();
+        // Nothing hides the row: both readings show ground alike, none is taken.
+        let rgb = scene(&pattern, &TOP_ROW, None);
+        let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
+        let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
+        assert!(resolve(&frame, &pattern, &k, SIDE, &d).is_none());
+        // The same frame cut so the top row lies beyond its top border: the
+        // reading whose hidden row is off the frame is taken.
+        let cut = (C[1] - PITCH / 2.0) as usize;
+        let rgb = rgb[cut * (W * 3) as usize..].to_vec();
+        let h = H - cut as u32;
+        let frame = Frame::rgb8(&rgb, W, h, (W * 3) as usize).unwrap();
+        let k = Intrinsics::new(W, h, 800.0, 800.0, 119.5, 99.5 - cut as f64).unwrap();
+        let moved = |p: [f64; 2]| [p[0], p[1] - cut as f64];
+        let world = pattern.markers();
+        let px: Vec<Option<[f64; 2]>> = world
+            .iter()
+            .enumerate()
+            .map(|(j, m)| (!TOP_ROW.contains(&j)).then(|| moved(px_of(m))))
+            .collect();
+        let d = Detection::new(px[0].unwrap(), 0.0, 0.0, &px).unwrap();
+        let r = resolve(&frame, &pattern, &k, SIDE, &d).expect("the frame's edge explains it");
+        assert_eq!(r.rcm_px, moved(C));
+    }
+}
