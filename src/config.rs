@@ -50,6 +50,7 @@
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
 //! method = "colormark"  # or "paper": the paper's rules as published (MatchParams::paper)
+//! value_floor_range = [24, 80]  # raw values the equalised-value floor is held in ("paper": [0, 255])
 //! ```
 
 // Bounds: Counts of config entries only.
@@ -65,7 +66,7 @@ use crate::distortion::Distortion;
 
 use crate::camera::{centre, Intrinsics, Pose};
 use crate::classify::MAX_THREADS;
-use crate::detector::DetectorConfig;
+use crate::detector::{DetectorConfig, DEFAULT_VALUE_FLOOR_RANGE};
 use crate::error::{Error, Result};
 use crate::gamut::MAX_GAMUTS;
 use crate::gamut::{Gamut, Preset};
@@ -107,6 +108,7 @@ struct RawFile {
 struct RawDetector {
     threads: Option<usize>,
     method: Option<String>,
+    value_floor_range: Option<[u8; 2]>,
 }
 
 #[derive(Deserialize)]
@@ -604,6 +606,19 @@ impl FileConfig {
         matching
             .validate(pattern.len())
             .map_err(|e| in_section("matching", e))?;
+        // The paper's floor is the equalised one as it falls.
+        let value_floor_range = match raw.detector.as_ref().and_then(|d| d.value_floor_range) {
+            Some([lo, hi]) if lo <= hi => (lo, hi),
+            Some([lo, hi]) => {
+                return Err(Error::Config {
+                    message: format!(
+                        "[detector]: `value_floor_range` = [{lo}, {hi}] must be [lowest, highest], lowest ≤ highest"
+                    ),
+                })
+            }
+            None if paper => (0, u8::MAX),
+            None => DEFAULT_VALUE_FLOOR_RANGE,
+        };
         let threads = raw.detector.as_ref().and_then(|d| d.threads).unwrap_or(1);
         if threads == 0 || threads > MAX_THREADS {
             return Err(Error::Config {
@@ -617,6 +632,7 @@ impl FileConfig {
                 gamut,
                 marker_gamuts,
                 matching,
+                value_floor_range,
                 threads,
             },
             pose,

@@ -42,6 +42,18 @@ pub struct DetectorConfig {
     pub marker_gamuts: Option<Vec<Gamut>>,
     /// Matching parameters.
     pub matching: MatchParams,
+    /// The raw values, `max(r, g, b)`, between which each gamut's
+    /// equalised-value floor (Section 3.1.1) is held, `(lowest, highest)`. The
+    /// paper's floor is a rank: the darkest quarter of the frame is dropped.
+    /// In a pale, nearly uniform frame (sand, concrete, snow) nearly every
+    /// ground pixel is brighter than the markers, so that floor climbs into
+    /// the markers' own values and they vanish or shatter; held at or below
+    /// `highest`, a pixel that bright and as saturated as the gamut asks always
+    /// counts. In a dark, noisy frame the floor falls among the noise, whose
+    /// hue is arbitrary and which bridges markers; held at or above `lowest`,
+    /// the darkest pixels never count. `(0, 255)` is the paper's floor
+    /// unchanged. Default [`DEFAULT_VALUE_FLOOR_RANGE`].
+    pub value_floor_range: (u8, u8),
     /// Threads for the pass over the pixels (1: the calling thread only, as flight
     /// software that pins a core wants; more use rayon's global pool and need the
     /// `rayon` feature, without which [`Detector::new`] refuses them). Results are
@@ -60,6 +72,7 @@ impl DetectorConfig {
             gamut: Gamut::default(),
             marker_gamuts: None,
             matching,
+            value_floor_range: DEFAULT_VALUE_FLOOR_RANGE,
             threads: 1,
         }
     }
@@ -85,12 +98,54 @@ impl DetectorConfig {
         self
     }
 
+    /// The range the equalised-value floor is held in
+    /// ([`DetectorConfig::value_floor_range`]).
+    #[must_use]
+    pub fn with_value_floor_range(mut self, lowest: u8, highest: u8) -> Self {
+        self.value_floor_range = (lowest, highest);
+        self
+    }
+
+    /// The paper's method as published (`[detector] method = "paper"`):
+    /// [`MatchParams::paper`] and the equalised-value floor as it falls.
+    #[must_use]
+    pub fn with_paper_method(mut self) -> Self {
+        self.matching = MatchParams::paper(self.pattern.len());
+        self.value_floor_range = (0, u8::MAX);
+        self
+    }
+
     /// Threads for the pass over the pixels.
     #[must_use]
     pub fn with_threads(mut self, threads: usize) -> Self {
         self.threads = threads;
         self
     }
+}
+
+/// Default [`DetectorConfig::value_floor_range`]. Above: a pixel of value 80
+/// and the preset gamuts' saturation 0.4 has a chroma, `max − min`, of at least
+/// 32 levels, several times a camera's noise, so its hue is its surface's.
+/// Below: under 24 a pixel's chroma is at most 24 levels, a few times the noise
+/// of a dark frame's high gain, so its hue is mostly noise's.
+pub const DEFAULT_VALUE_FLOOR_RANGE: (u8, u8) = (24, 80);
+
+/// Each gamut's raw-value interval for a frame of value histogram `hist`: the
+/// paper's equalised-value range (Section 3.1.1), its floor held within
+/// `floor` (see [`DetectorConfig::value_floor_range`]) and never above the
+/// range's top.
+pub(crate) fn value_ranges(
+    gamuts: &[Gamut],
+    hist: &[u32; 256],
+    floor: (u8, u8),
+) -> [Option<(u8, u8)>; MAX_GAMUTS] {
+    let mut v_ranges = [None; MAX_GAMUTS];
+    for (slot, g) in v_ranges.iter_mut().zip(gamuts) {
+        *slot = g
+            .value_interval(hist)
+            .map(|(lo, hi)| (lo.min(floor.1).max(floor.0).min(hi), hi));
+    }
+    v_ranges
 }
 
 /// What the stages read of the configuration, fixed when the detector is made.
@@ -157,6 +212,14 @@ impl Detector {
                 field: "threads",
                 value: config.threads as f64,
                 expected: "in 1..=64",
+            });
+        }
+        let (lowest, highest) = config.value_floor_range;
+        if lowest > highest {
+            return Err(Error::InvalidParameter {
+                field: "value_floor_range",
+                value: f64::from(lowest),
+                expected: "lowest ≤ highest",
             });
         }
         #[cfg(not(feature = "rayon"))]
@@ -300,10 +363,7 @@ impl Detector {
         // Section 3.1.1: one pass over the pixels, then each gamut's equalised
         // value interval from the histogram.
         let scan = self.classifier.scan(frame, setup.config.threads);
-        let mut v_ranges = [None; MAX_GAMUTS];
-        for (slot, g) in v_ranges.iter_mut().zip(&setup.gamuts) {
-            *slot = g.value_interval(scan.hist());
-        }
+        let v_ranges = value_ranges(&setup.gamuts, scan.hist(), setup.config.value_floor_range);
         self.tracking.v_ranges = v_ranges;
         if v_ranges.iter().all(Option::is_none) {
             return Ok(Err(NotFound::NoValueInRange));
@@ -483,4 +543,42 @@ pub(crate) fn check_size(frame: &Frame, k: &Intrinsics) -> Result<()> {
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A histogram with `count` pixels at each value of each range.
+    fn hist(parts: &[(core::ops::RangeInclusive<usize>, u32)]) -> [u32; 256] {
+        let mut h = [0u32; 256];
+        for (values, count) in parts {
+            for v in values.clone() {
+                h[v] = *count;
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn the_value_floor_is_held_in_its_range() {
+        let red = [Gamut::default()];
+        let held = |h: &[u32; 256], range| value_ranges(&red, h, range)[0];
+        // Pale ground, 230-250, with a few markers at 190-210: the paper's floor
+        // (the darkest quarter dropped) lies within the ground, above every marker.
+        let pale = hist(&[(190..=210, 1), (230..=250, 1000)]);
+        let (paper_lo, _) = held(&pale, (0, 255)).unwrap();
+        assert!(paper_lo > 210, "paper's floor {paper_lo}");
+        assert_eq!(held(&pale, DEFAULT_VALUE_FLOOR_RANGE), Some((80, 255)));
+        // A dark frame, 0-12, lit markers at 150-200: the paper's floor lies in
+        // the dark noise; held, it is the range's lowest.
+        let dark = hist(&[(0..=12, 1000), (150..=200, 1)]);
+        let (paper_lo, _) = held(&dark, (0, 255)).unwrap();
+        assert!(paper_lo < 12, "paper's floor {paper_lo}");
+        assert_eq!(held(&dark, DEFAULT_VALUE_FLOOR_RANGE), Some((24, 255)));
+        // An ordinary frame: the floor falls inside the range and is unchanged.
+        let plain = hist(&[(0..=255, 10)]);
+        let paper = held(&plain, (0, 255));
+        assert_eq!(held(&plain, DEFAULT_VALUE_FLOOR_RANGE), paper);
+    }
 }

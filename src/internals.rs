@@ -43,10 +43,11 @@ impl Detector {
         let pred = Prediction::new(&setup.config.pattern, &k, pose, &mut self.stages.scratch)?;
         check_size(frame, &k)?;
         let scan = self.classifier.scan(frame, setup.config.threads);
-        let mut v_ranges = [None; MAX_GAMUTS];
-        for (slot, g) in v_ranges.iter_mut().zip(&setup.gamuts) {
-            *slot = g.value_interval(scan.hist());
-        }
+        let v_ranges = crate::detector::value_ranges(
+            &setup.gamuts,
+            scan.hist(),
+            setup.config.value_floor_range,
+        );
         if v_ranges.iter().all(Option::is_none) {
             return Ok(Err(NotFound::NoValueInRange));
         }

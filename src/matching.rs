@@ -95,8 +95,9 @@ impl MatchParams {
     /// retried when the match fails (no recovery, no blur-merged search). What
     /// remains of colormark is the pixel pass (the same equalisation and gamut)
     /// and the matched RCM's sub-pixel centre. The config file selects it with
-    /// `[detector] method = "paper"`; the evaluation's "paper's method" column is
-    /// this.
+    /// `[detector] method = "paper"`, which also leaves the equalised-value
+    /// floor uncapped ([`crate::DetectorConfig::with_paper_method`] does both);
+    /// the evaluation's "paper's method" column is that.
     pub fn paper(markers: usize) -> Self {
         let d = Self::for_markers(markers);
         Self {
