@@ -48,14 +48,17 @@ pub struct MatchParams {
     /// as one group of streaks that motion blur merged (single-colour patterns).
     pub blur_merged: bool,
     /// Work the recovery step (see [`crate::Detector::detect`]) may spend on a
-    /// frame whose first match failed, in pixel visits: every re-cut and
-    /// relabelling charges the candidate pixels it visits, every match
-    /// [`MATCH_VISITS_PER_BLOB`] a blob, the blur-merged search a visit a blob it
-    /// gathers. When the next retry would overspend, the recovery stops and the
-    /// frame is [`crate::NotFound::RecoveryBudget`]. This bounds the worst frames'
+    /// frame whose first match failed, in pixel visits (the work of a re-cut
+    /// pixel, about 2 ns on one x86-64 core): every re-cut and relabelling
+    /// charges the candidate pixels it visits, every match
+    /// [`MATCH_VISITS_PER_CANDIDATE`] a blob of marker area and
+    /// [`MATCH_VISITS_PER_FRAGMENT`] any other (or [`MATCH_VISITS_PER_BLOB`] a
+    /// blob where the area is not looked at) and the refinement of the markers
+    /// it may match, the blur-merged search a visit a blob it gathers. When the
+    /// next retry would overspend, the recovery stops and the frame is
+    /// [`crate::NotFound::RecoveryBudget`]. This bounds the worst frames'
     /// time (a frame full of marker-coloured ground otherwise pays for every retry
-    /// over a large part of the frame); a visit takes about 2-3 ns on one x86-64
-    /// core. `u64::MAX` lets every retry run.
+    /// over a large part of the frame). `u64::MAX` lets every retry run.
     pub recovery_budget: u64,
 }
 
@@ -118,10 +121,22 @@ impl MatchParams {
 /// budgets find and cost).
 pub const DEFAULT_RECOVERY_BUDGET: u64 = 700_000;
 
-/// What matching costs a blob, in pixel visits of re-cutting that take as long:
-/// every marker-sized blob is tried as the RCM and walks the pattern graph
-/// (Eq. 6), about 0.3 µs a blob against about 2 ns a re-cut pixel.
+/// What matching costs a blob when its candidates are not counted (a bound),
+/// in pixel visits of re-cutting that take as long: every marker-sized blob is
+/// tried as the RCM and walks the pattern graph (Eq. 6), about 0.3 µs a blob
+/// against about 2 ns a re-cut pixel.
 pub const MATCH_VISITS_PER_BLOB: u64 = 150;
+
+/// What matching costs a blob that the area gate drops, in pixel visits: the
+/// gate and the grid's count, measured at 3-20 ns a blob on x86-64 (a re-cut
+/// pixel takes about 2 ns). Most blobs of a re-cut are such fragments.
+pub const MATCH_VISITS_PER_FRAGMENT: u64 = 10;
+
+/// What matching costs a candidate (a blob the area gate keeps), in pixel
+/// visits: the walks from it as the RCM and, with the RCM inferred, as every
+/// other anchor; measured at a median of 0.4-0.9 µs a candidate and a 90th
+/// percentile of 1.8 µs on the real-photograph frames (x86-64).
+pub const MATCH_VISITS_PER_CANDIDATE: u64 = 500;
 
 /// Hard cap on `max_blobs`: bounds the per-frame buffers whatever the config says.
 pub const MAX_BLOBS_LIMIT: usize = 1 << 22;

@@ -180,11 +180,21 @@ pub(super) fn fill_codes(
     code: impl Fn(&[u8; 3]) -> u8,
 ) {
     codes.clear();
+    let rgb8 = frame.format() == crate::frame::PixelFormat::Rgb8;
     win.for_each_run(runs, |y, run| {
         let len = (run.x1 - run.x0) as usize;
-        frame.for_rgb_pieces(y, run.x0, len, |piece| {
-            codes.extend(piece.iter().map(&code));
-        });
+        // A packed RGB row is read in place: the runs are short (a few pixels
+        // each on a cluttered region), and copying each into a buffer first
+        // cost about a third of the fill.
+        let packed = rgb8
+            .then(|| frame.row(y).get(run.x0 as usize * 3..run.x1 as usize * 3))
+            .flatten();
+        match packed {
+            Some(px) => codes.extend(px.as_chunks::<3>().0.iter().map(&code)),
+            None => frame.for_rgb_pieces(y, run.x0, len, |piece| {
+                codes.extend(piece.iter().map(&code));
+            }),
+        }
     });
 }
 

@@ -9,7 +9,8 @@ use crate::detection::Detection;
 use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 
-use super::{label_and_locate, label_base, Area, Budget};
+use super::{label_and_locate, label_base, Area, Budget, CUT_VISITS, HUE_VISITS, LABEL_VISITS};
+use crate::runs::Runs;
 
 /// Width of a hue window, in 1/254 of the gamut's hue range: a third of
 /// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
@@ -28,16 +29,29 @@ const HUE_STARTS: [u8; 5] = [42, 85, 127, 0, 169];
 /// loosely, and the blur-merged search after this handles them better.
 pub(super) const TIGHT_RESIDUAL_FRACTION: f64 = 0.08;
 
+/// What is known of the base cut of a window: whether it holds a blob too large
+/// to be a marker.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Big {
+    /// It does (the first labelling's blob of that size lies wholly inside).
+    Known,
+    /// It may: the window's base cut is labelled to find out.
+    Maybe,
+    /// It does not (no such blob even meets the window).
+    No,
+}
+
 /// Labels and matches each hue window of the candidates, while the candidates
 /// hold a blob too large to be a marker (otherwise nothing is merged, and a
-/// narrower hue only takes marker pixels away).
+/// narrower hue only takes marker pixels away); `big` says what is known of
+/// that.
 pub(super) fn windows(
     setup: &Setup,
     stages: &mut Stages,
     classified: &mut Classified<'_>,
     pred: &Prediction,
     area: Area,
-    base_big: bool,
+    big: Big,
     budget: &mut Budget,
 ) -> Option<Detection> {
     let (win, pixels) = (&area.win, area.pixels);
@@ -47,27 +61,35 @@ pub(super) fn windows(
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     // A window of the base cut holds no blob larger than the base cut's own: with
     // none too large for a marker there, nothing is merged.
-    if !base_big {
-        return None;
-    }
-    // The re-cuts labelled last; the candidates' own blobs decide.
-    if !budget.take(pixels) || !label_base(setup, stages, classified, win) {
-        return None;
-    }
-    if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
-        return None;
+    match big {
+        Big::No => return None,
+        Big::Known => {}
+        Big::Maybe => {
+            // The re-cuts labelled last; the candidates' own blobs decide.
+            let cost = pixels.saturating_mul(CUT_VISITS.saturating_add(LABEL_VISITS));
+            if !budget.take(cost) || !label_base(setup, stages, classified, win) {
+                return None;
+            }
+            if !stages.blobs.iter().any(|b| f64::from(b.area) > amax) {
+                return None;
+            }
+        }
     }
     params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
     for (i, &start) in HUE_STARTS.iter().enumerate() {
-        // A cut and its labelling visit the window's candidates (the first cut
-        // also reads their hues).
-        let cost = pixels.saturating_mul(if i == 0 { 3 } else { 2 });
-        if !budget.take(cost) {
+        // A cut visits the window's candidates (the first also reads their
+        // hues); the labelling then visits what it kept.
+        let read = if i == 0 { HUE_VISITS } else { 0 };
+        if !budget.take(pixels.saturating_mul(CUT_VISITS.saturating_add(read))) {
             return None;
         }
         let window = (start, start.saturating_add(HUE_WINDOW));
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut_hue(g, window, win, runs);
+        }
+        let kept = stages.runs.iter().map(Runs::pixels).sum::<u64>();
+        if !budget.take(kept.saturating_mul(LABEL_VISITS)) {
+            return None;
         }
         if let Some(Ok(d)) = label_and_locate(setup, stages, classified, pred, &params, budget) {
             return Some(d);

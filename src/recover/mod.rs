@@ -15,9 +15,11 @@ mod recut;
 mod relaxed;
 mod streaks;
 
+use crate::blobs::Blob;
 use crate::classify::Classified;
 use crate::detection::{NotFound, Outcome};
 use crate::detector::{label, locate_with, Setup, Stages};
+use crate::matching::MatchParams;
 use crate::predict::Prediction;
 use crate::runs::Window;
 
@@ -76,11 +78,72 @@ impl Budget {
     }
 
     /// Takes the work of matching `blobs` blobs and refining a match (see
-    /// [`crate::matching::MATCH_VISITS_PER_BLOB`]).
+    /// [`crate::matching::MATCH_VISITS_PER_BLOB`]), for a caller that does not
+    /// count the candidates.
     pub(super) fn take_match(&mut self, blobs: usize) -> bool {
         self.take((blobs as u64).saturating_mul(crate::matching::MATCH_VISITS_PER_BLOB))
     }
+
+    /// Takes the work of matching `blobs` against markers of `side_px` under
+    /// `params` with `walks` times the walks of a match a candidate, and, when
+    /// `refine` and enough blobs pass the area gate for a match of `markers`
+    /// markers, refining the matched markers ([`REFINE_VISITS_PER_PX`] each pixel
+    /// of the largest marker blob the gate lets through). Most blobs of a re-cut
+    /// are fragments below the gate, which cost little (see
+    /// [`crate::matching::MATCH_VISITS_PER_FRAGMENT`]).
+    pub(super) fn take_matching(
+        &mut self,
+        blobs: &[Blob],
+        side_px: f64,
+        params: &MatchParams,
+        markers: usize,
+        walks: u64,
+        refine: bool,
+    ) -> bool {
+        use crate::matching::{MATCH_VISITS_PER_CANDIDATE, MATCH_VISITS_PER_FRAGMENT};
+        let marker_area = side_px * side_px;
+        let (amin, amax) = (
+            marker_area * params.area_ratio.0,
+            marker_area * params.area_ratio.1,
+        );
+        let candidates = blobs
+            .iter()
+            .filter(|b| (amin..=amax).contains(&f64::from(b.area)))
+            .count();
+        let fragments = blobs.len().saturating_sub(candidates) as u64;
+        let mut cost = fragments
+            .saturating_mul(MATCH_VISITS_PER_FRAGMENT)
+            .saturating_add(
+                (candidates as u64)
+                    .saturating_mul(MATCH_VISITS_PER_CANDIDATE)
+                    .saturating_mul(walks),
+            );
+        if refine && candidates.saturating_add(params.max_missing) >= markers {
+            // A NaN or huge area (a degenerate prediction) saturates.
+            let px = (amax * markers as f64 * REFINE_VISITS_PER_PX as f64).min(u64::MAX as f64);
+            cost = cost.saturating_add(if px.is_finite() { px as u64 } else { u64::MAX });
+        }
+        self.take(cost)
+    }
 }
+
+/// What a re-cut costs a candidate pixel of its window, in pixel visits (the
+/// unit: about 2 ns on one x86-64 core, measured on the real-photograph frames).
+pub(super) const CUT_VISITS: u64 = 1;
+/// What reading a candidate's saturation from the frame costs, the first time a
+/// window is re-cut at a stricter floor (measured about 3.7 ns a pixel).
+pub(super) const SATURATION_VISITS: u64 = 2;
+/// What reading a candidate's hue code costs, the first time a window is re-cut
+/// to a hue window (the hexcone hue and its place in the range: measured about
+/// 7 ns a pixel).
+pub(super) const HUE_VISITS: u64 = 4;
+/// What labelling a re-cut costs a pixel it kept (measured a median of about
+/// 1.2 ns a kept pixel, its runs' share included).
+pub(super) const LABEL_VISITS: u64 = 1;
+
+/// What refining a matched marker costs a pixel of its blob, in pixel visits:
+/// the colour-weighted centre reads the frame's pixels again.
+const REFINE_VISITS_PER_PX: u64 = 1;
 
 /// Recovers a detection from a frame whose first match failed for `miss`, which
 /// stays the reason when no retry finds the pattern, unless the retries stopped
@@ -108,7 +171,7 @@ pub(crate) fn recover(
     };
     let whole = area(win);
     // The re-cuts only part blobs too large to be markers: they look near those.
-    let (focus, base_big) = focus(setup, stages, pred, &win);
+    let (focus, base_big, big_within) = focus(setup, stages, pred, &win);
     let focus = area(focus);
     let (strictest, looser) = recut::RETRY_SATURATIONS.split_at(1);
     let floors = |list| recut::Floors {
@@ -125,7 +188,16 @@ pub(crate) fn recover(
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(strictest), b)
         })
-        .or_else(|| hue::windows(setup, stages, classified, pred, focus, base_big, b))
+        .or_else(|| {
+            let big = if big_within {
+                hue::Big::Known
+            } else if base_big {
+                hue::Big::Maybe
+            } else {
+                hue::Big::No
+            };
+            hue::windows(setup, stages, classified, pred, focus, big, b)
+        })
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
         })
@@ -157,15 +229,23 @@ fn window(setup: &Setup, pred: &Prediction) -> Window {
 /// too large to be markers. A stricter cut only shrinks and parts blobs, so the
 /// pattern it could complete holds one of those; markers farther from them keep
 /// their blobs. All of `win` when no blob is that large (the re-cuts then stop at
-/// once, except in tracking's window, see [`recut::Floors`]).
-fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool) {
+/// once, except in tracking's window, see [`recut::Floors`]). Also whether any
+/// blob too large meets `win`, and whether one lies wholly inside it (the base
+/// cut of the window then holds that blob whole, as large).
+fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool, bool) {
     let side = pred.side_px();
     let amax = side * side * setup.config.matching.area_ratio.1;
     let mut bx = [u32::MAX, u32::MAX, 0u32, 0u32];
     let mut any = false;
+    let mut within = false;
     for b in &stages.blobs {
         if f64::from(b.area) > amax && win.meets(b.bbox) {
             any = true;
+            // The bbox's far corner is inclusive, the window's exclusive.
+            within |= b.bbox[0] >= win.x0
+                && b.bbox[1] >= win.y0
+                && b.bbox[2] < win.x1
+                && b.bbox[3] < win.y1;
             bx = [
                 bx[0].min(b.bbox[0]),
                 bx[1].min(b.bbox[1]),
@@ -175,13 +255,13 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
         }
     }
     if !any {
-        return (*win, false);
+        return (*win, false, false);
     }
     let [x0, y0, x1, y1] = pred.bbox();
     let extent = (x1 - x0).max(y1 - y0) + MARGIN_SIDES * side;
     // A NaN or huge extent (a degenerate prediction) keeps the whole window.
     if !(extent.is_finite() && extent < f64::from(u32::MAX / 4)) {
-        return (*win, true);
+        return (*win, true, within);
     }
     let e = extent.ceil() as u32;
     let focus = Window {
@@ -190,14 +270,16 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
         x1: bx[2].saturating_add(1).saturating_add(e).min(win.x1),
         y1: bx[3].saturating_add(1).saturating_add(e).min(win.y1),
     };
-    (focus, true)
+    (focus, true, within)
 }
 
 /// Markers a locating match may miss (see [`locus`]).
 const LOCUS_MISSING: usize = 6;
-/// Matches a locating match costs a blob: its walks may go on through up to
-/// [`LOCUS_MISSING`] misses, where the first match's stop at the second.
-const LOCUS_MATCH_COST: usize = 4;
+/// Walks a locating match costs a candidate, against a match's: its walks may go
+/// on through up to [`LOCUS_MISSING`] misses, where the first match's stop at the
+/// second (measured, a locating match took 0.3-0.4 µs a candidate, within one
+/// match's charge; two keep room for frames whose walks run longer).
+const LOCUS_MATCH_COST: u64 = 2;
 /// Marker sides around the located pattern that its local re-cuts look at: the
 /// marker's own half side, its blur, and the matcher's gate.
 const LOCUS_MARGIN_SIDES: f64 = 3.5;
@@ -230,9 +312,8 @@ fn locus(
     };
     let k = config.intrinsics;
     // Walks that may miss six markers go on where the first match's stopped:
-    // charged as that many matches.
-    let walks = stages.blobs.len().saturating_mul(LOCUS_MATCH_COST);
-    if !budget.take_match(walks) {
+    // charged as that many matches; nothing is refined.
+    if !budget.take_matching(&stages.blobs, side, &params, n, LOCUS_MATCH_COST, false) {
         return None;
     }
     let m = stages
@@ -291,8 +372,17 @@ fn local(
         base_big: true,
         every: every_floor,
     };
-    recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
-        .or_else(|| hue::windows(setup, stages, classified, pred, area, true, budget))
+    recut::stricter_floors(setup, stages, classified, pred, area, floors, budget).or_else(|| {
+        hue::windows(
+            setup,
+            stages,
+            classified,
+            pred,
+            area,
+            hue::Big::Maybe,
+            budget,
+        )
+    })
 }
 
 /// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
@@ -311,14 +401,25 @@ fn label_and_locate(
     // The cut runs move out while the stages label and match them.
     let runs = core::mem::take(&mut stages.runs);
     let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
-        Ok(()) if budget.take_match(stages.blobs.len()) => Some(locate_with(
-            setup,
-            stages,
-            classified.frame(),
-            |g| runs.get(g),
-            pred,
-            params,
-        )),
+        Ok(())
+            if budget.take_matching(
+                &stages.blobs,
+                pred.side_px(),
+                params,
+                setup.config.pattern.len(),
+                1,
+                true,
+            ) =>
+        {
+            Some(locate_with(
+                setup,
+                stages,
+                classified.frame(),
+                |g| runs.get(g),
+                pred,
+                params,
+            ))
+        }
         _ => None,
     };
     stages.runs = runs;

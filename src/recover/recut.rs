@@ -9,7 +9,7 @@ use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::Runs;
 
-use super::{label_and_locate, Area, Budget};
+use super::{label_and_locate, Area, Budget, CUT_VISITS, LABEL_VISITS, SATURATION_VISITS};
 
 /// Saturation floors (1/255) above the gamuts' own, strictest first: the
 /// strictest keeps only the markers' own saturated core, which is what most often
@@ -35,8 +35,9 @@ pub(super) struct Floors<'a> {
 ///
 /// Re-cutting can only help while some blob is too large to be a marker (markers
 /// bridged together), and a floor that keeps the same pixels as the one before
-/// (the cuts are nested, so the same count) is not labelled and matched again. With the budget, that keeps adversarial
-/// frames (all red, colour noise) from paying for every retry.
+/// (the cuts are nested, so the same count) is not labelled and matched again,
+/// and one that keeps every candidate ends the floors. With the budget, that
+/// keeps adversarial frames (all red, colour noise) from paying for every retry.
 pub(super) fn stricter_floors(
     setup: &Setup,
     stages: &mut Stages,
@@ -65,19 +66,30 @@ pub(super) fn stricter_floors(
     let mut pixels = area.pixels;
     for &s_min in floors.list.iter().filter(|&&s| s > base) {
         // A cut visits the window's candidates (the first also reads their
-        // saturations), the labelling at most as many.
-        let first = if s_min == first_floor { window_px } else { 0 };
-        if !budget.take(window_px.saturating_mul(2).saturating_add(first)) {
+        // saturations); the labelling then visits what it kept.
+        let read = if s_min == first_floor {
+            SATURATION_VISITS
+        } else {
+            0
+        };
+        if !budget.take(window_px.saturating_mul(CUT_VISITS.saturating_add(read))) {
             return None;
         }
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut(g, s_min, win, runs);
         }
         let now = stages.runs.iter().map(Runs::pixels).sum::<u64>();
+        // Every candidate kept: so would every looser floor (the cuts are nested).
+        if now == window_px {
+            break;
+        }
         if now == pixels {
             continue;
         }
         pixels = now;
+        if !budget.take(now.saturating_mul(LABEL_VISITS)) {
+            return None;
+        }
         let params = &setup.config.matching;
         match label_and_locate(setup, stages, classified, pred, params, budget) {
             None => break,
