@@ -47,10 +47,12 @@ pub struct MatchParams {
     /// Whether, when no marker-by-marker match is found, the pattern may be found
     /// as one group of streaks that motion blur merged (single-colour patterns).
     pub blur_merged: bool,
-    /// Work the recovery step (see [`crate::Detector::detect`]) may spend on a
-    /// frame whose first match failed, in pixel visits (the work of a re-cut
-    /// pixel, about 2 ns on one x86-64 core): every re-cut and relabelling
-    /// charges the candidate pixels it visits, every match
+    /// Work a frame whose first match failed may cost beyond its pixel pass, in
+    /// pixel visits (about 2 ns of one x86-64 core each): its first labelling and
+    /// match are charged by the candidates' runs, blobs and pixels, and the
+    /// recovery step (see [`crate::Detector::detect`]) may spend what is left.
+    /// Every re-cut and relabelling charges the candidate pixels and runs it
+    /// visits, every match
     /// [`MATCH_VISITS_PER_CANDIDATE`] a blob of marker area and
     /// [`MATCH_VISITS_PER_FRAGMENT`] any other (or [`MATCH_VISITS_PER_BLOB`] a
     /// blob where the area is not looked at) and the refinement of the markers
@@ -115,11 +117,11 @@ impl MatchParams {
     }
 }
 
-/// Default [`MatchParams::recovery_budget`]: about 1.5-2 ms of retries on one
-/// x86-64 core, so that with the pass and the first match no real-photograph
-/// frame of 1280×720 took over 3 ms (`docs/performance.md` says what larger
+/// Default [`MatchParams::recovery_budget`]: about 2 ms of first labelling and
+/// retries on one x86-64 core, so that with the pixel pass no real-photograph
+/// frame of 1280×720 took over 2.5 ms (`docs/performance.md` says what other
 /// budgets find and cost).
-pub const DEFAULT_RECOVERY_BUDGET: u64 = 700_000;
+pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_000_000;
 
 /// What matching costs a blob when its candidates are not counted (a bound),
 /// in pixel visits of re-cutting that take as long: every marker-sized blob is

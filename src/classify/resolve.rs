@@ -181,21 +181,22 @@ pub(super) fn fill_codes(
 ) {
     codes.clear();
     let rgb8 = frame.format() == crate::frame::PixelFormat::Rgb8;
-    win.for_each_run(runs, |y, run| {
-        let len = (run.x1 - run.x0) as usize;
-        // A packed RGB row is read in place: the runs are short (a few pixels
-        // each on a cluttered region), and copying each into a buffer first
-        // cost about a third of the fill.
-        let packed = rgb8
-            .then(|| frame.row(y).get(run.x0 as usize * 3..run.x1 as usize * 3))
-            .flatten();
-        match packed {
-            Some(px) => codes.extend(px.as_chunks::<3>().0.iter().map(&code)),
-            None => frame.for_rgb_pieces(y, run.x0, len, |piece| {
-                codes.extend(piece.iter().map(&code));
-            }),
+    for y in win.y0..win.y1.min(runs.rows() as u32) {
+        // A packed RGB row is read in place, looked up once a row: the runs are
+        // short (a few pixels each on a cluttered region), and copying each into
+        // a buffer first cost about a third of the fill.
+        let row = if rgb8 { frame.row(y) } else { &[] };
+        for run in runs.row(y as usize) {
+            let Some(run) = win.clip(run) else { continue };
+            let len = (run.x1 - run.x0) as usize;
+            match row.get(run.x0 as usize * 3..run.x1 as usize * 3) {
+                Some(px) if rgb8 => codes.extend(px.as_chunks::<3>().0.iter().map(&code)),
+                _ => frame.for_rgb_pieces(y, run.x0, len, |piece| {
+                    codes.extend(piece.iter().map(&code));
+                }),
+            }
         }
-    });
+    }
 }
 
 /// `runs` inside `win`, clipped to it, into `out`: empty rows above the window,

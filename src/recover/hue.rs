@@ -9,8 +9,7 @@ use crate::detection::Detection;
 use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 
-use super::{label_and_locate, label_base, Area, Budget, CUT_VISITS, HUE_VISITS, LABEL_VISITS};
-use crate::runs::Runs;
+use super::{label_and_locate, label_base, label_cost, Area, Budget};
 
 /// Width of a hue window, in 1/254 of the gamut's hue range: a third of
 /// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
@@ -54,7 +53,7 @@ pub(super) fn windows(
     big: Big,
     budget: &mut Budget,
 ) -> Option<Detection> {
-    let (win, pixels) = (&area.win, area.pixels);
+    let win = &area.win;
     let side_px = pred.side_px();
     let mut params = setup.config.matching;
     let amax = side_px * side_px * params.area_ratio.1;
@@ -66,7 +65,7 @@ pub(super) fn windows(
         Big::Known => {}
         Big::Maybe => {
             // The re-cuts labelled last; the candidates' own blobs decide.
-            let cost = pixels.saturating_mul(CUT_VISITS.saturating_add(LABEL_VISITS));
+            let cost = area.cut_cost().saturating_add(label_cost(area.runs));
             if !budget.take(cost) || !label_base(setup, stages, classified, win) {
                 return None;
             }
@@ -79,16 +78,16 @@ pub(super) fn windows(
     for (i, &start) in HUE_STARTS.iter().enumerate() {
         // A cut visits the window's candidates (the first also reads their
         // hues); the labelling then visits what it kept.
-        let read = if i == 0 { HUE_VISITS } else { 0 };
-        if !budget.take(pixels.saturating_mul(CUT_VISITS.saturating_add(read))) {
+        let read = if i == 0 { area.hue_cost() } else { 0 };
+        if !budget.take(area.cut_cost().saturating_add(read)) {
             return None;
         }
         let window = (start, start.saturating_add(HUE_WINDOW));
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut_hue(g, window, win, runs);
         }
-        let kept = stages.runs.iter().map(Runs::pixels).sum::<u64>();
-        if !budget.take(kept.saturating_mul(LABEL_VISITS)) {
+        let kept = stages.runs.iter().map(|r| r.len() as u64).sum::<u64>();
+        if !budget.take(label_cost(kept)) {
             return None;
         }
         if let Some(Ok(d)) = label_and_locate(setup, stages, classified, pred, &params, budget) {

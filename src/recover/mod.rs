@@ -6,7 +6,8 @@
 //! error's reach; then a match that may miss
 //! more markers under a tight fit (see `relaxed`), and last the pattern looked
 //! for as one group of streaks that motion blur merged (see `streaks`). Every
-//! retry is charged to a work budget (`MatchParams::recovery_budget`), which
+//! retry, and before them the frame's first labelling and match, is charged to a
+//! work budget (`MatchParams::recovery_budget`) at its measured cost, which
 //! bounds the time a frame costs.
 
 mod blur;
@@ -33,11 +34,46 @@ const POSE_ERROR_M: f64 = 4.5;
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;
 
-/// A window of the frame and the candidates' pixels inside it.
+/// A window of the frame and the candidates' pixels and runs inside it.
 #[derive(Clone, Copy)]
 pub(super) struct Area {
     pub(super) win: Window,
     pub(super) pixels: u64,
+    pub(super) runs: u64,
+}
+
+impl Area {
+    /// The candidates of the first `n_gamuts` gamuts inside `win`.
+    fn of(classified: &Classified<'_>, win: Window, n_gamuts: usize) -> Self {
+        let (pixels, runs) = window_pixels(classified, &win, n_gamuts);
+        Self { win, pixels, runs }
+    }
+
+    /// What a re-cut of the window costs (see [`CUT_PX_PER_VISIT`]).
+    pub(super) fn cut_cost(&self) -> u64 {
+        (self.pixels / CUT_PX_PER_VISIT)
+            .saturating_add(self.runs.saturating_mul(CUT_VISITS_PER_RUN))
+    }
+
+    /// What reading the candidates' saturations costs, once a window.
+    pub(super) fn saturation_cost(&self) -> u64 {
+        self.pixels
+            .saturating_mul(SATURATION_VISITS)
+            .saturating_add(self.runs.saturating_mul(READ_VISITS_PER_RUN))
+    }
+
+    /// What reading the candidates' hue codes costs, once a window.
+    pub(super) fn hue_cost(&self) -> u64 {
+        self.pixels
+            .saturating_mul(HUE_VISITS)
+            .saturating_add(self.runs.saturating_mul(READ_VISITS_PER_RUN))
+    }
+}
+
+/// What labelling a re-cut costs, `runs` the runs it kept (see
+/// [`LABEL_VISITS_PER_RUN`]).
+pub(super) fn label_cost(runs: u64) -> u64 {
+    runs.saturating_mul(LABEL_VISITS_PER_RUN)
 }
 
 /// The work the retries may still spend, in candidate pixels visited (see
@@ -75,6 +111,12 @@ impl Budget {
         }
         self.left = self.left.saturating_sub(cost);
         true
+    }
+
+    /// Spends `cost` pixel visits of work already done (not refused: the budget
+    /// left may fall to nothing, and the next retry is then refused).
+    fn spend(&mut self, cost: u64) {
+        self.left = self.left.saturating_sub(cost);
     }
 
     /// Takes the work of matching `blobs` blobs and refining a match (see
@@ -127,19 +169,50 @@ impl Budget {
     }
 }
 
-/// What a re-cut costs a candidate pixel of its window, in pixel visits (the
-/// unit: about 2 ns on one x86-64 core, measured on the real-photograph frames).
-pub(super) const CUT_VISITS: u64 = 1;
-/// What reading a candidate's saturation from the frame costs, the first time a
-/// window is re-cut at a stricter floor (measured about 3.7 ns a pixel).
-pub(super) const SATURATION_VISITS: u64 = 2;
-/// What reading a candidate's hue code costs, the first time a window is re-cut
-/// to a hue window (the hexcone hue and its place in the range: measured about
-/// 7 ns a pixel).
-pub(super) const HUE_VISITS: u64 = 4;
-/// What labelling a re-cut costs a pixel it kept (measured a median of about
-/// 1.2 ns a kept pixel, its runs' share included).
-pub(super) const LABEL_VISITS: u64 = 1;
+// What the re-cuts cost, in pixel visits (the unit: about 2 ns on one x86-64
+// core), fitted to their times on the real-photograph frames. A cluttered
+// region's candidates come in runs of a few pixels, a smooth one's in runs of
+// hundreds, and each run costs a few tens of ns whatever its length.
+
+/// Candidate pixels of a window a re-cut visit costs (0.5-0.7 ns a pixel) ...
+const CUT_PX_PER_VISIT: u64 = 2;
+/// ... and visits a run of it costs (about 20 ns).
+const CUT_VISITS_PER_RUN: u64 = 10;
+/// Visits reading a candidate's saturation costs, once a window (about 1.5 ns) ...
+const SATURATION_VISITS: u64 = 1;
+/// ... or its hue code (the hexcone hue and its place in the range, about 7 ns) ...
+const HUE_VISITS: u64 = 4;
+/// ... and visits a run costs either read (about 16 ns).
+const READ_VISITS_PER_RUN: u64 = 8;
+/// Visits labelling a re-cut costs a run it kept (14-29 ns).
+const LABEL_VISITS_PER_RUN: u64 = 12;
+
+/// What the first labelling and match of a frame cost beyond its pixel pass, in
+/// pixel visits, a run of candidates, a blob and [`FIRST_PX_PER_VISIT`]
+/// candidate pixels: fitted to the times of the real-photograph frames whose
+/// first match failed (about 49 ns a run, 28 ns a blob and 0.5 ns a pixel on one
+/// x86-64 core; the pass over the frame's pixels, about 0.5 ms at 1280×720, is
+/// the same for every frame and not charged).
+const FIRST_VISITS_PER_RUN: u64 = 24;
+/// See [`FIRST_VISITS_PER_RUN`].
+const FIRST_VISITS_PER_BLOB: u64 = 14;
+/// See [`FIRST_VISITS_PER_RUN`].
+const FIRST_PX_PER_VISIT: u64 = 4;
+
+/// The work of a frame's first labelling and match (see [`FIRST_VISITS_PER_RUN`])
+/// of `classified`'s candidates into `blobs` blobs.
+fn first_work(classified: &Classified<'_>, blobs: usize) -> u64 {
+    let (mut runs, mut px) = (0u64, 0u64);
+    for g in 0..classified.gamuts() {
+        if let Some(r) = classified.candidates(g) {
+            runs = runs.saturating_add(r.len() as u64);
+            px = px.saturating_add(r.pixels());
+        }
+    }
+    runs.saturating_mul(FIRST_VISITS_PER_RUN)
+        .saturating_add((blobs as u64).saturating_mul(FIRST_VISITS_PER_BLOB))
+        .saturating_add(px / FIRST_PX_PER_VISIT)
+}
 
 /// What refining a matched marker costs a pixel of its blob, in pixel visits:
 /// the colour-weighted centre reads the frame's pixels again.
@@ -160,15 +233,16 @@ pub(crate) fn recover(
     every_floor: bool,
     budget: &mut Budget,
 ) -> Outcome {
+    // The frame's own labelling and first match come out of the same budget:
+    // what a frame costs in all is what the budget bounds, and a frame whose
+    // clutter made those dear has that much less left for the retries.
+    budget.spend(first_work(classified, stages.blobs.len()));
     let win = window(setup, pred);
     if win.x0 >= win.x1 || win.y0 >= win.y1 {
         return Err(miss);
     }
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    let area = |win: Window| Area {
-        win,
-        pixels: window_pixels(classified, &win, n_gamuts),
-    };
+    let area = |win: Window| Area::of(classified, win, n_gamuts);
     let whole = area(win);
     // The re-cuts only part blobs too large to be markers: they look near those.
     let (focus, base_big, big_within) = focus(setup, stages, pred, &win);
@@ -361,10 +435,7 @@ fn local(
 ) -> Option<crate::detection::Detection> {
     let win = locus(setup, stages, pred, win, budget)?;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    let area = Area {
-        win,
-        pixels: window_pixels(classified, &win, n_gamuts),
-    };
+    let area = Area::of(classified, win, n_gamuts);
     // The partial match stands in for a blob too large (its missing markers
     // merged into something): every floor may part them.
     let floors = recut::Floors {
@@ -444,15 +515,17 @@ fn label_base(
     ok
 }
 
-/// Pixels of the first `n_gamuts` gamuts' candidates inside `win` (below 2^28).
-fn window_pixels(classified: &Classified<'_>, win: &Window, n_gamuts: usize) -> u64 {
-    let mut n = 0u64;
+/// Pixels and runs of the first `n_gamuts` gamuts' candidates inside `win`
+/// (below 2^28).
+fn window_pixels(classified: &Classified<'_>, win: &Window, n_gamuts: usize) -> (u64, u64) {
+    let (mut n, mut k) = (0u64, 0u64);
     for g in 0..n_gamuts {
         if let Some(runs) = classified.candidates(g) {
             win.for_each_run(runs, |_, r| {
                 n = n.saturating_add(u64::from(r.x1.saturating_sub(r.x0)));
+                k = k.saturating_add(1);
             });
         }
     }
-    n
+    (n, k)
 }

@@ -9,7 +9,7 @@ use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::Runs;
 
-use super::{label_and_locate, Area, Budget, CUT_VISITS, LABEL_VISITS, SATURATION_VISITS};
+use super::{label_and_locate, label_cost, Area, Budget};
 
 /// Saturation floors (1/255) above the gamuts' own, strictest first: the
 /// strictest keeps only the markers' own saturated core, which is what most often
@@ -68,11 +68,11 @@ pub(super) fn stricter_floors(
         // A cut visits the window's candidates (the first also reads their
         // saturations); the labelling then visits what it kept.
         let read = if s_min == first_floor {
-            SATURATION_VISITS
+            area.saturation_cost()
         } else {
             0
         };
-        if !budget.take(window_px.saturating_mul(CUT_VISITS.saturating_add(read))) {
+        if !budget.take(area.cut_cost().saturating_add(read)) {
             return None;
         }
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
@@ -87,7 +87,8 @@ pub(super) fn stricter_floors(
             continue;
         }
         pixels = now;
-        if !budget.take(now.saturating_mul(LABEL_VISITS)) {
+        let kept = stages.runs.iter().map(|r| r.len() as u64).sum::<u64>();
+        if !budget.take(label_cost(kept)) {
             return None;
         }
         let params = &setup.config.matching;
