@@ -45,7 +45,7 @@
 //! max_residual_fraction = 0.15
 //! max_ambiguity = 0.7
 //! blur_merged = true   # find markers merged by motion blur as one group
-//! recovery_budget = 700000  # pixel visits the retries may spend after a failed first match
+//! recovery_budget = 1000000  # pixel visits a failed first match and its retries may cost
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
