@@ -180,12 +180,23 @@ pub(super) fn fill_codes(
     code: impl Fn(&[u8; 3]) -> u8,
 ) {
     codes.clear();
-    win.for_each_run(runs, |y, run| {
-        let len = (run.x1 - run.x0) as usize;
-        frame.for_rgb_pieces(y, run.x0, len, |piece| {
-            codes.extend(piece.iter().map(&code));
-        });
-    });
+    let rgb8 = frame.format() == crate::frame::PixelFormat::Rgb8;
+    for y in win.y0..win.y1.min(runs.rows() as u32) {
+        // A packed RGB row is read in place, looked up once a row: the runs are
+        // short (a few pixels each on a cluttered region), and copying each into
+        // a buffer first cost about a third of the fill.
+        let row = if rgb8 { frame.row(y) } else { &[] };
+        for run in runs.row(y as usize) {
+            let Some(run) = win.clip(run) else { continue };
+            let len = (run.x1 - run.x0) as usize;
+            match row.get(run.x0 as usize * 3..run.x1 as usize * 3) {
+                Some(px) if rgb8 => codes.extend(px.as_chunks::<3>().0.iter().map(&code)),
+                _ => frame.for_rgb_pieces(y, run.x0, len, |piece| {
+                    codes.extend(piece.iter().map(&code));
+                }),
+            }
+        }
+    }
 }
 
 /// `runs` inside `win`, clipped to it, into `out`: empty rows above the window,

@@ -6,7 +6,8 @@
 //! error's reach; then a match that may miss
 //! more markers under a tight fit (see `relaxed`), and last the pattern looked
 //! for as one group of streaks that motion blur merged (see `streaks`). Every
-//! retry is charged to a work budget (`MatchParams::recovery_budget`), which
+//! retry, and before them the frame's first labelling and match, is charged to a
+//! work budget (`MatchParams::recovery_budget`) at its measured cost, which
 //! bounds the time a frame costs.
 
 mod blur;
@@ -16,9 +17,11 @@ mod recut;
 mod relaxed;
 mod streaks;
 
+use crate::blobs::Blob;
 use crate::classify::Classified;
 use crate::detection::{NotFound, Outcome};
 use crate::detector::{label, locate_with, Setup, Stages};
+use crate::matching::MatchParams;
 use crate::predict::Prediction;
 use crate::runs::Window;
 
@@ -32,11 +35,46 @@ const POSE_ERROR_M: f64 = 4.5;
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;
 
-/// A window of the frame and the candidates' pixels inside it.
+/// A window of the frame and the candidates' pixels and runs inside it.
 #[derive(Clone, Copy)]
 pub(super) struct Area {
     pub(super) win: Window,
     pub(super) pixels: u64,
+    pub(super) runs: u64,
+}
+
+impl Area {
+    /// The candidates of the first `n_gamuts` gamuts inside `win`.
+    fn of(classified: &Classified<'_>, win: Window, n_gamuts: usize) -> Self {
+        let (pixels, runs) = window_pixels(classified, &win, n_gamuts);
+        Self { win, pixels, runs }
+    }
+
+    /// What a re-cut of the window costs (see [`CUT_PX_PER_VISIT`]).
+    pub(super) fn cut_cost(&self) -> u64 {
+        (self.pixels / CUT_PX_PER_VISIT)
+            .saturating_add(self.runs.saturating_mul(CUT_VISITS_PER_RUN))
+    }
+
+    /// What reading the candidates' saturations costs, once a window.
+    pub(super) fn saturation_cost(&self) -> u64 {
+        self.pixels
+            .saturating_mul(SATURATION_VISITS)
+            .saturating_add(self.runs.saturating_mul(READ_VISITS_PER_RUN))
+    }
+
+    /// What reading the candidates' hue codes costs, once a window.
+    pub(super) fn hue_cost(&self) -> u64 {
+        self.pixels
+            .saturating_mul(HUE_VISITS)
+            .saturating_add(self.runs.saturating_mul(READ_VISITS_PER_RUN))
+    }
+}
+
+/// What labelling a re-cut costs, `runs` the runs it kept (see
+/// [`LABEL_VISITS_PER_RUN`]).
+pub(super) fn label_cost(runs: u64) -> u64 {
+    runs.saturating_mul(LABEL_VISITS_PER_RUN)
 }
 
 /// The work the retries may still spend, in candidate pixels visited (see
@@ -76,12 +114,110 @@ impl Budget {
         true
     }
 
+    /// Spends `cost` pixel visits of work already done (not refused: the budget
+    /// left may fall to nothing, and the next retry is then refused).
+    fn spend(&mut self, cost: u64) {
+        self.left = self.left.saturating_sub(cost);
+    }
+
     /// Takes the work of matching `blobs` blobs and refining a match (see
-    /// [`crate::matching::MATCH_VISITS_PER_BLOB`]).
+    /// [`crate::matching::MATCH_VISITS_PER_BLOB`]), for a caller that does not
+    /// count the candidates.
     pub(super) fn take_match(&mut self, blobs: usize) -> bool {
         self.take((blobs as u64).saturating_mul(crate::matching::MATCH_VISITS_PER_BLOB))
     }
+
+    /// Takes the work of matching `blobs` against markers of `side_px` under
+    /// `params` with `walks` times the walks of a match a candidate, and, when
+    /// `refine` and enough blobs pass the area gate for a match of `markers`
+    /// markers, refining the matched markers ([`REFINE_VISITS_PER_PX`] each pixel
+    /// of the largest marker blob the gate lets through). Most blobs of a re-cut
+    /// are fragments below the gate, which cost little (see
+    /// [`crate::matching::MATCH_VISITS_PER_FRAGMENT`]).
+    pub(super) fn take_matching(
+        &mut self,
+        blobs: &[Blob],
+        side_px: f64,
+        params: &MatchParams,
+        markers: usize,
+        walks: u64,
+        refine: bool,
+    ) -> bool {
+        use crate::matching::{MATCH_VISITS_PER_CANDIDATE, MATCH_VISITS_PER_FRAGMENT};
+        let marker_area = side_px * side_px;
+        let (amin, amax) = (
+            marker_area * params.area_ratio.0,
+            marker_area * params.area_ratio.1,
+        );
+        let candidates = blobs
+            .iter()
+            .filter(|b| (amin..=amax).contains(&f64::from(b.area)))
+            .count();
+        let fragments = blobs.len().saturating_sub(candidates) as u64;
+        let mut cost = fragments
+            .saturating_mul(MATCH_VISITS_PER_FRAGMENT)
+            .saturating_add(
+                (candidates as u64)
+                    .saturating_mul(MATCH_VISITS_PER_CANDIDATE)
+                    .saturating_mul(walks),
+            );
+        if refine && candidates.saturating_add(params.max_missing) >= markers {
+            // A NaN or huge area (a degenerate prediction) saturates.
+            let px = (amax * markers as f64 * REFINE_VISITS_PER_PX as f64).min(u64::MAX as f64);
+            cost = cost.saturating_add(if px.is_finite() { px as u64 } else { u64::MAX });
+        }
+        self.take(cost)
+    }
 }
+
+// What the re-cuts cost, in pixel visits (the unit: about 2 ns on one x86-64
+// core), fitted to their times on the real-photograph frames. A cluttered
+// region's candidates come in runs of a few pixels, a smooth one's in runs of
+// hundreds, and each run costs a few tens of ns whatever its length.
+
+/// Candidate pixels of a window a re-cut visit costs (0.5-0.7 ns a pixel) ...
+const CUT_PX_PER_VISIT: u64 = 2;
+/// ... and visits a run of it costs (about 20 ns).
+const CUT_VISITS_PER_RUN: u64 = 10;
+/// Visits reading a candidate's saturation costs, once a window (about 1.5 ns) ...
+const SATURATION_VISITS: u64 = 1;
+/// ... or its hue code (the hexcone hue and its place in the range, about 7 ns) ...
+const HUE_VISITS: u64 = 4;
+/// ... and visits a run costs either read (about 16 ns).
+const READ_VISITS_PER_RUN: u64 = 8;
+/// Visits labelling a re-cut costs a run it kept (14-29 ns).
+const LABEL_VISITS_PER_RUN: u64 = 12;
+
+/// What the first labelling and match of a frame cost beyond its pixel pass, in
+/// pixel visits, a run of candidates, a blob and [`FIRST_PX_PER_VISIT`]
+/// candidate pixels: fitted to the times of the real-photograph frames whose
+/// first match failed (about 49 ns a run, 28 ns a blob and 0.5 ns a pixel on one
+/// x86-64 core; the pass over the frame's pixels, about 0.5 ms at 1280×720, is
+/// the same for every frame and not charged).
+const FIRST_VISITS_PER_RUN: u64 = 24;
+/// See [`FIRST_VISITS_PER_RUN`].
+const FIRST_VISITS_PER_BLOB: u64 = 14;
+/// See [`FIRST_VISITS_PER_RUN`].
+const FIRST_PX_PER_VISIT: u64 = 4;
+
+/// The work of a frame's first labelling and match (see [`FIRST_VISITS_PER_RUN`])
+/// of `classified`'s candidates into `blobs` blobs.
+fn first_work(classified: &Classified<'_>, blobs: usize) -> u64 {
+    let (mut runs, mut px) = (0u64, 0u64);
+    for g in 0..classified.gamuts() {
+        if let Some(r) = classified.candidates(g) {
+            runs = runs.saturating_add(r.len() as u64);
+            px = px.saturating_add(r.pixels());
+        }
+    }
+    runs.saturating_mul(FIRST_VISITS_PER_RUN)
+        .saturating_add((blobs as u64).saturating_mul(FIRST_VISITS_PER_BLOB))
+        .saturating_add(px / FIRST_PX_PER_VISIT)
+}
+
+/// What refining a matched marker costs a pixel of its blob, in pixel visits:
+/// the colour-weighted centre reads the frame's pixels again.
+const REFINE_VISITS_PER_PX: u64 = 1;
 
 /// Recovers a detection from a frame whose first match failed for `miss`, which
 /// stays the reason when no retry finds the pattern, unless the retries stopped
@@ -98,18 +234,19 @@ pub(crate) fn recover(
     every_floor: bool,
     budget: &mut Budget,
 ) -> Outcome {
+    // The frame's own labelling and first match come out of the same budget:
+    // what a frame costs in all is what the budget bounds, and a frame whose
+    // clutter made those dear has that much less left for the retries.
+    budget.spend(first_work(classified, stages.blobs.len()));
     let win = window(setup, pred);
     if win.x0 >= win.x1 || win.y0 >= win.y1 {
         return Err(miss);
     }
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    let area = |win: Window| Area {
-        win,
-        pixels: window_pixels(classified, &win, n_gamuts),
-    };
+    let area = |win: Window| Area::of(classified, win, n_gamuts);
     let whole = area(win);
     // The re-cuts only part blobs too large to be markers: they look near those.
-    let (focus, base_big) = focus(setup, stages, pred, &win);
+    let (focus, base_big, big_within) = focus(setup, stages, pred, &win);
     let focus = area(focus);
     let (strictest, looser) = recut::RETRY_SATURATIONS.split_at(1);
     let floors = |list| recut::Floors {
@@ -126,7 +263,16 @@ pub(crate) fn recover(
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(strictest), b)
         })
-        .or_else(|| hue::windows(setup, stages, classified, pred, focus, base_big, b))
+        .or_else(|| {
+            let big = if big_within {
+                hue::Big::Known
+            } else if base_big {
+                hue::Big::Maybe
+            } else {
+                hue::Big::No
+            };
+            hue::windows(setup, stages, classified, pred, focus, big, b)
+        })
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
         })
@@ -158,15 +304,23 @@ fn window(setup: &Setup, pred: &Prediction) -> Window {
 /// too large to be markers. A stricter cut only shrinks and parts blobs, so the
 /// pattern it could complete holds one of those; markers farther from them keep
 /// their blobs. All of `win` when no blob is that large (the re-cuts then stop at
-/// once, except in tracking's window, see [`recut::Floors`]).
-fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool) {
+/// once, except in tracking's window, see [`recut::Floors`]). Also whether any
+/// blob too large meets `win`, and whether one lies wholly inside it (the base
+/// cut of the window then holds that blob whole, as large).
+fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool, bool) {
     let side = pred.side_px();
     let amax = side * side * setup.config.matching.area_ratio.1;
     let mut bx = [u32::MAX, u32::MAX, 0u32, 0u32];
     let mut any = false;
+    let mut within = false;
     for b in &stages.blobs {
         if f64::from(b.area) > amax && win.meets(b.bbox) {
             any = true;
+            // The bbox's far corner is inclusive, the window's exclusive.
+            within |= b.bbox[0] >= win.x0
+                && b.bbox[1] >= win.y0
+                && b.bbox[2] < win.x1
+                && b.bbox[3] < win.y1;
             bx = [
                 bx[0].min(b.bbox[0]),
                 bx[1].min(b.bbox[1]),
@@ -176,13 +330,13 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
         }
     }
     if !any {
-        return (*win, false);
+        return (*win, false, false);
     }
     let [x0, y0, x1, y1] = pred.bbox();
     let extent = (x1 - x0).max(y1 - y0) + MARGIN_SIDES * side;
     // A NaN or huge extent (a degenerate prediction) keeps the whole window.
     if !(extent.is_finite() && extent < f64::from(u32::MAX / 4)) {
-        return (*win, true);
+        return (*win, true, within);
     }
     let e = extent.ceil() as u32;
     let focus = Window {
@@ -191,14 +345,16 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
         x1: bx[2].saturating_add(1).saturating_add(e).min(win.x1),
         y1: bx[3].saturating_add(1).saturating_add(e).min(win.y1),
     };
-    (focus, true)
+    (focus, true, within)
 }
 
 /// Markers a locating match may miss (see [`locus`]).
 const LOCUS_MISSING: usize = 6;
-/// Matches a locating match costs a blob: its walks may go on through up to
-/// [`LOCUS_MISSING`] misses, where the first match's stop at the second.
-const LOCUS_MATCH_COST: usize = 4;
+/// Walks a locating match costs a candidate, against a match's: its walks may go
+/// on through up to [`LOCUS_MISSING`] misses, where the first match's stop at the
+/// second (measured, a locating match took 0.3-0.4 µs a candidate, within one
+/// match's charge; two keep room for frames whose walks run longer).
+const LOCUS_MATCH_COST: u64 = 2;
 /// Marker sides around the located pattern that its local re-cuts look at: the
 /// marker's own half side, its blur, and the matcher's gate.
 const LOCUS_MARGIN_SIDES: f64 = 3.5;
@@ -231,9 +387,8 @@ fn locus(
     };
     let k = config.intrinsics;
     // Walks that may miss six markers go on where the first match's stopped:
-    // charged as that many matches.
-    let walks = stages.blobs.len().saturating_mul(LOCUS_MATCH_COST);
-    if !budget.take_match(walks) {
+    // charged as that many matches; nothing is refined.
+    if !budget.take_matching(&stages.blobs, side, &params, n, LOCUS_MATCH_COST, false) {
         return None;
     }
     let m = stages
@@ -281,10 +436,7 @@ fn local(
 ) -> Option<crate::detection::Detection> {
     let win = locus(setup, stages, pred, win, budget)?;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    let area = Area {
-        win,
-        pixels: window_pixels(classified, &win, n_gamuts),
-    };
+    let area = Area::of(classified, win, n_gamuts);
     // The partial match stands in for a blob too large (its missing markers
     // merged into something): every floor may part them.
     let floors = recut::Floors {
@@ -292,8 +444,17 @@ fn local(
         base_big: true,
         every: every_floor,
     };
-    recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
-        .or_else(|| hue::windows(setup, stages, classified, pred, area, true, budget))
+    recut::stricter_floors(setup, stages, classified, pred, area, floors, budget).or_else(|| {
+        hue::windows(
+            setup,
+            stages,
+            classified,
+            pred,
+            area,
+            hue::Big::Maybe,
+            budget,
+        )
+    })
 }
 
 /// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
@@ -312,14 +473,25 @@ fn label_and_locate(
     // The cut runs move out while the stages label and match them.
     let runs = core::mem::take(&mut stages.runs);
     let found = match label(setup, stages, n_gamuts, |g| runs.get(g)) {
-        Ok(()) if budget.take_match(stages.blobs.len()) => Some(locate_with(
-            setup,
-            stages,
-            classified.frame(),
-            |g| runs.get(g),
-            pred,
-            params,
-        )),
+        Ok(())
+            if budget.take_matching(
+                &stages.blobs,
+                pred.side_px(),
+                params,
+                setup.config.pattern.len(),
+                1,
+                true,
+            ) =>
+        {
+            Some(locate_with(
+                setup,
+                stages,
+                classified.frame(),
+                |g| runs.get(g),
+                pred,
+                params,
+            ))
+        }
         _ => None,
     };
     stages.runs = runs;
@@ -344,15 +516,17 @@ fn label_base(
     ok
 }
 
-/// Pixels of the first `n_gamuts` gamuts' candidates inside `win` (below 2^28).
-fn window_pixels(classified: &Classified<'_>, win: &Window, n_gamuts: usize) -> u64 {
-    let mut n = 0u64;
+/// Pixels and runs of the first `n_gamuts` gamuts' candidates inside `win`
+/// (below 2^28).
+fn window_pixels(classified: &Classified<'_>, win: &Window, n_gamuts: usize) -> (u64, u64) {
+    let (mut n, mut k) = (0u64, 0u64);
     for g in 0..n_gamuts {
         if let Some(runs) = classified.candidates(g) {
             win.for_each_run(runs, |_, r| {
                 n = n.saturating_add(u64::from(r.x1.saturating_sub(r.x0)));
+                k = k.saturating_add(1);
             });
         }
     }
-    n
+    (n, k)
 }
