@@ -18,7 +18,7 @@
 //!
 //! The detector is given the pose perturbed by up to 0.5° and 3 m as in the
 //! crate's evaluation. Each frame is detected by colormark (defaults) and by the
-//! paper's method as far as the configuration reaches it ([`paper_params`]).
+//! paper's method as far as the configuration reaches it ([`paper_config`]).
 
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -28,7 +28,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use colormark::synth::{self, Background, Marker, SceneSpec, MARKER_RED};
-use colormark::{Detector, DetectorConfig, Frame, Intrinsics, MatchParams, Pattern, Pose};
+use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern, Pose};
 use image::{imageops, RgbImage};
 use rayon::prelude::*;
 
@@ -229,13 +229,14 @@ pub fn sets() -> Vec<PSet> {
     ]
 }
 
-/// The paper's method: `[detector] method = "paper"` ([`MatchParams::paper`]):
-/// every blob may be the RCM or a marker whatever its size (no area gate), all
-/// nine markers must be matched (Fig. 21: one missing fails), no inferred RCM, no
-/// shape fit or rival test, no retries. What remains of colormark: the sub-pixel
-/// centres of the matched markers.
-pub fn paper_params() -> MatchParams {
-    MatchParams::paper(9)
+/// The paper's method: `[detector] method = "paper"`
+/// ([`DetectorConfig::with_paper_method`]): the equalised-value floor as the
+/// paper has it, every blob may be the RCM or a marker whatever its size (no
+/// area gate), all nine markers must be matched (Fig. 21: one missing fails),
+/// no inferred RCM, no shape fit or rival test, no retries. What remains of
+/// colormark: the sub-pixel centres of the matched markers.
+pub fn paper_config(ours: &DetectorConfig) -> DetectorConfig {
+    ours.clone().with_paper_method()
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -1066,8 +1067,7 @@ pub fn run(
     };
     let mut ours_cfg = DetectorConfig::new(k, pattern.clone());
     ours_cfg.matching.recovery_budget = budget;
-    let mut paper_cfg = ours_cfg.clone();
-    paper_cfg.matching = paper_params();
+    let paper_cfg = paper_config(&ours_cfg);
     match (Detector::new(ours_cfg), Detector::new(paper_cfg)) {
         (Ok(mut a), Ok(mut p)) => {
             // A detector in flight runs frame after frame with its buffers in use:
