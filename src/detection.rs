@@ -61,7 +61,8 @@ pub enum NotFound {
     /// budget ([`crate::MatchParams::recovery_budget`]) before one found the
     /// pattern.
     RecoveryBudget {
-        /// Work the retries spent, in pixel visits (matching and the streak
+        /// Work charged to the budget, in pixel visits: the frame's first
+        /// labelling and match, then the retries (matching and the streak
         /// search charged as the pixel visits that take as long).
         spent_px: u64,
     },
@@ -114,7 +115,7 @@ impl fmt::Display for NotFound {
             }
             Self::RecoveryBudget { spent_px } => write!(
                 f,
-                "no match, and the retries stopped at their work budget ({spent_px} pixel visits)"
+                "no match, and the retries stopped at the frame's work budget ({spent_px} pixel visits)"
             ),
         }
     }

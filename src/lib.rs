@@ -68,8 +68,8 @@ pub use error::{Error, Result};
 pub use frame::{Frame, PixelFormat};
 pub use gamut::{equalisation_lut, rgb_to_hsv, Gamut, Preset, MAX_GAMUTS};
 pub use matching::{
-    MatchParams, DEFAULT_RECOVERY_BUDGET, MATCH_VISITS_PER_BLOB, MATCH_VISITS_PER_CANDIDATE,
-    MATCH_VISITS_PER_FRAGMENT, MAX_BLOBS_LIMIT,
+    MatchParams, DEFAULT_RECOVERY_BUDGET, MATCH_VISITS_PER_CANDIDATE, MATCH_VISITS_PER_FRAGMENT,
+    MAX_BLOBS_LIMIT,
 };
 #[cfg(feature = "nav")]
 pub use nav::{Attitude, Geodetic, Nav, UavPosition, QUATERNION_NORM_TOLERANCE};

@@ -54,9 +54,8 @@ pub struct MatchParams {
     /// Every re-cut and relabelling charges the candidate pixels and runs it
     /// visits, every match
     /// [`MATCH_VISITS_PER_CANDIDATE`] a blob of marker area and
-    /// [`MATCH_VISITS_PER_FRAGMENT`] any other (or [`MATCH_VISITS_PER_BLOB`] a
-    /// blob where the area is not looked at) and the refinement of the markers
-    /// it may match, the blur-merged search a visit a blob it gathers. When the
+    /// [`MATCH_VISITS_PER_FRAGMENT`] any other, and the refinement of the
+    /// markers it may match, the blur-merged search a visit a blob it gathers. When the
     /// next retry would overspend, the recovery stops and the frame is
     /// [`crate::NotFound::RecoveryBudget`]. This bounds the worst frames'
     /// time (a frame full of marker-coloured ground otherwise pays for every retry
@@ -123,12 +122,6 @@ impl MatchParams {
 /// frame of 1280×720 took over 2.5 ms (`docs/performance.md` says what other
 /// budgets find and cost).
 pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_000_000;
-
-/// What matching costs a blob when its candidates are not counted (a bound),
-/// in pixel visits of re-cutting that take as long: every marker-sized blob is
-/// tried as the RCM and walks the pattern graph (Eq. 6), about 0.3 µs a blob
-/// against about 2 ns a re-cut pixel.
-pub const MATCH_VISITS_PER_BLOB: u64 = 150;
 
 /// What matching costs a blob that the area gate drops, in pixel visits: the
 /// gate and the grid's count, measured at 3-20 ns a blob on x86-64 (a re-cut

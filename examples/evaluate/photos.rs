@@ -2,6 +2,11 @@
 //! pattern composited at flight scale into photographs fetched by
 //! `scripts/fetch-photos.sh`, with nothing kept out of the pattern's neighbourhood.
 //!
+//! Each pale photograph is also used lifted (ground brighter than the markers
+//! nearly everywhere, [`LIFTED`]) and each dark one darkened with high-gain
+//! noise ([`NIGHT`]), in their categories: the photographs alone never put the
+//! markers below nearly all the ground's values, nor among dark noise.
+//!
 //! How a scene is made:
 //! - the photograph is scaled to cover 1280×720 (zoomed 1-1.5× more), cropped at a
 //!   random place and mirrored at random;
@@ -79,8 +84,46 @@ pub struct Photo {
     pub image: RgbImage,
 }
 
-/// Reads `DIR/manifest.tsv` and the photographs, ordered so that consecutive
-/// scenes cycle through the categories.
+/// Pale ground lifted: every channel `LIFTED.0 + LIFTED.1 · v`, ground brighter
+/// than the markers nearly everywhere, as sand, concrete or snow in sunlight.
+pub const LIFTED: (f64, f64) = (228.0, 0.1);
+/// Night: every channel `NIGHT.0 · v + NIGHT.1` with Gaussian noise of
+/// `NIGHT.2` levels, the dark, high-gain ground of a frame at dusk under lit
+/// markers.
+pub const NIGHT: (f64, f64, f64) = (0.08, 4.0, 12.0);
+
+/// A harder version of a pale or dark photograph, with its label: the pale
+/// ones lifted ([`LIFTED`]), the dark ones darkened with noise ([`NIGHT`]), so
+/// that the sets hold frames where the markers are darker than nearly all the
+/// ground, and frames of dark noise. `None` for the other categories.
+fn derived(category: &str, image: &RgbImage, seed: u64) -> Option<(&'static str, RgbImage)> {
+    let mut out = image.clone();
+    match category {
+        "pale" => {
+            for p in out.pixels_mut() {
+                p.0 =
+                    p.0.map(|v| (LIFTED.0 + LIFTED.1 * f64::from(v)).min(255.0) as u8);
+            }
+            Some(("lifted", out))
+        }
+        "dark" => {
+            let mut rng = Stream::new(rng::mix(0x6e69_6768_7400 + seed));
+            for p in out.pixels_mut() {
+                p.0 = p.0.map(|v| {
+                    (NIGHT.0 * f64::from(v) + NIGHT.1 + NIGHT.2 * gauss(&mut rng))
+                        .round()
+                        .clamp(0.0, 255.0) as u8
+                });
+            }
+            Some(("night", out))
+        }
+        _ => None,
+    }
+}
+
+/// Reads `DIR/manifest.tsv` and the photographs, with a harder version of each
+/// pale and dark one (see [`derived`]), ordered so that consecutive scenes
+/// cycle through the categories.
 pub fn load(dir: &Path) -> Result<Vec<Photo>, Box<dyn Error>> {
     let manifest = dir.join("manifest.tsv");
     let text = std::fs::read_to_string(&manifest).map_err(|e| {
@@ -110,7 +153,16 @@ pub fn load(dir: &Path) -> Result<Vec<Photo>, Box<dyn Error>> {
             (f64::from(img.height()) * s).ceil() as u32,
         );
         let image = imageops::resize(&img, nw, nh, imageops::FilterType::Triangle);
-        by_cat.entry(category.to_string()).or_default().push(Photo {
+        let list = by_cat.entry(category.to_string()).or_default();
+        if let Some((how, derived)) = derived(category, &image, list.len() as u64) {
+            list.push(Photo {
+                name: format!("{name} ({how})"),
+                category: category.to_string(),
+                licence: licence.to_string(),
+                image: derived,
+            });
+        }
+        list.push(Photo {
             name: name.to_string(),
             category: category.to_string(),
             licence: licence.to_string(),

@@ -133,7 +133,10 @@ fn the_method_key_selects_the_papers_rules() {
     // The paper's value floor is the equalised one as it falls; colormark's is
     // held in its default range unless the key says otherwise.
     assert_eq!(paper.detector.value_floor_range, (0, 255));
-    assert_eq!(ours.detector.value_floor_range, crate::DEFAULT_VALUE_FLOOR_RANGE);
+    assert_eq!(
+        ours.detector.value_floor_range,
+        crate::DEFAULT_VALUE_FLOOR_RANGE
+    );
     assert_eq!(
         paper.detector,
         crate::DetectorConfig::new(paper.detector.intrinsics, paper.detector.pattern.clone())
@@ -143,12 +146,18 @@ fn the_method_key_selects_the_papers_rules() {
 
 #[test]
 fn the_value_floor_range_key() {
-    let c = FileConfig::parse(&format!("{GOOD}\n[detector]\nvalue_floor_range = [10, 200]\n"))
-        .unwrap();
+    let c = FileConfig::parse(&format!(
+        "{GOOD}\n[detector]\nvalue_floor_range = [10, 200]\n"
+    ))
+    .unwrap();
     assert_eq!(c.detector.value_floor_range, (10, 200));
-    let m = err(&format!("{GOOD}\n[detector]\nvalue_floor_range = [90, 20]\n"));
+    let m = err(&format!(
+        "{GOOD}\n[detector]\nvalue_floor_range = [90, 20]\n"
+    ));
     assert!(m.contains("`value_floor_range`"), "{m}");
-    let m = err(&format!("{GOOD}\n[detector]\nvalue_floor_range = [10, 300]\n"));
+    let m = err(&format!(
+        "{GOOD}\n[detector]\nvalue_floor_range = [10, 300]\n"
+    ));
     assert!(m.contains("value_floor_range"), "{m}");
     let bad = c.detector.with_value_floor_range(30, 20);
     assert!(crate::Detector::new(bad).is_err());

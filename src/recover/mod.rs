@@ -120,13 +120,6 @@ impl Budget {
         self.left = self.left.saturating_sub(cost);
     }
 
-    /// Takes the work of matching `blobs` blobs and refining a match (see
-    /// [`crate::matching::MATCH_VISITS_PER_BLOB`]), for a caller that does not
-    /// count the candidates.
-    pub(super) fn take_match(&mut self, blobs: usize) -> bool {
-        self.take((blobs as u64).saturating_mul(crate::matching::MATCH_VISITS_PER_BLOB))
-    }
-
     /// Takes the work of matching `blobs` against markers of `side_px` under
     /// `params` with `walks` times the walks of a match a candidate, and, when
     /// `refine` and enough blobs pass the area gate for a match of `markers`

@@ -24,6 +24,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
+use crate::blobs::Blob;
 use crate::camera::Intrinsics;
 use crate::detection::{inside_frame, Detection};
 use crate::direction;
@@ -43,8 +44,10 @@ const OFF_FRAME_EVIDENCE: f64 = 1.0e6;
 /// occluder's edge close to the seen row is measured from the row itself.
 const GAP_OFFSET: f64 = 0.5;
 /// The profile ends this far beyond the hidden marker's centre, in marker
-/// sides: the occluder covers the hidden marker and goes on past it.
-const PROFILE_END_SIDES: f64 = 0.6;
+/// sides: an occluder that hides a marker covers a little beyond its centre,
+/// but a wing's strip may end soon after (the ground beyond it would count
+/// as the occluder's texture).
+const PROFILE_END_SIDES: f64 = 0.25;
 /// The far side of a split begins at least this many marker sides before the
 /// hidden marker's centre (its near edge).
 const FAR_SIDE_SIDES: f64 = 0.5;
@@ -67,6 +70,11 @@ const NOISE_FLOOR: f64 = 4.0;
 const MIN_EVIDENCE: f64 = 4.0;
 /// Largest ratio of the second-best reading's evidence to the best's.
 const RIVAL_RATIO: f64 = 0.5;
+/// Largest evidence the second-best reading may have: what would count as an
+/// occluder's edge for it too makes the readings alike (on the
+/// real-photograph edge set a right reading scored 7.6 beside a plain dark
+/// region, which the wrong one, at 21, took for the occluder).
+const MAX_RIVAL_EVIDENCE: f64 = MIN_EVIDENCE;
 
 /// Of the readings of `d` shifted by a step of the pattern (the matched
 /// markers taken as others), the one the frame and the image explain best:
@@ -74,6 +82,7 @@ const RIVAL_RATIO: f64 = 0.5;
 /// when no reading is clearly best, or the pattern is not planar.
 pub(super) fn resolve(
     frame: &Frame,
+    blobs: &[Blob],
     pattern: &Pattern,
     k: &Intrinsics,
     side_px: f64,
@@ -114,16 +123,29 @@ pub(super) fn resolve(
                 .iter()
                 .filter(|&&m| !seen.iter().any(|(q, _)| (q + s - m).norm() <= tol))
                 .map(|&m| m - s);
-            let evidence = hidden
-                .map(|h| hidden_evidence(frame, k, side_px, &map, &seen, h))
-                .fold(f64::INFINITY, f64::min);
-            (evidence, s)
+            let mut evidence = f64::INFINITY;
+            for h in hidden {
+                // A marker of the gamut's colour where a reading says one is
+                // hidden (a blob over its place) means the unmatched markers
+                // are not hidden but missed (blur, a merge): no reading is
+                // trusted then.
+                let at = map.apply(h);
+                if blobs.iter().any(|b| covers(b, at)) {
+                    return None;
+                }
+                evidence = evidence.min(hidden_evidence(frame, k, side_px, &map, &seen, h));
+            }
+            Some((evidence, s))
         })
-        .collect();
+        .collect::<Option<_>>()?;
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
     let (best, step) = *scored.first()?;
     let rival = scored.get(1).map_or(0.0, |r| r.0);
-    if best.is_nan() || best < MIN_EVIDENCE || rival > RIVAL_RATIO * best {
+    if best.is_nan()
+        || best < MIN_EVIDENCE
+        || rival > RIVAL_RATIO * best
+        || rival > MAX_RIVAL_EVIDENCE
+    {
         return None;
     }
     shifted(d, world, &seen, &map, step, tol, k, rival / best)
@@ -200,6 +222,12 @@ fn hidden_evidence(
     let side = Vector2::new(p0.y - p1.y, p1.x - p0.x) * GAP_OFFSET;
     let score = |o: Vector2<f64>| step_score(frame, side_px, p0 + o, p1 + o);
     0.5 * (score(side) + score(-side))
+}
+
+/// Whether blob `b`'s box holds the pixel `at`.
+fn covers(b: &Blob, at: [f64; 2]) -> bool {
+    let [x0, y0, x1, y1] = b.bbox.map(f64::from);
+    at[0] >= x0 - 0.5 && at[0] <= x1 + 0.5 && at[1] >= y0 - 0.5 && at[1] <= y1 + 0.5
 }
 
 /// The strongest step in the colour profile from `p0` (beside a seen marker's
@@ -422,11 +450,29 @@ mod tests {
         // Whichever reading the match chose, the RCM comes out at the centre.
         for shift in [Vector3::zeros(), Vector3::new(0.0, 4.0, 0.0)] {
             let d = detection(&pattern, &TOP_ROW, shift);
-            let r = resolve(&frame, &pattern, &k, SIDE, &d).expect("the wing explains one reading");
+            let r = resolve(&frame, &[], &pattern, &k, SIDE, &d)
+                .expect("the wing explains one reading");
             assert_eq!(r.rcm_px, C, "shift {shift:?}");
             assert!(!r.rcm_inferred);
             assert!(r.ambiguity <= RIVAL_RATIO);
         }
+        // A blob of the gamut over a place a reading says is hidden: those
+        // markers were missed, not hidden, and no reading is taken.
+        let top = px_of(&pattern.markers()[TOP_ROW[1]]);
+        let blob = Blob {
+            area: 100,
+            bbox: [
+                top[0] as u32 - 5,
+                top[1] as u32 - 5,
+                top[0] as u32 + 5,
+                top[1] as u32 + 5,
+            ],
+            centroid: top,
+            spread: [8.0, 8.0, 0.0],
+            gamut: 0,
+        };
+        let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
+        assert!(resolve(&frame, &[blob], &pattern, &k, SIDE, &d).is_none());
     }
 
     #[test]
@@ -437,7 +483,7 @@ mod tests {
         let rgb = scene(&pattern, &TOP_ROW, None);
         let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve(&frame, &pattern, &k, SIDE, &d).is_none());
+        assert!(resolve(&frame, &[], &pattern, &k, SIDE, &d).is_none());
         // The same frame cut so the top row lies beyond its top border: the
         // reading whose hidden row is off the frame is taken.
         let cut = (C[1] - PITCH / 2.0) as usize;
@@ -453,7 +499,7 @@ mod tests {
             .map(|(j, m)| (!TOP_ROW.contains(&j)).then(|| moved(px_of(m))))
             .collect();
         let d = Detection::new(px[0].unwrap(), 0.0, 0.0, &px).unwrap();
-        let r = resolve(&frame, &pattern, &k, SIDE, &d).expect("the frame's edge explains it");
+        let r = resolve(&frame, &[], &pattern, &k, SIDE, &d).expect("the frame's edge explains it");
         assert_eq!(r.rcm_px, moved(C));
     }
 }

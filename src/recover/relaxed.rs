@@ -8,12 +8,15 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
-use super::{label_base, Area, Budget};
+use super::{label_base, label_cost, Area, Budget};
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
+use crate::frame::Frame;
+use crate::matching::MatchParams;
 use crate::pattern::Pattern;
 use crate::predict::Prediction;
+use crate::runs::Runs;
 
 /// Most markers a relaxed match may miss.
 const RELAXED_MISSING: usize = 3;
@@ -34,41 +37,66 @@ pub(super) fn relaxed(
     area: Area,
     budget: &mut Budget,
 ) -> Option<Detection> {
-    let (win, pixels) = (&area.win, area.pixels);
-    let config = &setup.config;
-    let mut params = config.matching;
-    let most = RELAXED_MISSING.min(config.pattern.len().saturating_sub(3));
-    if params.max_missing == 0 || most <= params.max_missing {
+    let params = relaxed_params(setup, &setup.config.matching)?;
+    let cost = area.cut_cost().saturating_add(label_cost(area.runs));
+    if !budget.take(cost) || !label_base(setup, stages, classified, &area.win) {
         return None;
     }
-    if !budget.take(pixels) || !label_base(setup, stages, classified, win) {
-        return None;
-    }
-    if !budget.take_match(stages.blobs.len()) {
-        return None;
-    }
-    params.max_missing = most;
-    params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
-    params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
     let runs = core::mem::take(&mut stages.runs);
-    let found = locate_with(
+    let found = locate_relaxed(
         setup,
         stages,
         classified.frame(),
         |g| runs.get(g),
         pred,
         &params,
+        budget,
     );
     stages.runs = runs;
-    let d = found.ok()?;
+    found
+}
+
+/// `base` relaxed: up to [`RELAXED_MISSING`] markers may be missing, under the
+/// tight fit and rival limits. `None` when `base` wants every marker or
+/// already allows as many missing.
+fn relaxed_params(setup: &Setup, base: &MatchParams) -> Option<MatchParams> {
+    let most = RELAXED_MISSING.min(setup.config.pattern.len().saturating_sub(3));
+    if base.max_missing == 0 || most <= base.max_missing {
+        return None;
+    }
+    let mut params = *base;
+    params.max_missing = most;
+    params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
+    params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
+    Some(params)
+}
+
+/// The relaxed match (`params` from [`relaxed_params`]) of the blobs labelled,
+/// charged to `budget`; a match that fits the pattern shifted as well is
+/// taken only when what hid its markers tells the readings apart.
+fn locate_relaxed<'r>(
+    setup: &Setup,
+    stages: &mut Stages,
+    frame: &Frame,
+    runs: impl Fn(usize) -> Option<&'r Runs>,
+    pred: &Prediction,
+    params: &MatchParams,
+    budget: &mut Budget,
+) -> Option<Detection> {
+    let config = &setup.config;
+    let n = config.pattern.len();
+    if !budget.take_matching(&stages.blobs, pred.side_px(), params, n, 1, true) {
+        return None;
+    }
+    let d = locate_with(setup, stages, frame, runs, pred, params).ok()?;
     if !shift_ambiguous(&config.pattern, &d) {
         return Some(d);
     }
     // A hidden row: which reading is right, the frame's edge or an occluder's
     // edge may tell (see `occlusion`).
-    let frame = classified.frame();
     super::occlusion::resolve(
         frame,
+        &stages.blobs,
         &config.pattern,
         &config.intrinsics,
         pred.side_px(),
