@@ -49,7 +49,7 @@
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
-//! method = "colormark"  # or "paper": the paper's rules as published (MatchParams::paper)
+//! method = "colormark"  # or "paper": the paper's rules as published (MatchParams::paper, the value floor as it falls)
 //! value_floor_range = [24, 80]  # raw values the equalised-value floor is held in ("paper": [0, 255])
 //! ```
 

@@ -132,8 +132,8 @@ pub const DEFAULT_VALUE_FLOOR_RANGE: (u8, u8) = (24, 80);
 
 /// Each gamut's raw-value interval for a frame of value histogram `hist`: the
 /// paper's equalised-value range (Section 3.1.1), its floor held within
-/// `floor` (see [`DetectorConfig::value_floor_range`]) and never above the
-/// range's top.
+/// `floor` (see [`DetectorConfig::value_floor_range`]); `None` for a gamut
+/// whose top lies below the floor.
 pub(crate) fn value_ranges(
     gamuts: &[Gamut],
     hist: &[u32; 256],
@@ -141,9 +141,11 @@ pub(crate) fn value_ranges(
 ) -> [Option<(u8, u8)>; MAX_GAMUTS] {
     let mut v_ranges = [None; MAX_GAMUTS];
     for (slot, g) in v_ranges.iter_mut().zip(gamuts) {
-        *slot = g
-            .value_interval(hist)
-            .map(|(lo, hi)| (lo.min(floor.1).max(floor.0).min(hi), hi));
+        // A gamut whose values all lie below the floor's lowest has none left.
+        *slot = g.value_interval(hist).and_then(|(lo, hi)| {
+            let lo = lo.min(floor.1).max(floor.0);
+            (lo <= hi).then_some((lo, hi))
+        });
     }
     v_ranges
 }
@@ -576,6 +578,12 @@ mod tests {
         let (paper_lo, _) = held(&dark, (0, 255)).unwrap();
         assert!(paper_lo < 12, "paper's floor {paper_lo}");
         assert_eq!(held(&dark, DEFAULT_VALUE_FLOOR_RANGE), Some((24, 255)));
+        // A gamut that ends below the floor's lowest keeps nothing.
+        let dim_gamut = [Gamut::new((340.0, 20.0), (0.4, 1.0), (0.0, 0.05)).unwrap()];
+        assert_eq!(
+            value_ranges(&dim_gamut, &dark, DEFAULT_VALUE_FLOOR_RANGE)[0],
+            None
+        );
         // An ordinary frame: the floor falls inside the range and is unchanged.
         let plain = hist(&[(0..=255, 10)]);
         let paper = held(&plain, (0, 255));

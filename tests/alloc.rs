@@ -101,6 +101,32 @@ fn detect_does_not_allocate() {
     }
 }
 
+#[test]
+fn detect_does_not_allocate_on_a_hidden_row() {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    // A wing's edge hides a whole row: the relaxed match and the readings of
+    // what hid it run (the first labelling finds too few markers).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photo_wing_row.png");
+    let img = colormark::image_io::open_rgb8(&path).unwrap();
+    let cfg = colormark::FileConfig::load(&path.with_extension("toml")).unwrap();
+    let mut det = Detector::new(cfg.detector.with_threads(1)).unwrap();
+    let frame = Frame::from_rgb_image(&img).unwrap();
+    // The first call sizes the buffers for this frame.
+    assert!(det.detect(&frame, &cfg.pose).unwrap().is_ok());
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let d = det.detect(&frame, &cfg.pose).unwrap();
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert!(d.is_ok());
+    assert_eq!(
+        after - before,
+        0,
+        "detect allocated {} times",
+        after - before
+    );
+}
+
 /// The memory bound the README states for what `Detector::new` holds with the
 /// default one gamut and 100,000 `max_blobs`: a part per pixel of the camera's frame
 /// (worst-case runs, labels, candidate saturations)...

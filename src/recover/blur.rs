@@ -16,12 +16,13 @@ use crate::pattern::MAX_MARKERS;
 use crate::predict::Prediction;
 
 /// Largest distance between a blur-merged group's unweighted and
-/// colour-weighted centres, pixels, for its RCM to be reported. On the
-/// real-photograph blur set (R = 0.015-0.025, 15 px markers) the groups whose
-/// RCM came out more than 3 px off (counted wrong) had centres 0.6-4.4 px apart,
-/// those within 3 px mostly under 2 px; 2.5 px keeps the RCM's error within
-/// the evaluation's 3 px in all but a few frames.
-const MAX_CENTRE_DISAGREEMENT_PX: f64 = 2.5;
+/// colour-weighted centres, in marker sides, for its RCM to be reported. On
+/// the real-photograph blur set (R = 0.015-0.025, 15 px markers) the groups
+/// whose RCM came out more than 3 px off (counted wrong) had centres 0.6-4.4
+/// px apart, those within 3 px mostly under 2 px; 2.5 px (a sixth of the
+/// side) keeps the RCM's error within the evaluation's 3 px in all but a few
+/// frames.
+const MAX_CENTRE_DISAGREEMENT_SIDES: f64 = 2.5 / 15.0;
 
 /// The pattern as one blur-merged group in the pass's candidate runs, when the
 /// first match failed for `miss` (too few blobs, or no match).
@@ -94,7 +95,7 @@ pub(super) fn merged(
     // towards the markers') shifts them apart, and its RCM is then no better
     // known than their distance.
     let disagreement = (weighted[0] - fit.centre_px[0]).hypot(weighted[1] - fit.centre_px[1]);
-    if disagreement.is_nan() || disagreement > MAX_CENTRE_DISAGREEMENT_PX {
+    if disagreement.is_nan() || disagreement > MAX_CENTRE_DISAGREEMENT_SIDES * side_px {
         return None;
     }
     // The offset is the prediction's; an RCM it puts off the frame (or a

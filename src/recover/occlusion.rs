@@ -29,6 +29,7 @@ use crate::camera::Intrinsics;
 use crate::detection::{inside_frame, Detection};
 use crate::direction;
 use crate::frame::Frame;
+use crate::matching::MatchParams;
 use crate::pattern::{Pattern, MAX_MARKERS};
 
 /// Two pattern positions closer than this fraction of the marker size are one.
@@ -36,7 +37,8 @@ const SAME_POSITION_FRACTION: f64 = 0.25;
 /// A hidden marker whose centre lies this many marker sides beyond the frame's
 /// border cannot have been seen at all: the frame explains it.
 const OFF_FRAME_SIDES: f64 = 0.5;
-/// Evidence of a marker the frame's edge hides: certain, beyond any step.
+/// Evidence of a marker the frame's edge hides: above any step, since it
+/// cannot have been seen.
 const OFF_FRAME_EVIDENCE: f64 = 1.0e6;
 /// The profiles run beside the line from a seen marker to a hidden one, this
 /// fraction of their distance to either side: through the gaps between the
@@ -76,16 +78,25 @@ const RIVAL_RATIO: f64 = 0.5;
 /// region, which the wrong one, at 21, took for the occluder).
 const MAX_RIVAL_EVIDENCE: f64 = MIN_EVIDENCE;
 
+/// A seen marker: its pattern position, its pixel and its gamut.
+type Seen = (Vector3<f64>, [f64; 2], u8);
+
 /// Of the readings of `d` shifted by a step of the pattern (the matched
-/// markers taken as others), the one the frame and the image explain best:
-/// `d` itself, or `d` read shifted, its RCM another of its markers. `None`
-/// when no reading is clearly best, or the pattern is not planar.
+/// markers taken as others of their own colour; `gamut_of` gives each
+/// marker's gamut in the pattern's order), the one the frame and the image
+/// explain best: `d` itself, or `d` read shifted, its RCM another of its
+/// markers. `None` when no reading is clearly best (the rival's evidence over
+/// the best's above [`RIVAL_RATIO`] or `params.max_ambiguity`), or the
+/// pattern is not planar. Allocates nothing (`detect` allocates nothing).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn resolve(
     frame: &Frame,
     blobs: &[Blob],
     pattern: &Pattern,
+    gamut_of: &[u8],
     k: &Intrinsics,
     side_px: f64,
+    params: &MatchParams,
     d: &Detection,
 ) -> Option<Detection> {
     let world = pattern.markers();
@@ -94,70 +105,83 @@ pub(super) fn resolve(
     if world.iter().any(|m| (m.z - z0).abs() > tol) || side_px.is_nan() || side_px <= 0.0 {
         return None;
     }
-    let seen: Vec<(Vector3<f64>, [f64; 2])> = world
-        .iter()
-        .zip(d.markers_px())
-        .filter_map(|(m, px)| px.map(|p| (*m, p)))
-        .collect();
-    let map = Affine::fit(&seen)?;
-    let index_of = |p: Vector3<f64>| world.iter().position(|q| (q - p).norm() <= tol);
-
-    // Every step that carries each seen marker onto a marker is a reading;
-    // step 0 is the match's own.
-    let mut steps: Vec<Vector3<f64>> = Vec::with_capacity(MAX_MARKERS * MAX_MARKERS);
-    for a in world {
-        for b in world {
-            let s = b - a;
-            let fits = seen.iter().all(|(m, _)| index_of(m + s).is_some());
-            if fits && !steps.iter().any(|t| (t - s).norm() <= tol) {
-                steps.push(s);
-            }
+    let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
+    let mut seen_buf = [(Vector3::zeros(), [0.0; 2], 0u8); MAX_MARKERS];
+    let mut n_seen = 0;
+    for (i, (m, px)) in world.iter().zip(d.markers_px()).enumerate() {
+        if let (Some(p), Some(slot)) = (px, seen_buf.get_mut(n_seen)) {
+            *slot = (*m, *p, gamut(i));
+            n_seen += 1;
         }
     }
-    let mut scored: Vec<(f64, Vector3<f64>)> = steps
-        .iter()
-        .map(|&s| {
-            // Under step s the markers hidden are those no seen one lands on;
-            // in the match's own coordinates they sit at m − s.
-            let hidden = world
-                .iter()
-                .filter(|&&m| !seen.iter().any(|(q, _)| (q + s - m).norm() <= tol))
-                .map(|&m| m - s);
-            let mut evidence = f64::INFINITY;
-            for h in hidden {
-                // A marker of the gamut's colour where a reading says one is
-                // hidden (a blob over its place) means the unmatched markers
-                // are not hidden but missed (blur, a merge): no reading is
-                // trusted then.
-                let at = map.apply(h);
-                if blobs.iter().any(|b| covers(b, at)) {
-                    return None;
-                }
-                evidence = evidence.min(hidden_evidence(frame, k, side_px, &map, &seen, h));
+    let seen = seen_buf.get(..n_seen)?;
+    let map = Affine::fit(seen)?;
+    // The marker at pattern position p, if any.
+    let index_of = |p: Vector3<f64>| world.iter().position(|q| (q - p).norm() <= tol);
+
+    // A reading moves every seen marker by one step onto a marker of its own
+    // colour; the first seen marker then lands on some marker b, so the steps
+    // are b − m_0 (step 0 is the match's own reading).
+    let first = seen.first()?.0;
+    let area_min = params.area_ratio.0 * side_px * side_px;
+    let (mut best, mut rival) = ((f64::NEG_INFINITY, Vector3::zeros()), f64::NEG_INFINITY);
+    for b in world {
+        let s = b - first;
+        let fits = seen
+            .iter()
+            .all(|(m, _, g)| index_of(m + s).is_some_and(|j| gamut(j) == *g));
+        if !fits {
+            continue;
+        }
+        // Under step s the markers hidden are those no seen one lands on; in
+        // the match's own coordinates they sit at m − s.
+        let mut evidence = f64::INFINITY;
+        for (j, m) in world.iter().enumerate() {
+            if seen.iter().any(|(q, _, _)| (q + s - m).norm() <= tol) {
+                continue;
             }
-            Some((evidence, s))
-        })
-        .collect::<Option<_>>()?;
-    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (best, step) = *scored.first()?;
-    let rival = scored.get(1).map_or(0.0, |r| r.0);
-    if best.is_nan()
-        || best < MIN_EVIDENCE
-        || rival > RIVAL_RATIO * best
-        || rival > MAX_RIVAL_EVIDENCE
-    {
+            let h = m - s;
+            // A marker-sized blob of the hidden marker's colour over its place
+            // means the unmatched markers were missed (blur, a merge), not
+            // hidden: no reading is trusted then.
+            let at = map.apply(h);
+            let colour = gamut(j);
+            if blobs
+                .iter()
+                .any(|bl| bl.gamut == colour && f64::from(bl.area) >= area_min && covers(bl, at))
+            {
+                return None;
+            }
+            evidence = evidence.min(hidden_evidence(frame, k, side_px, &map, seen, h));
+        }
+        if evidence.is_nan() {
+            return None;
+        }
+        if evidence > best.0 {
+            rival = best.0;
+            best = (evidence, s);
+        } else if evidence > rival {
+            rival = evidence;
+        }
+    }
+    let (best, step) = best;
+    let rival = rival.max(0.0);
+    let ratio = rival / best;
+    let limit = RIVAL_RATIO.min(params.max_ambiguity);
+    if !(best >= MIN_EVIDENCE && ratio <= limit && rival <= MAX_RIVAL_EVIDENCE) {
         return None;
     }
-    shifted(d, world, &seen, &map, step, tol, k, rival / best)
+    shifted(d, world, seen, &map, step, tol, k, ratio)
 }
 
 /// `d` read with its markers moved by `step`: marker k takes the pixel of the
-/// seen marker at m_k − step.
+/// seen marker at m_k − step. The match's Eq. (6) error and fit residual are
+/// kept: the same blobs, the same shape.
 #[allow(clippy::too_many_arguments)]
 fn shifted(
     d: &Detection,
     world: &[Vector3<f64>],
-    seen: &[(Vector3<f64>, [f64; 2])],
+    seen: &[Seen],
     map: &Affine,
     step: Vector3<f64>,
     tol: f64,
@@ -168,8 +192,8 @@ fn shifted(
     for (slot, m) in markers.iter_mut().zip(world) {
         *slot = seen
             .iter()
-            .find(|(q, _)| (q + step - m).norm() <= tol)
-            .map(|(_, px)| *px);
+            .find(|(q, _, _)| (q + step - m).norm() <= tol)
+            .map(|(_, px, _)| *px);
     }
     let rcm_world = *world.first()?;
     let (rcm_px, inferred) = match markers.first().copied().flatten() {
@@ -196,14 +220,16 @@ fn shifted(
 
 /// How well the marker the reading hides at pattern position `h` (in the
 /// match's coordinates) is explained: [`OFF_FRAME_EVIDENCE`] beyond the
-/// frame's border, else the strongest step along the line from the nearest
-/// seen marker to it (see [`step_score`]).
+/// frame's border (where it could not have been seen; a rival reading must
+/// then show no occluder at all for this one to be taken), else the mean of
+/// the strongest steps along two lines beside the one from the nearest seen
+/// marker to it (see [`step_score`]).
 fn hidden_evidence(
     frame: &Frame,
     k: &Intrinsics,
     side_px: f64,
     map: &Affine,
-    seen: &[(Vector3<f64>, [f64; 2])],
+    seen: &[Seen],
     h: Vector3<f64>,
 ) -> f64 {
     let at = map.apply(h);
@@ -212,7 +238,7 @@ fn hidden_evidence(
     if at[0] < -beyond || at[1] < -beyond || at[0] > w + beyond || at[1] > hgt + beyond {
         return OFF_FRAME_EVIDENCE;
     }
-    let Some((_, from)) = seen
+    let Some((_, from, _)) = seen
         .iter()
         .min_by(|a, b| (a.0 - h).norm().total_cmp(&(b.0 - h).norm()))
     else {
@@ -233,8 +259,8 @@ fn covers(b: &Blob, at: [f64; 2]) -> bool {
 /// The strongest step in the colour profile from `p0` (beside a seen marker's
 /// centre) to `p1` (beside a hidden one's), and a little beyond: the
 /// distance between the mean colours either side of the best split over the
-/// pooled spread within the sides (plus [`NOISE_FLOOR`]). 0 when too little of
-/// the profile lies in the frame.
+/// far side's spread (plus [`NOISE_FLOOR`]). 0 when the profile leaves the
+/// frame.
 fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -> f64 {
     let span = p1 - p0;
     let len = span.norm();
@@ -243,13 +269,12 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
     }
     let along = span / len;
     let across = Vector2::new(-along.y, along.x);
-    let start = 0.0;
     let end = len + PROFILE_END_SIDES * side_px;
     let half = ACROSS_HALF_SIDES * side_px;
     let mut profile = [[0.0f64; 3]; PROFILE_SAMPLES];
     let mut n = 0;
     for i in 0..PROFILE_SAMPLES {
-        let t = start + (end - start) * i as f64 / (PROFILE_SAMPLES - 1) as f64;
+        let t = end * i as f64 / (PROFILE_SAMPLES - 1) as f64;
         let mut sum = [0.0; 3];
         let mut count = 0.0;
         for j in 0..ACROSS_POINTS {
@@ -262,11 +287,14 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
                 count += 1.0;
             }
         }
-        if count > 0.0 {
-            if let Some(slot) = profile.get_mut(n) {
-                *slot = sum.map(|s| s / count);
-                n += 1;
-            }
+        // A profile that leaves the frame is not measured: its samples would
+        // no longer sit where the split's bound below puts them.
+        if count < ACROSS_POINTS as f64 {
+            return 0.0;
+        }
+        if let Some(slot) = profile.get_mut(n) {
+            *slot = sum.map(|s| s / count);
+            n += 1;
         }
     }
     let profile = profile.get(..n).unwrap_or(&[]);
@@ -276,9 +304,7 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
     // The occluder covers the hidden marker's centre by some margin, so its
     // edge lies before the hidden marker's near edge: the far side always
     // holds that marker's whole place.
-    let last = ((len - FAR_SIDE_SIDES * side_px - start) / (end - start)
-        * (PROFILE_SAMPLES - 1) as f64)
-        .floor();
+    let last = ((len - FAR_SIDE_SIDES * side_px) / end * (PROFILE_SAMPLES - 1) as f64).floor();
     let last = if last.is_finite() && last > 0.0 {
         last as usize
     } else {
@@ -342,13 +368,13 @@ struct Affine {
 
 impl Affine {
     /// `None` for fewer than three markers or markers on one line.
-    fn fit(seen: &[(Vector3<f64>, [f64; 2])]) -> Option<Self> {
+    fn fit(seen: &[Seen]) -> Option<Self> {
         if seen.len() < 3 {
             return None;
         }
         let mut ata = Matrix3::zeros();
         let (mut atu, mut atv) = (Vector3::zeros(), Vector3::zeros());
-        for (m, px) in seen {
+        for (m, px, _) in seen {
             let r = Vector3::new(m.x, m.y, 1.0);
             ata += r * r.transpose();
             atu += r * px[0];
@@ -450,8 +476,17 @@ mod tests {
         // Whichever reading the match chose, the RCM comes out at the centre.
         for shift in [Vector3::zeros(), Vector3::new(0.0, 4.0, 0.0)] {
             let d = detection(&pattern, &TOP_ROW, shift);
-            let r = resolve(&frame, &[], &pattern, &k, SIDE, &d)
-                .expect("the wing explains one reading");
+            let r = resolve(
+                &frame,
+                &[],
+                &pattern,
+                &[0; 9],
+                &k,
+                SIDE,
+                &MatchParams::default(),
+                &d,
+            )
+            .expect("the wing explains one reading");
             assert_eq!(r.rcm_px, C, "shift {shift:?}");
             assert!(!r.rcm_inferred);
             assert!(r.ambiguity <= RIVAL_RATIO);
@@ -472,7 +507,17 @@ mod tests {
             gamut: 0,
         };
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve(&frame, &[blob], &pattern, &k, SIDE, &d).is_none());
+        assert!(resolve(
+            &frame,
+            &[blob],
+            &pattern,
+            &[0; 9],
+            &k,
+            SIDE,
+            &MatchParams::default(),
+            &d
+        )
+        .is_none());
     }
 
     #[test]
@@ -483,7 +528,17 @@ mod tests {
         let rgb = scene(&pattern, &TOP_ROW, None);
         let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve(&frame, &[], &pattern, &k, SIDE, &d).is_none());
+        assert!(resolve(
+            &frame,
+            &[],
+            &pattern,
+            &[0; 9],
+            &k,
+            SIDE,
+            &MatchParams::default(),
+            &d
+        )
+        .is_none());
         // The same frame cut so the top row lies beyond its top border: the
         // reading whose hidden row is off the frame is taken.
         let cut = (C[1] - PITCH / 2.0) as usize;
@@ -499,7 +554,17 @@ mod tests {
             .map(|(j, m)| (!TOP_ROW.contains(&j)).then(|| moved(px_of(m))))
             .collect();
         let d = Detection::new(px[0].unwrap(), 0.0, 0.0, &px).unwrap();
-        let r = resolve(&frame, &[], &pattern, &k, SIDE, &d).expect("the frame's edge explains it");
+        let r = resolve(
+            &frame,
+            &[],
+            &pattern,
+            &[0; 9],
+            &k,
+            SIDE,
+            &MatchParams::default(),
+            &d,
+        )
+        .expect("the frame's edge explains it");
         assert_eq!(r.rcm_px, moved(C));
     }
 }

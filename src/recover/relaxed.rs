@@ -14,7 +14,7 @@ use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
 use crate::frame::Frame;
 use crate::matching::MatchParams;
-use crate::pattern::Pattern;
+use crate::pattern::{Pattern, MAX_MARKERS};
 use crate::predict::Prediction;
 use crate::runs::Runs;
 
@@ -89,7 +89,14 @@ fn locate_relaxed<'r>(
         return None;
     }
     let d = locate_with(setup, stages, frame, runs, pred, params).ok()?;
-    if !shift_ambiguous(&config.pattern, &d) {
+    // Each marker's gamut in the pattern's given order.
+    let mut gamut_of = [0u8; MAX_MARKERS];
+    for (canon, &given) in config.pattern.order().iter().enumerate() {
+        if let (Some(slot), Some(&g)) = (gamut_of.get_mut(given), setup.canon_gamut.get(canon)) {
+            *slot = g;
+        }
+    }
+    if !shift_ambiguous(&config.pattern, &gamut_of, &d) {
         return Some(d);
     }
     // A hidden row: which reading is right, the frame's edge or an occluder's
@@ -98,8 +105,10 @@ fn locate_relaxed<'r>(
         frame,
         &stages.blobs,
         &config.pattern,
+        &gamut_of,
         &config.intrinsics,
         pred.side_px(),
+        params,
         &d,
     )
 }
@@ -108,23 +117,32 @@ fn locate_relaxed<'r>(
 /// the pattern, would all land on markers again: then the same blobs fit the
 /// pattern shifted by that step as well as here, and which marker is the RCM
 /// cannot be told (a wing edge along a row of the grid hides the whole row, and
-/// the two rows left fit either way). With at most one marker missing a grid has
-/// no such step; with more it may. `occlusion::resolve` then looks for what hid
-/// the markers.
-pub(super) fn shift_ambiguous(pattern: &Pattern, d: &Detection) -> bool {
+/// the two rows left fit either way). A marker only lands on one of its own
+/// colour (`gamut_of`, each marker's gamut in the pattern's order): colours
+/// tell the readings apart where they differ. With at most one marker missing
+/// a grid has no such step; with more it may. `occlusion::resolve` then looks
+/// for what hid the markers.
+pub(super) fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> bool {
     let world = pattern.markers();
     let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
-    let on_marker = |p: nalgebra::Vector3<f64>| world.iter().any(|q| (q - p).norm() <= tol);
+    let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
+    let lands = |p: nalgebra::Vector3<f64>, g: u8| {
+        world
+            .iter()
+            .enumerate()
+            .any(|(j, q)| (q - p).norm() <= tol && gamut(j) == g)
+    };
     let seen = || {
         d.markers_px()
             .iter()
             .zip(world)
-            .filter_map(|(px, m)| px.map(|_| m))
+            .enumerate()
+            .filter_map(|(i, (px, m))| px.map(|_| (m, gamut(i))))
     };
     world.iter().enumerate().any(|(i, a)| {
         world.iter().enumerate().any(|(j, b)| {
             let step = b - a;
-            i != j && seen().all(|m| on_marker(m + step))
+            i != j && seen().all(|(m, g)| lands(m + step, g))
         })
     })
 }
@@ -132,6 +150,9 @@ pub(super) fn shift_ambiguous(pattern: &Pattern, d: &Detection) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every marker of one gamut.
+    const ONE_COLOUR: [u8; 9] = [0; 9];
 
     /// A detection that saw the markers of `pattern` not in `hidden` (pixels are
     /// the pattern's own coordinates: only which markers were seen matters).
@@ -159,25 +180,60 @@ mod tests {
         // The row y = -p hidden: the two rows left fit the pattern moved by one
         // pitch as well, so which of them holds the RCM is unknowable.
         let row = [at(-p, -p), at(0.0, -p), at(p, -p)];
-        assert!(shift_ambiguous(&pattern, &seen_all_but(&pattern, &row)));
+        assert!(shift_ambiguous(
+            &pattern,
+            &ONE_COLOUR,
+            &seen_all_but(&pattern, &row)
+        ));
         // So is a hidden column.
         let column = [at(p, -p), at(p, 0.0), at(p, p)];
-        assert!(shift_ambiguous(&pattern, &seen_all_but(&pattern, &column)));
+        assert!(shift_ambiguous(
+            &pattern,
+            &ONE_COLOUR,
+            &seen_all_but(&pattern, &column)
+        ));
         // Nothing hidden, one hidden, or three hidden that leave every row and
         // column of the grid seen: every step moves some marker off the grid.
-        assert!(!shift_ambiguous(&pattern, &seen_all_but(&pattern, &[])));
         assert!(!shift_ambiguous(
             &pattern,
+            &ONE_COLOUR,
+            &seen_all_but(&pattern, &[])
+        ));
+        assert!(!shift_ambiguous(
+            &pattern,
+            &ONE_COLOUR,
             &seen_all_but(&pattern, &[row[0]])
         ));
         let scattered = [at(-p, -p), at(p, 0.0), at(0.0, p)];
         assert!(!shift_ambiguous(
             &pattern,
+            &ONE_COLOUR,
             &seen_all_but(&pattern, &scattered)
         ));
         // Two of a row hidden with the corner opposite: the markers left still
         // span the grid, no step fits.
         let two = [at(-p, -p), at(0.0, -p), at(p, p)];
-        assert!(!shift_ambiguous(&pattern, &seen_all_but(&pattern, &two)));
+        assert!(!shift_ambiguous(
+            &pattern,
+            &ONE_COLOUR,
+            &seen_all_but(&pattern, &two)
+        ));
+        // Markers of two colours, the middle column green: a hidden row still
+        // leaves the rows fitting a step down, but a hidden column leaves the
+        // green markers landing on red places, which tells the readings apart.
+        let mut colours = ONE_COLOUR;
+        for i in [at(0.0, -p), at(0.0, 0.0), at(0.0, p)] {
+            colours[i] = 1;
+        }
+        assert!(shift_ambiguous(
+            &pattern,
+            &colours,
+            &seen_all_but(&pattern, &row)
+        ));
+        assert!(!shift_ambiguous(
+            &pattern,
+            &colours,
+            &seen_all_but(&pattern, &column)
+        ));
     }
 }
