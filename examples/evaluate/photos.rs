@@ -1351,7 +1351,15 @@ pub fn bench_frames(dir: &Path, out: &Path, seed: u64) -> Result<(), Box<dyn Err
             let job = scene_job(&sets, set_id, point, index, seed).map_err(|e| e.to_string())?;
             let b = build(&job, &photos, &pattern).map_err(|e| e.to_string())?;
             let photo = &photos[b.photo];
-            let name = format!("p{set_id}_{point:02}_{index:02}_{}", photo.name);
+            // A file name without spaces or brackets ("rocket (night)" is
+            // rocket_night).
+            let plain: String = photo
+                .name
+                .split(|c: char| !c.is_ascii_alphanumeric() && c != '_')
+                .filter(|w| !w.is_empty())
+                .collect::<Vec<_>>()
+                .join("_");
+            let name = format!("p{set_id}_{point:02}_{index:02}_{plain}");
             let scene = format!("P{set_id}:{point}:{index}");
             write_scene(&out.join(&name), &b, photo, &pattern, &scene, full)
                 .map_err(|e| format!("{name}: {e}"))?;
