@@ -414,6 +414,10 @@ fn run(u: &mut Unstructured) -> Result<()> {
         }
     }
     config.matching = matching(g, n)?;
+    if g.chance(1, 4)? {
+        // Any floor range, reversed ones included (Detector::new refuses those).
+        config.value_floor_range = (g.u.arbitrary()?, g.u.arbitrary()?);
+    }
     let params = config.matching;
     let Ok(mut det) = Detector::new(config) else {
         return Ok(());
