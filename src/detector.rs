@@ -158,6 +158,8 @@ pub(crate) struct Setup {
     pub(crate) gamuts: Vec<Gamut>,
     /// The gamut index of each canonical marker.
     pub(crate) canon_gamut: Vec<u8>,
+    /// The gamut index of each marker in the pattern's given order.
+    pub(crate) given_gamut: Vec<u8>,
 }
 
 /// The buffers of the stages after classification, reserved once.
@@ -279,6 +281,7 @@ impl Detector {
             setup: Setup {
                 gamuts,
                 canon_gamut,
+                given_gamut,
                 config,
             },
             tracking: Tracking {

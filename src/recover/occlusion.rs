@@ -24,6 +24,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
+use super::relaxed::SAME_POSITION_FRACTION;
 use crate::blobs::Blob;
 use crate::camera::Intrinsics;
 use crate::detection::{inside_frame, Detection};
@@ -32,8 +33,6 @@ use crate::frame::Frame;
 use crate::matching::MatchParams;
 use crate::pattern::{Pattern, MAX_MARKERS};
 
-/// Two pattern positions closer than this fraction of the marker size are one.
-const SAME_POSITION_FRACTION: f64 = 0.25;
 /// A hidden marker whose centre lies this many marker sides beyond the frame's
 /// border cannot have been seen at all: the frame explains it.
 const OFF_FRAME_SIDES: f64 = 0.5;
@@ -459,6 +458,26 @@ mod tests {
         Detection::new(px[0].unwrap_or([0.0, 0.0]), 0.0, 0.0, &px).unwrap()
     }
 
+    /// [`resolve`] for the one-colour 3×3 pattern under default matching.
+    fn resolve_grid(
+        frame: &Frame,
+        blobs: &[Blob],
+        pattern: &Pattern,
+        k: &Intrinsics,
+        d: &Detection,
+    ) -> Option<Detection> {
+        resolve(
+            frame,
+            blobs,
+            pattern,
+            &[0; 9],
+            k,
+            SIDE,
+            &MatchParams::default(),
+            d,
+        )
+    }
+
     fn intrinsics() -> Intrinsics {
         Intrinsics::new(W, H, 800.0, 800.0, 119.5, 99.5).unwrap()
     }
@@ -476,17 +495,8 @@ mod tests {
         // Whichever reading the match chose, the RCM comes out at the centre.
         for shift in [Vector3::zeros(), Vector3::new(0.0, 4.0, 0.0)] {
             let d = detection(&pattern, &TOP_ROW, shift);
-            let r = resolve(
-                &frame,
-                &[],
-                &pattern,
-                &[0; 9],
-                &k,
-                SIDE,
-                &MatchParams::default(),
-                &d,
-            )
-            .expect("the wing explains one reading");
+            let r =
+                resolve_grid(&frame, &[], &pattern, &k, &d).expect("the wing explains one reading");
             assert_eq!(r.rcm_px, C, "shift {shift:?}");
             assert!(!r.rcm_inferred);
             assert!(r.ambiguity <= RIVAL_RATIO);
@@ -507,17 +517,7 @@ mod tests {
             gamut: 0,
         };
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve(
-            &frame,
-            &[blob],
-            &pattern,
-            &[0; 9],
-            &k,
-            SIDE,
-            &MatchParams::default(),
-            &d
-        )
-        .is_none());
+        assert!(resolve_grid(&frame, &[blob], &pattern, &k, &d).is_none());
     }
 
     #[test]
@@ -528,17 +528,7 @@ mod tests {
         let rgb = scene(&pattern, &TOP_ROW, None);
         let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve(
-            &frame,
-            &[],
-            &pattern,
-            &[0; 9],
-            &k,
-            SIDE,
-            &MatchParams::default(),
-            &d
-        )
-        .is_none());
+        assert!(resolve_grid(&frame, &[], &pattern, &k, &d).is_none());
         // The same frame cut so the top row lies beyond its top border: the
         // reading whose hidden row is off the frame is taken.
         let cut = (C[1] - PITCH / 2.0) as usize;
@@ -554,17 +544,7 @@ mod tests {
             .map(|(j, m)| (!TOP_ROW.contains(&j)).then(|| moved(px_of(m))))
             .collect();
         let d = Detection::new(px[0].unwrap(), 0.0, 0.0, &px).unwrap();
-        let r = resolve(
-            &frame,
-            &[],
-            &pattern,
-            &[0; 9],
-            &k,
-            SIDE,
-            &MatchParams::default(),
-            &d,
-        )
-        .expect("the frame's edge explains it");
+        let r = resolve_grid(&frame, &[], &pattern, &k, &d).expect("the frame's edge explains it");
         assert_eq!(r.rcm_px, moved(C));
     }
 }

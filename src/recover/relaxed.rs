@@ -12,11 +12,8 @@ use super::{label_base, label_cost, Area, Budget};
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
-use crate::frame::Frame;
-use crate::matching::MatchParams;
-use crate::pattern::{Pattern, MAX_MARKERS};
+use crate::pattern::Pattern;
 use crate::predict::Prediction;
-use crate::runs::Runs;
 
 /// Most markers a relaxed match may miss.
 const RELAXED_MISSING: usize = 3;
@@ -24,11 +21,13 @@ const RELAXED_MISSING: usize = 3;
 /// accepts 0.7).
 const RELAXED_AMBIGUITY: f64 = 0.5;
 /// Two pattern positions closer than this fraction of the marker size are one.
-const SAME_POSITION_FRACTION: f64 = 0.25;
+pub(super) const SAME_POSITION_FRACTION: f64 = 0.25;
 
 /// Matches the candidates again with up to [`RELAXED_MISSING`] markers missing,
 /// under the tight fit and rival limits. Not tried when the configuration wants
-/// every marker (`max_missing = 0`) or already allows as many missing.
+/// every marker (`max_missing = 0`) or already allows as many missing. A match
+/// that fits the pattern shifted as well is taken only when what hid its
+/// markers tells the readings apart.
 pub(super) fn relaxed(
     setup: &Setup,
     stages: &mut Stages,
@@ -37,66 +36,30 @@ pub(super) fn relaxed(
     area: Area,
     budget: &mut Budget,
 ) -> Option<Detection> {
-    let params = relaxed_params(setup, &setup.config.matching)?;
+    let config = &setup.config;
+    let mut params = config.matching;
+    let n = config.pattern.len();
+    let most = RELAXED_MISSING.min(n.saturating_sub(3));
+    if params.max_missing == 0 || most <= params.max_missing {
+        return None;
+    }
     let cost = area.cut_cost().saturating_add(label_cost(area.runs));
     if !budget.take(cost) || !label_base(setup, stages, classified, &area.win) {
         return None;
     }
-    let runs = core::mem::take(&mut stages.runs);
-    let found = locate_relaxed(
-        setup,
-        stages,
-        classified.frame(),
-        |g| runs.get(g),
-        pred,
-        &params,
-        budget,
-    );
-    stages.runs = runs;
-    found
-}
-
-/// `base` relaxed: up to [`RELAXED_MISSING`] markers may be missing, under the
-/// tight fit and rival limits. `None` when `base` wants every marker or
-/// already allows as many missing.
-fn relaxed_params(setup: &Setup, base: &MatchParams) -> Option<MatchParams> {
-    let most = RELAXED_MISSING.min(setup.config.pattern.len().saturating_sub(3));
-    if base.max_missing == 0 || most <= base.max_missing {
-        return None;
-    }
-    let mut params = *base;
     params.max_missing = most;
     params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
     params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
-    Some(params)
-}
-
-/// The relaxed match (`params` from [`relaxed_params`]) of the blobs labelled,
-/// charged to `budget`; a match that fits the pattern shifted as well is
-/// taken only when what hid its markers tells the readings apart.
-fn locate_relaxed<'r>(
-    setup: &Setup,
-    stages: &mut Stages,
-    frame: &Frame,
-    runs: impl Fn(usize) -> Option<&'r Runs>,
-    pred: &Prediction,
-    params: &MatchParams,
-    budget: &mut Budget,
-) -> Option<Detection> {
-    let config = &setup.config;
-    let n = config.pattern.len();
-    if !budget.take_matching(&stages.blobs, pred.side_px(), params, n, 1, true) {
+    if !budget.take_matching(&stages.blobs, pred.side_px(), &params, n, 1, true) {
         return None;
     }
-    let d = locate_with(setup, stages, frame, runs, pred, params).ok()?;
-    // Each marker's gamut in the pattern's given order.
-    let mut gamut_of = [0u8; MAX_MARKERS];
-    for (canon, &given) in config.pattern.order().iter().enumerate() {
-        if let (Some(slot), Some(&g)) = (gamut_of.get_mut(given), setup.canon_gamut.get(canon)) {
-            *slot = g;
-        }
-    }
-    if !shift_ambiguous(&config.pattern, &gamut_of, &d) {
+    let frame = classified.frame();
+    let runs = core::mem::take(&mut stages.runs);
+    let found = locate_with(setup, stages, frame, |g| runs.get(g), pred, &params);
+    stages.runs = runs;
+    let d = found.ok()?;
+    let gamut_of = &setup.given_gamut;
+    if !shift_ambiguous(&config.pattern, gamut_of, &d) {
         return Some(d);
     }
     // A hidden row: which reading is right, the frame's edge or an occluder's
@@ -105,10 +68,10 @@ fn locate_relaxed<'r>(
         frame,
         &stages.blobs,
         &config.pattern,
-        &gamut_of,
+        gamut_of,
         &config.intrinsics,
         pred.side_px(),
-        params,
+        &params,
         &d,
     )
 }
