@@ -11,70 +11,18 @@
 use super::resolve::{cut_by_code, fill_codes};
 use super::{Classified, Classifier};
 use crate::frame::Frame;
-use crate::gamut::HUE_SCALE;
 use crate::runs::{Runs, Window};
+use crate::simd::{self, FULL_TURN, HUE_CODES};
 
-/// Hue code of a candidate outside the gamut's hue range (in no window).
-const OUTSIDE: u8 = 255;
-/// Hue codes across the gamut's hue range: `0..=HUE_CODES`.
-const HUE_CODES: u8 = 254;
-/// A full turn in 1/[`HUE_SCALE`] degree.
-const FULL_TURN: i32 = 360 * HUE_SCALE;
-
-/// Bits of the fixed-point reciprocals that replace the per-pixel divisions.
-const RECIP_BITS: u32 = 40;
-
-/// `⌈2^40 / v⌉` for v in 1..=255 (0 for 0): `(n · RECIP_40[v]) >> 40` is `⌊n / v⌋`
-/// exactly for every n < 2^18 (the rounding error stays below n / 2^40 < 2^-22,
-/// less than the 1/v a quotient's fraction keeps from the next integer).
-const RECIP_40: [u64; 256] = {
-    let mut t = [0u64; 256];
-    let mut v = 1;
-    while v < 256 {
-        t[v] = (1u64 << RECIP_BITS).div_ceil(v as u64);
-        v += 1;
-    }
-    t
-};
-
-/// `n / d` rounded toward zero, as Rust's `/`, for |n| < 2^18 and d in 1..=255, by
-/// reciprocal: an integer division costs tens of cycles and the hue codes take two
-/// a candidate pixel.
-#[inline(always)]
-fn div_small(n: i32, d: i32) -> i32 {
-    let m = RECIP_40
-        .get(d.unsigned_abs() as usize)
-        .copied()
-        .unwrap_or(0);
-    let q = ((u64::from(n.unsigned_abs()) * m) >> RECIP_BITS) as i32;
-    if n < 0 {
-        -q
-    } else {
-        q
-    }
-}
-
-/// Hexcone hue in 1/[`HUE_SCALE`] degree (0 for grey), rounded toward zero in the
-/// sector: the integer form of `gamut::rgb_to_hsv`'s hue, so that a frame's
-/// candidates cost no float work.
-fn hue_16(r: u8, g: u8, b: u8) -> i32 {
-    let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
-    let max = r.max(g).max(b);
-    let d = max - r.min(g).min(b);
-    if d == 0 {
-        return 0;
-    }
-    // 60° a sector; |the channel difference| ≤ d ≤ 255, so each numerator stays
-    // below 960 · 255 < 2^18.
-    let k = 60 * HUE_SCALE;
-    let h = if max == r {
-        div_small(k * (g - b), d)
-    } else if max == g {
-        2 * k + div_small(k * (b - r), d)
-    } else {
-        4 * k + div_small(k * (r - g), d)
+/// The hue range `h_lo..=h_hi` (1/16 degree, which may wrap through 0°) as
+/// [`simd::hue_code`] takes it: its first hue in `0..FULL_TURN` and its span
+/// (a whole turn for an empty difference).
+pub(super) fn hue_range(h_lo: i32, h_hi: i32) -> (i32, i32) {
+    let span = match (h_hi - h_lo).rem_euclid(FULL_TURN) {
+        0 => FULL_TURN,
+        s => s,
     };
-    h.rem_euclid(FULL_TURN)
+    (h_lo.rem_euclid(FULL_TURN), span)
 }
 
 impl Classified<'_> {
@@ -91,29 +39,14 @@ impl Classifier {
     fn cut_hue(&mut self, frame: &Frame, g: usize, window: (u8, u8), win: &Window, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
-        let (Some(cand), Some(test)) = (self.cands.get_mut(g), self.tests.get(g)) else {
+        let Some(cand) = self.cands.get_mut(g) else {
             return;
         };
         if cand.h_win != Some(*win) {
-            // The range as the gamut's own test keeps it, in 1/16°.
-            let (h_lo, h_hi, _, _, _) = test.parts();
-            let lo = h_lo.rem_euclid(FULL_TURN);
-            let span = match (h_hi - h_lo).rem_euclid(FULL_TURN) {
-                0 => FULL_TURN,
-                s => s,
-            };
-            // t · 254 / span by reciprocal, like the hue: t · 254 < 2^21, so
-            // `⌈2^40 / span⌉` is exact (error below 2^-19 < 1/span).
-            let span_recip = (1u64 << RECIP_BITS).div_ceil(span.unsigned_abs().into());
-            fill_codes(frame, &cand.runs, win, &mut cand.h, |c| {
-                let t = (hue_16(c[0], c[1], c[2]) - lo).rem_euclid(FULL_TURN);
-                if t <= span {
-                    // 0 ≤ t ≤ span ≤ 5760: the quotient is in 0..=254.
-                    let n = u64::from(t.unsigned_abs()) * u64::from(HUE_CODES);
-                    ((n * span_recip) >> RECIP_BITS) as u8
-                } else {
-                    OUTSIDE
-                }
+            let range = self.hue_ranges.get(g).copied().unwrap_or((0, FULL_TURN));
+            let kernel = self.kernel;
+            fill_codes(frame, &cand.runs, win, &mut cand.h, |px, out| {
+                simd::push_hue_codes(kernel, px, range, out);
             });
             cand.h_win = Some(*win);
         }
@@ -126,26 +59,53 @@ impl Classifier {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gamut::HUE_SCALE;
 
+    /// `hue_code` gives the reference code for every colour, in a wrapping, a
+    /// plain and a whole-turn range and ranges of one step.
     #[test]
-    fn reciprocal_division_is_exact() {
-        // Every numerator the hue and its code can meet, against Rust's
-        // division: 960 · diff over d with |diff| ≤ d, and t · 254 over span
-        // for every t ≤ span.
+    fn hue_code_equals_the_integer_reference_for_every_colour() {
+        let ranges = [
+            (350 * HUE_SCALE, 30 * HUE_SCALE),
+            (100 * HUE_SCALE, 140 * HUE_SCALE + 7),
+            (0, 0),
+            (5759, 0),
+            (3, 4),
+        ];
+        for (h_lo, h_hi) in ranges {
+            let range = hue_range(h_lo, h_hi);
+            for r in 0..=255u8 {
+                for g in 0..=255u8 {
+                    for b in 0..=255u8 {
+                        let want = reference_code(r, g, b, h_lo, h_hi);
+                        assert_eq!(
+                            simd::hue_code(&[r, g, b], range),
+                            want,
+                            "{r} {g} {b} {h_lo}..{h_hi}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The hexcone hue in 1/16 degree with the modulo and a division: the
+    /// integer form `hue_code` stands for.
+    fn reference_hue(r: u8, g: u8, b: u8) -> i32 {
+        let (ri, gi, bi) = (i32::from(r), i32::from(g), i32::from(b));
+        let max = ri.max(gi).max(bi);
+        let d = max - ri.min(gi).min(bi);
         let k = 60 * HUE_SCALE;
-        for d in 1..=255 {
-            for diff in -d..=d {
-                let n = k * diff;
-                assert_eq!(div_small(n, d), n / d, "{n} / {d}");
-            }
+        if d == 0 {
+            0
+        } else if max == ri {
+            k * (gi - bi) / d
+        } else if max == gi {
+            2 * k + k * (bi - ri) / d
+        } else {
+            4 * k + k * (ri - gi) / d
         }
-        for span in 1..=FULL_TURN {
-            let recip = (1u64 << RECIP_BITS).div_ceil(span as u64);
-            for t in 0..=span {
-                let n = t as u64 * u64::from(HUE_CODES);
-                assert_eq!((n * recip) >> RECIP_BITS, n / span as u64, "{t} / {span}");
-            }
-        }
+        .rem_euclid(FULL_TURN)
     }
 
     #[test]
@@ -157,14 +117,85 @@ mod tests {
             for g in (0..=255u8).step_by(7) {
                 for b in (0..=255u8).step_by(11) {
                     let (h, s, _) = crate::gamut::rgb_to_hsv(r, g, b);
+                    let got = reference_hue(r, g, b);
                     if s == 0.0 {
-                        assert_eq!(hue_16(r, g, b), 0);
+                        assert_eq!(got, 0);
                         continue;
                     }
                     let want = h * 16.0;
-                    let got = f64::from(hue_16(r, g, b));
+                    let got = f64::from(got);
                     let diff = (got - want).abs().min(5760.0 - (got - want).abs());
                     assert!(diff <= TOL_16, "{r} {g} {b}: {got} vs {want}");
+                }
+            }
+        }
+    }
+
+    /// The code by the integer hue and a division: the form `hue_code`
+    /// stands for.
+    fn reference_code(r: u8, g: u8, b: u8, h_lo: i32, h_hi: i32) -> u8 {
+        let h = reference_hue(r, g, b);
+        let span = match (h_hi - h_lo).rem_euclid(FULL_TURN) {
+            0 => FULL_TURN,
+            s => s,
+        };
+        let t = (h - h_lo.rem_euclid(FULL_TURN)).rem_euclid(FULL_TURN);
+        if t <= span {
+            (t * i32::from(HUE_CODES) / span) as u8
+        } else {
+            simd::HUE_OUTSIDE
+        }
+    }
+
+    /// `cut_hue` keeps exactly the candidates whose reference code lies in the
+    /// window, on rows of mixed texture wider than one 64-pixel mask, in whole
+    /// and partial windows of the frame, for a wrapping, a plain and a
+    /// whole-turn hue range.
+    #[test]
+    fn hue_cut_equals_pixel_reference() {
+        use crate::gamut::{ChromaTest, Gamut, Preset};
+        let gamuts = [
+            Gamut::preset(Preset::Red),
+            Gamut::preset(Preset::Green),
+            Gamut::new((0.0, 360.0), (0.2, 1.0), (0.0, 1.0)).unwrap(),
+        ];
+        let tests: Vec<ChromaTest> = gamuts.iter().map(Gamut::chroma_test).collect();
+        let (w, h) = (700u32, 12u32);
+        let rgb = super::super::tests::mixed(w, h, 7);
+        let frame = Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap();
+        let mut cl = Classifier::new(&tests);
+        cl.reserve(w, h, 1);
+        let mut classified = cl
+            .scan_window(&frame, 1, 0..h, 0..w)
+            .resolve(&[Some((0, 255)); 3]);
+        let windows = [
+            Window::whole(w, h),
+            Window {
+                x0: 3,
+                y0: 2,
+                x1: 650,
+                y1: 11,
+            },
+        ];
+        for (g, test) in tests.iter().enumerate() {
+            let (h_lo, h_hi, _, _, _) = test.parts();
+            for win in &windows {
+                for window in [(0u8, 85u8), (42, 127), (169, 254), (0, 254)] {
+                    let mut runs = Runs::default();
+                    classified.cut_hue(g, window, win, &mut runs);
+                    for y in 0..h {
+                        let mut want = vec![false; w as usize];
+                        if (win.y0..win.y1).contains(&y) {
+                            for x in win.x0..win.x1 {
+                                let [r, gg, b] = frame.rgb_at(x, y).unwrap();
+                                let c = reference_code(r, gg, b, h_lo, h_hi);
+                                want[x as usize] =
+                                    test.accepts(r, gg, b) && (window.0..=window.1).contains(&c);
+                            }
+                        }
+                        let got = super::super::tests::row_mask(&runs, y, w);
+                        assert!(got == want, "gamut {g} {window:?} {win:?} row {y}");
+                    }
                 }
             }
         }

@@ -159,8 +159,10 @@ impl Classifier {
         if cand.s_win != Some(*win) {
             // First stricter floor in this window this frame: the candidates'
             // saturations, once.
-            fill_codes(frame, &cand.runs, win, &mut cand.s, |c| {
-                simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
+            fill_codes(frame, &cand.runs, win, &mut cand.s, |px, out| {
+                out.extend(px.iter().map(|c| {
+                    simd::saturation_255(c[0].max(c[1]).max(c[2]), c[0].min(c[1]).min(c[2]))
+                }));
             });
             cand.s_win = Some(*win);
         }
@@ -170,14 +172,17 @@ impl Classifier {
 }
 
 /// Each pixel of `runs` inside `win`, in the order [`cut_by_code`] reads them,
-/// as `code(rgb)` into `codes` (cleared first): a re-cut's per-pixel codes, read
-/// from `frame` once a window.
+/// coded into `codes` (cleared first) by `code`, which appends the codes of a
+/// slice of pixels: a re-cut's per-pixel codes, read from `frame` once a window.
+/// `code` takes a run's pixels at once so that its loop, not a call a pixel, is
+/// what the compiler sees (a closure called a pixel was not inlined, and the
+/// call cost more than the code).
 pub(super) fn fill_codes(
     frame: &Frame,
     runs: &Runs,
     win: &Window,
     codes: &mut Vec<u8>,
-    code: impl Fn(&[u8; 3]) -> u8,
+    code: impl Fn(&[[u8; 3]], &mut Vec<u8>),
 ) {
     codes.clear();
     let rgb8 = frame.format() == crate::frame::PixelFormat::Rgb8;
@@ -190,10 +195,8 @@ pub(super) fn fill_codes(
             let Some(run) = win.clip(run) else { continue };
             let len = (run.x1 - run.x0) as usize;
             match row.get(run.x0 as usize * 3..run.x1 as usize * 3) {
-                Some(px) if rgb8 => codes.extend(px.as_chunks::<3>().0.iter().map(&code)),
-                _ => frame.for_rgb_pieces(y, run.x0, len, |piece| {
-                    codes.extend(piece.iter().map(&code));
-                }),
+                Some(px) if rgb8 => code(px.as_chunks::<3>().0, codes),
+                _ => frame.for_rgb_pieces(y, run.x0, len, |piece| code(piece, codes)),
             }
         }
     }

@@ -195,10 +195,23 @@ fn kernels_note_what_portable_notes() {
     }
 }
 
+/// Row `y` of `runs` as one flag a pixel of a `w`-pixel row, checking that the
+/// runs are non-empty, ordered and maximal.
+pub(super) fn row_mask(runs: &Runs, y: u32, w: u32) -> Vec<bool> {
+    let mut got = vec![false; w as usize];
+    let mut end = None;
+    for run in runs.row(y as usize) {
+        assert!(run.x0 < run.x1 && end.is_none_or(|e| run.x0 > e));
+        end = Some(run.x1);
+        got[run.x0 as usize..run.x1 as usize].fill(true);
+    }
+    got
+}
+
 /// Rows of mixed texture: colour noise, short and long coloured segments, a
 /// red pixel every other pixel (the most runs a row can have), solid red, or
 /// grey, by row.
-fn mixed(w: u32, h: u32, seed: u64) -> Vec<u8> {
+pub(super) fn mixed(w: u32, h: u32, seed: u64) -> Vec<u8> {
     let rnd = bytes((w * h * 4) as usize + 64, seed);
     let mut k = 0usize;
     let mut next = |m: u32| {
@@ -328,14 +341,7 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
                                         && sat >= s_min;
                                 }
                             }
-                            let mut got = vec![false; w as usize];
-                            let mut end = None;
-                            for run in runs.row(y as usize) {
-                                // Runs are non-empty, ordered and maximal.
-                                assert!(run.x0 < run.x1 && end.is_none_or(|e| run.x0 > e));
-                                end = Some(run.x1);
-                                got[run.x0 as usize..run.x1 as usize].fill(true);
-                            }
+                            let got = row_mask(&runs, y, w);
                             assert!(
                                 got == want,
                                 "{kernel:?} {w}x{h} {:?} threads {threads} rows {rows:?} \

@@ -6,7 +6,7 @@
 // Bounds: f64 only.
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
-use super::{streaks, Budget};
+use super::{label_cost, streaks, Budget};
 use crate::blobs::Blob;
 use crate::classify::Classified;
 use crate::detection::{Detection, NotFound};
@@ -44,10 +44,10 @@ pub(super) fn merged(
     {
         return None;
     }
-    // Labelling the whole frame's candidates visits their pixels; the streak
-    // search then visits blobs (a visit costs about what a pixel does).
-    let frame_px = classified.candidates(0).map_or(0, |r| r.pixels());
-    if !budget.take(frame_px) {
+    // Labelling the whole frame's candidates visits their runs; the streak
+    // search then visits blobs.
+    let frame_runs = classified.candidates(0).map_or(0, |r| r.len() as u64);
+    if !budget.take(label_cost(frame_runs)) {
         return None;
     }
     // The re-cuts labelled into the one blob list the detector reserves (memory

@@ -65,7 +65,7 @@ pub(super) fn windows(
         Big::Known => {}
         Big::Maybe => {
             // The re-cuts labelled last; the candidates' own blobs decide.
-            let cost = area.cut_cost().saturating_add(label_cost(area.runs));
+            let cost = area.base_cost();
             if !budget.take(cost) || !label_base(setup, stages, classified, win) {
                 return None;
             }

@@ -67,7 +67,15 @@ impl Area {
     pub(super) fn hue_cost(&self) -> u64 {
         self.pixels
             .saturating_mul(HUE_VISITS)
-            .saturating_add(self.runs.saturating_mul(READ_VISITS_PER_RUN))
+            .saturating_add(self.runs.saturating_mul(HUE_READ_VISITS_PER_RUN))
+    }
+
+    /// What labelling the window's candidates as they are costs (the base cut
+    /// of [`label_base`]: the runs clipped and copied, then labelled).
+    pub(super) fn base_cost(&self) -> u64 {
+        self.runs
+            .saturating_mul(COPY_VISITS_PER_RUN)
+            .saturating_add(label_cost(self.runs))
     }
 }
 
@@ -172,12 +180,18 @@ impl Budget {
 const CUT_PX_PER_VISIT: u64 = 2;
 /// ... and visits a run of it costs (about 20 ns).
 const CUT_VISITS_PER_RUN: u64 = 10;
-/// Visits reading a candidate's saturation costs, once a window (about 1.5 ns) ...
+/// Visits reading a candidate's saturation costs, once a window (1.5-3 ns) ...
 const SATURATION_VISITS: u64 = 1;
-/// ... or its hue code (the hexcone hue and its place in the range, about 7 ns) ...
-const HUE_VISITS: u64 = 4;
-/// ... and visits a run costs either read (about 16 ns).
-const READ_VISITS_PER_RUN: u64 = 8;
+/// ... or its hue code (the hexcone hue and its place in the range, in vector
+/// lanes, with AVX2 on x86-64: 1.3-1.8 ns) ...
+const HUE_VISITS: u64 = 1;
+/// ... and visits a run costs the saturation read (20-26 ns) ...
+const READ_VISITS_PER_RUN: u64 = 12;
+/// ... or the hue read (40-50 ns: the vector loop is entered once a run).
+const HUE_READ_VISITS_PER_RUN: u64 = 24;
+/// Visits clipping and copying a run costs, for a cut that keeps every
+/// candidate (a few ns).
+const COPY_VISITS_PER_RUN: u64 = 1;
 /// Visits labelling a re-cut costs a run it kept (14-29 ns).
 const LABEL_VISITS_PER_RUN: u64 = 12;
 

@@ -8,7 +8,7 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
-use super::{label_base, label_cost, Area, Budget};
+use super::{label_base, Area, Budget};
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
@@ -43,7 +43,7 @@ pub(super) fn relaxed(
     if params.max_missing == 0 || most <= params.max_missing {
         return None;
     }
-    let cost = area.cut_cost().saturating_add(label_cost(area.runs));
+    let cost = area.base_cost();
     if !budget.take(cost) || !label_base(setup, stages, classified, &area.win) {
         return None;
     }

@@ -20,7 +20,9 @@
 //! registers from slices, whose lengths are checked right before, the calls of
 //! functions compiled for AVX2 (the kernel) or POPCNT and BMI1 (row runs), made
 //! only after the CPU reported those features, and one AVX2 instruction written
-//! out (`vpmulhuw`, registers only) inside the AVX2 kernel.
+//! out (`vpmulhuw`, registers only) inside the AVX2 kernel. `codes` holds the
+//! hue codes of the hue windows' re-cut: a loop compiled for AVX2 likewise, and
+//! two float-to-integer conversions whose operands are shown to be in range.
 
 #![allow(unsafe_code)]
 // Bounds: indices are chunk and lane numbers below the row's pixel count, which the
@@ -35,6 +37,7 @@ use crate::gamut::{ChromaTest, MAX_GAMUTS};
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 mod bitruns;
+mod codes;
 #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
 mod neon;
 mod scalar;
@@ -42,6 +45,9 @@ mod scalar;
 mod tests;
 
 pub(crate) use bitruns::{busy_words, row_runs, BitOps, FLATTEN_SPARE};
+#[cfg(test)]
+pub(crate) use codes::{hue_code, HUE_OUTSIDE};
+pub(crate) use codes::{push_hue_codes, FULL_TURN, HUE_CODES};
 #[cfg(test)]
 pub(crate) use scalar::RECIPROCAL;
 pub(crate) use scalar::{exact_pixel, pixel, saturation_255};
