@@ -486,8 +486,7 @@ pub(crate) fn locate_with<'r>(
         });
     }
     let refiner = &mut stages.refiner;
-    let Some(fit) = fit::refine_and_fit(frame, runs, blobs, &m, pred, refiner, params.max_missing)
-    else {
+    let Some(fit) = fit::refine_and_fit(frame, runs, blobs, &m, pred, refiner, &params) else {
         return Err(NotFound::NoMatch { candidates });
     };
     let limit_px = (params.max_residual_fraction * side_px).max(0.5);

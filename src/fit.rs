@@ -10,16 +10,23 @@ use nalgebra::{Point2, Vector2};
 
 use crate::blobs::Blob;
 use crate::frame::Frame;
-use crate::matching::Match;
+use crate::matching::{Match, MatchParams};
 use crate::pattern::MAX_MARKERS;
 use crate::predict::Prediction;
 use crate::refine::Refiner;
 use crate::runs::Runs;
 
+/// An outlier's distance from the fit, in marker sides.
+const OUTLIER_SIDES: f64 = 0.2;
+/// ... or in RMS residuals the match allows, where that is less: at the default
+/// 0.15 of a marker side, the same fifth of a side.
+const OUTLIER_RESIDUALS: f64 = 4.0 / 3.0;
+
 /// Refines the centres of `m`'s markers (blobs of `blobs`, pixels of `frame`,
 /// each gamut's runs from `runs`) and fits the prediction to them, dropping the
-/// worst marker while it is an outlier and more than `min_kept` markers remain.
-/// `None` if fewer than 2 markers remain.
+/// worst marker while it is an outlier and more than `min_kept` markers remain
+/// (`params` gives the markers a match may miss and the fit residual it allows).
+/// `None` if fewer than 2 markers remain, or if a tight fit keeps an outlier.
 pub(crate) fn refine_and_fit<'r>(
     frame: &Frame,
     runs: impl Fn(usize) -> Option<&'r Runs>,
@@ -27,8 +34,9 @@ pub(crate) fn refine_and_fit<'r>(
     m: &Match,
     pred: &Prediction,
     refiner: &mut Refiner,
-    max_missing: usize,
+    params: &MatchParams,
 ) -> Option<Fit> {
+    let max_missing = params.max_missing;
     let side_px = pred.side_px();
     let n = pred.pixels().len();
     let max_shift_px = (0.1 * side_px).max(1.0);
@@ -45,8 +53,16 @@ pub(crate) fn refine_and_fit<'r>(
         *slot = Some(refiner.refine(frame, runs, b, max_shift_px));
     }
     // An outlier is a marker whose centre is off the fitted pattern by more
-    // than a fifth of a marker (at least 0.75 px).
-    let outlier_px = (0.2 * side_px).max(0.75);
+    // than a fifth of a marker (at least 0.75 px), or by more than
+    // [`OUTLIER_RESIDUALS`] of the RMS residual the match allows where that is
+    // less. A retry that allows only a tight fit (a hue window may leave part
+    // of a region on a marker's blob, which shifts its centre) drops such a
+    // marker (the RCM, if it is the one, is then inferred from the others),
+    // and takes no fit that keeps one.
+    let tight = OUTLIER_RESIDUALS * params.max_residual_fraction < OUTLIER_SIDES;
+    let outlier_px = (OUTLIER_SIDES * side_px)
+        .min(OUTLIER_RESIDUALS * params.max_residual_fraction * side_px)
+        .max(0.75);
     let min_kept = n.saturating_sub(max_missing).max(3);
     loop {
         let fit = Fit::solve(pred.pixels(), &refined)?;
@@ -57,6 +73,7 @@ pub(crate) fn refine_and_fit<'r>(
                     *s = None;
                 }
             }
+            Some((_, r)) if r > outlier_px && tight => return None,
             _ => return Some(Fit { refined, ..fit }),
         }
     }

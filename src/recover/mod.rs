@@ -253,8 +253,9 @@ pub(crate) fn recover(
     let area = |win: Window| Area::of(classified, win, n_gamuts);
     let whole = area(win);
     // The re-cuts only part blobs too large to be markers: they look near those.
-    let (focus, base_big, big_within) = focus(setup, stages, pred, &win);
+    let (focus, base_big, big_within, largest_px) = focus(setup, stages, pred, &win);
     let focus = area(focus);
+    let region = is_region(pred, largest_px);
     let (strictest, looser) = recut::RETRY_SATURATIONS.split_at(1);
     let floors = |list| recut::Floors {
         list,
@@ -265,28 +266,37 @@ pub(crate) fn recover(
     // Cheapest first: the re-cuts where a partial match puts the pattern, then
     // near the blobs too large for markers (within the pose error's reach) the
     // strictest floor and the hue windows, which part most merges, then the
-    // looser floors.
-    let found = local(setup, stages, classified, pred, &win, every_floor, b)
-        .or_else(|| {
-            recut::stricter_floors(setup, stages, classified, pred, focus, floors(strictest), b)
-        })
-        .or_else(|| {
-            let big = if big_within {
-                hue::Big::Known
-            } else if base_big {
-                hue::Big::Maybe
-            } else {
-                hue::Big::No
-            };
-            hue::windows(setup, stages, classified, pred, focus, big, b)
-        })
-        .or_else(|| {
-            recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
-        })
-        .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
-        // The blur-merged search looks at the whole frame: a streak group must be
-        // isolated from other colour, which a window's edge would hide.
-        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
+    // looser floors. A blob larger than the whole pattern is a region of the
+    // markers' hue they merged into, not markers bridged to each other, and no
+    // saturation floor parts such a merge: the hue windows go first there.
+    let big = if big_within {
+        hue::Big::Known
+    } else if base_big {
+        hue::Big::Maybe
+    } else {
+        hue::Big::No
+    };
+    let found = local(
+        setup,
+        stages,
+        classified,
+        pred,
+        &win,
+        every_floor,
+        region,
+        b,
+    )
+    .or_else(|| {
+        let floors = floors(strictest);
+        floors_and_hues(
+            setup, stages, classified, pred, focus, floors, big, region, b,
+        )
+    })
+    .or_else(|| recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b))
+    .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
+    // The blur-merged search looks at the whole frame: a streak group must be
+    // isolated from other colour, which a window's edge would hide.
+    .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::RecoveryBudget {
@@ -314,15 +324,22 @@ fn window(setup: &Setup, pred: &Prediction) -> Window {
 /// once, except in tracking's window, see [`recut::Floors`]). Also whether any
 /// blob too large meets `win`, and whether one lies wholly inside it (the base
 /// cut of the window then holds that blob whole, as large).
-fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Window, bool, bool) {
+fn focus(
+    setup: &Setup,
+    stages: &Stages,
+    pred: &Prediction,
+    win: &Window,
+) -> (Window, bool, bool, u32) {
     let side = pred.side_px();
     let amax = side * side * setup.config.matching.area_ratio.1;
     let mut bx = [u32::MAX, u32::MAX, 0u32, 0u32];
     let mut any = false;
     let mut within = false;
+    let mut largest = 0u32;
     for b in &stages.blobs {
         if f64::from(b.area) > amax && win.meets(b.bbox) {
             any = true;
+            largest = largest.max(b.area);
             // The bbox's far corner is inclusive, the window's exclusive.
             within |= b.bbox[0] >= win.x0
                 && b.bbox[1] >= win.y0
@@ -337,13 +354,13 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
         }
     }
     if !any {
-        return (*win, false, false);
+        return (*win, false, false, 0);
     }
     let [x0, y0, x1, y1] = pred.bbox();
     let extent = (x1 - x0).max(y1 - y0) + MARGIN_SIDES * side;
     // A NaN or huge extent (a degenerate prediction) keeps the whole window.
     if !(extent.is_finite() && extent < f64::from(u32::MAX / 4)) {
-        return (*win, true, within);
+        return (*win, true, within, largest);
     }
     let e = extent.ceil() as u32;
     let focus = Window {
@@ -352,7 +369,25 @@ fn focus(setup: &Setup, stages: &Stages, pred: &Prediction, win: &Window) -> (Wi
         x1: bx[2].saturating_add(1).saturating_add(e).min(win.x1),
         y1: bx[3].saturating_add(1).saturating_add(e).min(win.y1),
     };
-    (focus, true, within)
+    (focus, true, within, largest)
+}
+
+/// Blob area, in areas of the predicted pattern's bounding box (one marker side
+/// added around it), beyond which a blob is taken for a region of the markers'
+/// hue that markers merged into. Markers bridged to each other by blur or haze
+/// stay within the pattern's extent; a region is as large as its object (on the
+/// real-photograph frames whose pattern only a hue window found, 6 to 90 times
+/// the pattern's area).
+const REGION_PATTERN_AREAS: f64 = 1.5;
+
+/// Whether a blob of `area_px` pixels is larger than markers bridged to each
+/// other can make (see [`REGION_PATTERN_AREAS`]).
+fn is_region(pred: &Prediction, area_px: u32) -> bool {
+    let [x0, y0, x1, y1] = pred.bbox();
+    let side = pred.side_px();
+    let extent = (x1 - x0 + side) * (y1 - y0 + side);
+    // A degenerate prediction (NaN) compares false: the usual order.
+    f64::from(area_px) > REGION_PATTERN_AREAS * extent
 }
 
 /// Markers a locating match may miss (see [`locus`]).
@@ -432,6 +467,7 @@ fn locus(
 /// the pattern: a window of little more than the pattern, so that a pattern
 /// whose markers merged with a large region of their hue costs a few retries over
 /// it rather than over the whole reach of the pose's error.
+#[allow(clippy::too_many_arguments)]
 fn local(
     setup: &Setup,
     stages: &mut Stages,
@@ -439,6 +475,7 @@ fn local(
     pred: &Prediction,
     win: &Window,
     every_floor: bool,
+    region: bool,
     budget: &mut Budget,
 ) -> Option<crate::detection::Detection> {
     let win = locus(setup, stages, pred, win, budget)?;
@@ -451,17 +488,48 @@ fn local(
         base_big: true,
         every: every_floor,
     };
-    recut::stricter_floors(setup, stages, classified, pred, area, floors, budget).or_else(|| {
-        hue::windows(
-            setup,
-            stages,
-            classified,
-            pred,
-            area,
-            hue::Big::Maybe,
-            budget,
-        )
-    })
+    floors_and_hues(
+        setup,
+        stages,
+        classified,
+        pred,
+        area,
+        floors,
+        hue::Big::Maybe,
+        region,
+        budget,
+    )
+}
+
+/// The stricter saturation `floors` and the hue windows in `area`, the hue
+/// windows first when the blob too large for a marker is a `region` (see
+/// [`is_region`]): no saturation floor parts markers from a region of their own
+/// hue and saturation, and on such frames the floors only cost time.
+#[allow(clippy::too_many_arguments)]
+fn floors_and_hues(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &mut Classified<'_>,
+    pred: &Prediction,
+    area: Area,
+    floors: recut::Floors<'_>,
+    big: hue::Big,
+    region: bool,
+    budget: &mut Budget,
+) -> Option<crate::detection::Detection> {
+    let floors_first = !region;
+    let mut found = None;
+    for floors_now in [floors_first, !floors_first] {
+        found = if floors_now {
+            recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
+        } else {
+            hue::windows(setup, stages, classified, pred, area, big, budget)
+        };
+        if found.is_some() {
+            break;
+        }
+    }
+    found
 }
 
 /// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
