@@ -106,6 +106,19 @@ impl Budget {
         }
     }
 
+    /// A budget of `share` of this one's limit, at most what is left, for
+    /// retries that should not spend it all; what it spends is spent here
+    /// afterwards with [`Budget::spend`], and its refusal is its own.
+    fn part(&self, share: f64) -> Self {
+        let cap = (self.limit as f64 * share.clamp(0.0, 1.0)) as u64;
+        let limit = cap.min(self.left);
+        Self {
+            limit,
+            left: limit,
+            refused: false,
+        }
+    }
+
     /// Work spent so far.
     fn spent(&self) -> u64 {
         self.limit.saturating_sub(self.left)
@@ -390,6 +403,12 @@ fn is_region(pred: &Prediction, area_px: u32) -> bool {
     f64::from(area_px) > REGION_PATTERN_AREAS * extent
 }
 
+/// Share of the budget the re-cuts in [`locus`]'s window may spend. On the
+/// hue photographs whose retries ran out, the partial match had put that window
+/// beside the pattern and its floors and hue windows spent 0.5-0.8 of the
+/// budget for nothing; 0.3 leaves the whole window's retries the rest.
+const LOCAL_SHARE: f64 = 0.3;
+
 /// Markers a locating match may miss (see [`locus`]).
 const LOCUS_MISSING: usize = 6;
 /// Walks a locating match costs a candidate, against a match's: its walks may go
@@ -488,7 +507,12 @@ fn local(
         base_big: true,
         every: every_floor,
     };
-    floors_and_hues(
+    // A partial match of three or four blobs can sit in clutter beside the
+    // pattern, its window off the pattern; the re-cuts there may spend only
+    // [`LOCAL_SHARE`] of the budget, so that the retries over the whole window
+    // keep the rest.
+    let mut part = budget.part(LOCAL_SHARE);
+    let found = floors_and_hues(
         setup,
         stages,
         classified,
@@ -497,8 +521,10 @@ fn local(
         floors,
         hue::Big::Maybe,
         region,
-        budget,
-    )
+        &mut part,
+    );
+    budget.spend(part.spent());
+    found
 }
 
 /// The stricter saturation `floors` and the hue windows in `area`, the hue
@@ -604,4 +630,37 @@ fn window_pixels(classified: &Classified<'_>, win: &Window, n_gamuts: usize) -> 
         }
     }
     (n, k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Budget;
+
+    fn budget(limit: u64) -> Budget {
+        Budget {
+            limit,
+            left: limit,
+            refused: false,
+        }
+    }
+
+    /// A part holds its share of the limit, or what is left where that is
+    /// less; its refusal stays its own, and what it spent is spent in the whole.
+    #[test]
+    fn a_part_caps_its_retries_and_leaves_the_rest() {
+        let mut whole = budget(1000);
+        let mut part = whole.part(0.3);
+        assert!(part.take(200));
+        assert!(!part.take(101), "a part refuses past its share");
+        whole.spend(part.spent());
+        assert!(!whole.refused);
+        assert_eq!(whole.spent(), 200);
+        assert!(whole.take(800), "the rest stays for the later retries");
+        assert_eq!(
+            whole.part(0.3).limit,
+            0,
+            "a part never holds more than is left"
+        );
+        assert_eq!(budget(10).part(f64::NAN).limit, 0);
+    }
 }
