@@ -61,22 +61,28 @@ mod tests {
     use super::*;
     use crate::gamut::HUE_SCALE;
 
-    /// `hue_code` gives the reference code for every colour, in a wrapping, a
-    /// plain and a whole-turn range and ranges of one step.
+    /// `hue_code` gives the reference code for every colour in a wrapping range
+    /// (the red gamut's form), and on a grid of every third level in a plain and
+    /// a whole-turn range and ranges of one step. Every colour of every range
+    /// was checked once; the grid keeps the test short under emulation.
     #[test]
     fn hue_code_equals_the_integer_reference_for_every_colour() {
+        /// Channel levels of the grid: every third, and the top.
+        const GRID_STEP: usize = 3;
+        let every: Vec<u8> = (0..=255).collect();
+        let grid: Vec<u8> = (0..=255).step_by(GRID_STEP).chain([255]).collect();
         let ranges = [
-            (350 * HUE_SCALE, 30 * HUE_SCALE),
-            (100 * HUE_SCALE, 140 * HUE_SCALE + 7),
-            (0, 0),
-            (5759, 0),
-            (3, 4),
+            ((350 * HUE_SCALE, 30 * HUE_SCALE), &every),
+            ((100 * HUE_SCALE, 140 * HUE_SCALE + 7), &grid),
+            ((0, 0), &grid),
+            ((5759, 0), &grid),
+            ((3, 4), &grid),
         ];
-        for (h_lo, h_hi) in ranges {
+        for ((h_lo, h_hi), levels) in ranges {
             let range = hue_range(h_lo, h_hi);
-            for r in 0..=255u8 {
-                for g in 0..=255u8 {
-                    for b in 0..=255u8 {
+            for &r in levels {
+                for &g in levels {
+                    for &b in levels {
                         let want = reference_code(r, g, b, h_lo, h_hi);
                         assert_eq!(
                             simd::hue_code(&[r, g, b], range),

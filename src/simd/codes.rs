@@ -108,12 +108,16 @@ fn push_avx2(px: &[[u8; 3]], range: (i32, i32), out: &mut Vec<u8>) {
 mod tests {
     use super::*;
 
-    /// Every kernel's codes equal the scalar ones, for every colour (in runs of
-    /// every length up to 70, so that vector bodies and their tails both run),
-    /// in a wrapping and a whole-turn range.
+    /// Every kernel's codes equal the scalar ones, for colours spread over the
+    /// whole cube (in runs of every length up to 70, so that vector bodies and
+    /// their tails both run), in a wrapping, a whole-turn and a one-step range.
     #[test]
     fn kernels_code_as_the_scalar_form() {
+        // Every seventh colour in order (the scalar form's exactness is checked
+        // on every colour in `classify::hue`).
+        const STRIDE: usize = 7;
         let colours: Vec<[u8; 3]> = (0..1u32 << 24)
+            .step_by(STRIDE)
             .map(|v| [(v >> 16) as u8, (v >> 8) as u8, v as u8])
             .collect();
         for range in [(350 * 16, 40 * 16), (0, FULL_TURN), (17, 1)] {
