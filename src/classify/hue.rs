@@ -17,7 +17,7 @@ use crate::simd::{self, FULL_TURN, HUE_CODES};
 /// The hue range `h_lo..=h_hi` (1/16 degree, which may wrap through 0°) as
 /// [`simd::hue_code`] takes it: its first hue in `0..FULL_TURN` and its span
 /// (a whole turn for an empty difference).
-pub(super) fn hue_range(h_lo: i32, h_hi: i32) -> (i32, i32) {
+fn hue_range(h_lo: i32, h_hi: i32) -> (i32, i32) {
     let span = match (h_hi - h_lo).rem_euclid(FULL_TURN) {
         0 => FULL_TURN,
         s => s,
@@ -43,7 +43,11 @@ impl Classifier {
             return;
         };
         if cand.h_win != Some(*win) {
-            let range = self.hue_ranges.get(g).copied().unwrap_or((0, FULL_TURN));
+            // The range as the gamut's own test keeps it.
+            let range = self.tests.get(g).map_or((0, FULL_TURN), |t| {
+                let (h_lo, h_hi, _, _, _) = t.parts();
+                hue_range(h_lo, h_hi)
+            });
             let kernel = self.kernel;
             fill_codes(frame, &cand.runs, win, &mut cand.h, |px, out| {
                 simd::push_hue_codes(kernel, px, range, out);

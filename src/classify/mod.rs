@@ -154,8 +154,6 @@ pub(crate) struct Classifier {
     /// needs of each, made once with the classifier.
     tests: Vec<ChromaTest>,
     chroma: Vec<ChromaF>,
-    /// Each gamut's hue range as its hue codes take it (see `hue::hue_range`).
-    hue_ranges: Vec<(i32, i32)>,
     /// The last pass's value histogram.
     hist: [u32; 256],
     /// One a thread.
@@ -184,13 +182,6 @@ impl Classifier {
             bit_ops: BitOps::best(),
             // Sampling a hue range costs microseconds: once, here.
             chroma: tests.iter().map(ChromaF::new).collect(),
-            hue_ranges: tests
-                .iter()
-                .map(|t| {
-                    let (h_lo, h_hi, _, _, _) = t.parts();
-                    hue::hue_range(h_lo, h_hi)
-                })
-                .collect(),
             tests: tests.to_vec(),
             cands: tests.iter().map(|_| GamutCand::default()).collect(),
             hist: [0; 256],

@@ -98,7 +98,11 @@ pub(crate) struct Budget {
 impl Budget {
     /// The configuration's budget, for one `detect` or `track` call.
     pub(crate) fn new(setup: &Setup) -> Self {
-        let limit = setup.config.matching.recovery_budget;
+        Self::with_limit(setup.config.matching.recovery_budget)
+    }
+
+    /// A budget of `limit`, none of it spent.
+    fn with_limit(limit: u64) -> Self {
         Self {
             limit,
             left: limit,
@@ -111,12 +115,7 @@ impl Budget {
     /// afterwards with [`Budget::spend`], and its refusal is its own.
     fn part(&self, share: f64) -> Self {
         let cap = (self.limit as f64 * share.clamp(0.0, 1.0)) as u64;
-        let limit = cap.min(self.left);
-        Self {
-            limit,
-            left: limit,
-            refused: false,
-        }
+        Self::with_limit(cap.min(self.left))
     }
 
     /// Work spent so far.
@@ -543,19 +542,14 @@ fn floors_and_hues(
     region: bool,
     budget: &mut Budget,
 ) -> Option<crate::detection::Detection> {
-    let floors_first = !region;
-    let mut found = None;
-    for floors_now in [floors_first, !floors_first] {
-        found = if floors_now {
+    if region {
+        hue::windows(setup, stages, classified, pred, area, big, budget).or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
-        } else {
-            hue::windows(setup, stages, classified, pred, area, big, budget)
-        };
-        if found.is_some() {
-            break;
-        }
+        })
+    } else {
+        recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
+            .or_else(|| hue::windows(setup, stages, classified, pred, area, big, budget))
     }
-    found
 }
 
 /// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
@@ -636,19 +630,11 @@ fn window_pixels(classified: &Classified<'_>, win: &Window, n_gamuts: usize) -> 
 mod tests {
     use super::Budget;
 
-    fn budget(limit: u64) -> Budget {
-        Budget {
-            limit,
-            left: limit,
-            refused: false,
-        }
-    }
-
     /// A part holds its share of the limit, or what is left where that is
     /// less; its refusal stays its own, and what it spent is spent in the whole.
     #[test]
     fn a_part_caps_its_retries_and_leaves_the_rest() {
-        let mut whole = budget(1000);
+        let mut whole = Budget::with_limit(1000);
         let mut part = whole.part(0.3);
         assert!(part.take(200));
         assert!(!part.take(101), "a part refuses past its share");
@@ -661,6 +647,6 @@ mod tests {
             0,
             "a part never holds more than is left"
         );
-        assert_eq!(budget(10).part(f64::NAN).limit, 0);
+        assert_eq!(Budget::with_limit(10).part(f64::NAN).limit, 0);
     }
 }

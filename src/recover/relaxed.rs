@@ -140,47 +140,27 @@ mod tests {
                 .unwrap()
         };
         let p = 4.0;
+        // Whether the markers not in `hidden` (of colours `colours`) fit a step.
+        let ambiguous = |colours: &[u8], hidden: &[usize]| {
+            shift_ambiguous(&pattern, colours, &seen_all_but(&pattern, hidden))
+        };
         // The row y = -p hidden: the two rows left fit the pattern moved by one
         // pitch as well, so which of them holds the RCM is unknowable.
         let row = [at(-p, -p), at(0.0, -p), at(p, -p)];
-        assert!(shift_ambiguous(
-            &pattern,
-            &ONE_COLOUR,
-            &seen_all_but(&pattern, &row)
-        ));
+        assert!(ambiguous(&ONE_COLOUR, &row));
         // So is a hidden column.
         let column = [at(p, -p), at(p, 0.0), at(p, p)];
-        assert!(shift_ambiguous(
-            &pattern,
-            &ONE_COLOUR,
-            &seen_all_but(&pattern, &column)
-        ));
+        assert!(ambiguous(&ONE_COLOUR, &column));
         // Nothing hidden, one hidden, or three hidden that leave every row and
         // column of the grid seen: every step moves some marker off the grid.
-        assert!(!shift_ambiguous(
-            &pattern,
-            &ONE_COLOUR,
-            &seen_all_but(&pattern, &[])
-        ));
-        assert!(!shift_ambiguous(
-            &pattern,
-            &ONE_COLOUR,
-            &seen_all_but(&pattern, &[row[0]])
-        ));
+        assert!(!ambiguous(&ONE_COLOUR, &[]));
+        assert!(!ambiguous(&ONE_COLOUR, &[row[0]]));
         let scattered = [at(-p, -p), at(p, 0.0), at(0.0, p)];
-        assert!(!shift_ambiguous(
-            &pattern,
-            &ONE_COLOUR,
-            &seen_all_but(&pattern, &scattered)
-        ));
+        assert!(!ambiguous(&ONE_COLOUR, &scattered));
         // Two of a row hidden with the corner opposite: the markers left still
         // span the grid, no step fits.
         let two = [at(-p, -p), at(0.0, -p), at(p, p)];
-        assert!(!shift_ambiguous(
-            &pattern,
-            &ONE_COLOUR,
-            &seen_all_but(&pattern, &two)
-        ));
+        assert!(!ambiguous(&ONE_COLOUR, &two));
         // Markers of two colours, the middle column green: a hidden row still
         // leaves the rows fitting a step down, but a hidden column leaves the
         // green markers landing on red places, which tells the readings apart.
@@ -188,15 +168,7 @@ mod tests {
         for i in [at(0.0, -p), at(0.0, 0.0), at(0.0, p)] {
             colours[i] = 1;
         }
-        assert!(shift_ambiguous(
-            &pattern,
-            &colours,
-            &seen_all_but(&pattern, &row)
-        ));
-        assert!(!shift_ambiguous(
-            &pattern,
-            &colours,
-            &seen_all_but(&pattern, &column)
-        ));
+        assert!(ambiguous(&colours, &row));
+        assert!(!ambiguous(&colours, &column));
     }
 }
