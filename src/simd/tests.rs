@@ -204,9 +204,12 @@ fn kernels_exact_stage_on_every_colour() {
     for tests in [gamut_tests(), edge_gamut_tests(), red_sector_gamut_tests()] {
         every_colour(&tests, all);
         // One gamut with only red-largest pixels let through: the AVX2 pass
-        // then takes its red-sector form, whatever the gamut.
-        for one in tests.chunks(1) {
-            every_colour(one, [0xFF, 0, 0]);
+        // then takes its red-sector form, whatever the gamut. NEON has no
+        // such form, and under emulation these passes took a minute.
+        if cfg!(target_arch = "x86_64") {
+            for one in tests.chunks(1) {
+                every_colour(one, [0xFF, 0, 0]);
+            }
         }
     }
 }
