@@ -60,12 +60,84 @@ pub enum NotFound {
     /// The first match failed and the recovery's retries stopped at their work
     /// budget ([`crate::MatchParams::recovery_budget`]) before one found the
     /// pattern.
+    #[non_exhaustive]
     RecoveryBudget {
         /// Work charged to the budget, in pixel visits: the frame's first
         /// labelling and match, then the retries (matching and the streak
         /// search charged as the pixel visits that take as long).
         spent_px: u64,
+        /// Why the first match failed: the reason a frame whose retries all
+        /// ran and found nothing would give.
+        first_miss: MissKind,
     },
+}
+
+/// Which [`NotFound`] reason, without its figures: why a frame's first match
+/// failed, kept in [`NotFound::RecoveryBudget`] (a reason cannot hold another
+/// without allocating, and `detect` allocates nothing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum MissKind {
+    /// [`NotFound::NoValueInRange`].
+    NoValueInRange,
+    /// [`NotFound::TooFewBlobs`].
+    TooFewBlobs,
+    /// [`NotFound::TooManyBlobs`].
+    TooManyBlobs,
+    /// [`NotFound::NoMatch`].
+    NoMatch,
+    /// [`NotFound::PoorFit`].
+    PoorFit,
+    /// [`NotFound::Ambiguous`].
+    Ambiguous,
+    /// [`NotFound::InferredOffFrame`].
+    InferredOffFrame,
+    /// [`NotFound::BeyondLensModel`].
+    BeyondLensModel,
+    /// [`NotFound::RecoveryBudget`].
+    RecoveryBudget,
+}
+
+impl NotFound {
+    /// Which reason this is.
+    pub fn kind(&self) -> MissKind {
+        match self {
+            Self::NoValueInRange => MissKind::NoValueInRange,
+            Self::TooFewBlobs { .. } => MissKind::TooFewBlobs,
+            Self::TooManyBlobs { .. } => MissKind::TooManyBlobs,
+            Self::NoMatch { .. } => MissKind::NoMatch,
+            Self::PoorFit { .. } => MissKind::PoorFit,
+            Self::Ambiguous { .. } => MissKind::Ambiguous,
+            Self::InferredOffFrame { .. } => MissKind::InferredOffFrame,
+            Self::BeyondLensModel { .. } => MissKind::BeyondLensModel,
+            Self::RecoveryBudget { .. } => MissKind::RecoveryBudget,
+        }
+    }
+
+    /// The budget ran out after a first match that failed for `first`.
+    pub(crate) fn budget_spent(spent_px: u64, first: &NotFound) -> Self {
+        Self::RecoveryBudget {
+            spent_px,
+            first_miss: first.kind(),
+        }
+    }
+}
+
+impl fmt::Display for MissKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::NoValueInRange => "no value in range",
+            Self::TooFewBlobs => "too few marker-sized blobs",
+            Self::TooManyBlobs => "too many blobs",
+            Self::NoMatch => "no match",
+            Self::PoorFit => "a poor fit",
+            Self::Ambiguous => "an ambiguous match",
+            Self::InferredOffFrame => "an inferred RCM off the frame",
+            Self::BeyondLensModel => "an RCM beyond the lens model",
+            Self::RecoveryBudget => "the work budget",
+        })
+    }
 }
 
 impl fmt::Display for NotFound {
@@ -113,9 +185,12 @@ impl fmt::Display for NotFound {
                     rcm_px[0], rcm_px[1]
                 )
             }
-            Self::RecoveryBudget { spent_px } => write!(
+            Self::RecoveryBudget {
+                spent_px,
+                first_miss,
+            } => write!(
                 f,
-                "no match, and the retries stopped at the frame's work budget ({spent_px} pixel visits)"
+                "first match: {first_miss}; the retries stopped at the frame's work budget ({spent_px} pixel visits)"
             ),
         }
     }
@@ -159,6 +234,13 @@ pub struct Detection {
     /// could be matched on its own and the RCM is the pattern's centre of mass less
     /// its predicted offset (then `rcm_inferred` is set and `markers_matched` is 0).
     pub blur_merged: bool,
+    /// Whether an edge hid a whole row (or column) of the pattern, so that the
+    /// markers seen fitted the pattern moved by one step as well as where they
+    /// are, and which of them is the RCM was read from what hid the row: the
+    /// frame's edge, or an occluder's edge in the image (see the recovery in
+    /// `docs/method.md`). The markers' shape alone did not decide it, so a
+    /// controller may weigh such a detection lower.
+    pub hidden_row_resolved: bool,
     pub(crate) markers: [Option<[f64; 2]>; MAX_MARKERS],
     pub(crate) n_markers: usize,
 }
@@ -199,6 +281,7 @@ impl Detection {
             residual_px: 0.0,
             ambiguity: 0.0,
             blur_merged: false,
+            hidden_row_resolved: false,
             markers,
             n_markers: markers_px.len(),
         })
@@ -234,6 +317,9 @@ struct DetectionRecord {
     residual_px: f64,
     ambiguity: f64,
     blur_merged: bool,
+    // Absent from records written before it was reported.
+    #[serde(default)]
+    hidden_row_resolved: bool,
     markers_px: Vec<Option<[f64; 2]>>,
 }
 
@@ -250,6 +336,7 @@ impl From<Detection> for DetectionRecord {
             residual_px: d.residual_px,
             ambiguity: d.ambiguity,
             blur_merged: d.blur_merged,
+            hidden_row_resolved: d.hidden_row_resolved,
             markers_px: d.markers_px().to_vec(),
         }
     }
@@ -267,6 +354,7 @@ impl TryFrom<DetectionRecord> for Detection {
         d.residual_px = r.residual_px;
         d.ambiguity = r.ambiguity;
         d.blur_merged = r.blur_merged;
+        d.hidden_row_resolved = r.hidden_row_resolved;
         Ok(d)
     }
 }

@@ -531,6 +531,7 @@ pub(crate) fn locate_with<'r>(
         residual_px: fit.rms_px,
         ambiguity: m.ambiguity(),
         blur_merged: false,
+        hidden_row_resolved: false,
         markers,
         n_markers: n,
     })

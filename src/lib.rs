@@ -60,7 +60,7 @@ pub use camera::{
 };
 #[cfg(feature = "config")]
 pub use config::FileConfig;
-pub use detection::{Detection, NotFound, Outcome};
+pub use detection::{Detection, MissKind, NotFound, Outcome};
 pub use detector::{Detector, DetectorConfig, DEFAULT_VALUE_FLOOR_RANGE};
 pub use direction::{angle_from_sensor_deg, angles_deg, angles_from_sensor_deg, pixels_to_deg};
 pub use distortion::{Distortion, MAX_COEFFICIENT, UNDISTORT_TOLERANCE};

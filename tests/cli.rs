@@ -483,6 +483,7 @@ fn json_keys_in_contract_order() {
         "residual_px",
         "ambiguity",
         "blur_merged",
+        "hidden_row_resolved",
         "predicted_rcm_px",
         "ray_world",
         "pan_tilt_deg",

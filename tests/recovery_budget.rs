@@ -34,7 +34,7 @@ fn the_default_budget_finds_what_the_retries_find_and_none_finds_nothing() {
     assert_eq!(unlimited.rcm_px, default.rcm_px);
     // Without budget no retry runs: the first match alone does not find it.
     match detect(SIMILAR_HUE, 0) {
-        Err(NotFound::RecoveryBudget { spent_px: 0 }) => {}
+        Err(NotFound::RecoveryBudget { spent_px: 0, .. }) => {}
         other => panic!("expected RecoveryBudget with nothing spent, got {other:?}"),
     }
 }
@@ -43,16 +43,23 @@ fn the_default_budget_finds_what_the_retries_find_and_none_finds_nothing() {
 fn the_retries_spend_no_more_than_the_budget() {
     // A frame without the pattern runs every retry it is allowed; each budget
     // below what they need in all stops them within it.
-    match detect(CLUTTER_ONLY, u64::MAX) {
+    let unlimited = match detect(CLUTTER_ONLY, u64::MAX) {
         Err(NotFound::RecoveryBudget { .. }) => panic!("an unlimited budget ran out"),
-        Err(_) => {}
+        Err(reason) => reason,
         Ok(d) => panic!("clutter-only photograph found at {:?}", d.rcm_px),
-    }
+    };
     let mut stopped = 0;
     for budget in [1, 100, 1_000, 5_000, 20_000, 100_000] {
         match detect(CLUTTER_ONLY, budget) {
-            Err(NotFound::RecoveryBudget { spent_px }) => {
+            Err(NotFound::RecoveryBudget {
+                spent_px,
+                first_miss,
+                ..
+            }) => {
                 assert!(spent_px <= budget, "spent {spent_px} of {budget}");
+                // The first match's reason is kept: the one the retries, all
+                // run and finding nothing, leave.
+                assert_eq!(first_miss, unlimited.kind(), "budget {budget}");
                 stopped += 1;
             }
             Err(_) => {}

@@ -116,6 +116,7 @@ pub(super) fn merged(
         residual_px: fit.residual_px,
         ambiguity: 0.0,
         blur_merged: true,
+        hidden_row_resolved: false,
         markers: [None; MAX_MARKERS],
         n_markers: n,
     })

@@ -311,9 +311,7 @@ pub(crate) fn recover(
     .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
     match found {
         Some(d) => Ok(d),
-        None if budget.refused => Err(NotFound::RecoveryBudget {
-            spent_px: budget.spent(),
-        }),
+        None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),
         None => Err(miss),
     }
 }

@@ -210,6 +210,7 @@ fn shifted(
         elevation_deg,
         rcm_inferred: inferred,
         ambiguity: d.ambiguity.max(rival_ratio),
+        hidden_row_resolved: true,
         markers,
         ..*d
     };
@@ -500,6 +501,8 @@ mod tests {
             assert_eq!(r.rcm_px, C, "shift {shift:?}");
             assert!(!r.rcm_inferred);
             assert!(r.ambiguity <= RIVAL_RATIO);
+            // The reading rests on the wing's edge, and says so.
+            assert!(!d.hidden_row_resolved && r.hidden_row_resolved);
         }
         // A blob of the gamut over a place a reading says is hidden: those
         // markers were missed, not hidden, and no reading is taken.
@@ -546,5 +549,6 @@ mod tests {
         let d = Detection::new(px[0].unwrap(), 0.0, 0.0, &px).unwrap();
         let r = resolve_grid(&frame, &[], &pattern, &k, &d).expect("the frame's edge explains it");
         assert_eq!(r.rcm_px, moved(C));
+        assert!(r.hidden_row_resolved);
     }
 }
