@@ -2,6 +2,11 @@
 //! for the worst case of the camera's frame when the `Detector` is made. With
 //! `threads` ≥ 2 the only allocation is the job rayon boxes for each helper thread,
 //! one per helper per frame, whatever the frame holds.
+//!
+//! The counters are the whole process's, so this suite has no test harness
+//! (`harness = false`): the harness's own threads start the next test and print
+//! results while one measures, and once counted 14 allocations that were not
+//! `detect`'s. `main` runs the checks one after another.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -41,11 +46,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
 fn detect_does_not_allocate() {
-    let _one = SERIAL
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
     // Scenes of different content: found, hidden RCM, heavy clutter, no pattern.
     let mut frames = Vec::new();
     for (k, (hide_rcm, clutter, visible)) in [
@@ -101,11 +102,7 @@ fn detect_does_not_allocate() {
     }
 }
 
-#[test]
 fn detect_does_not_allocate_on_a_hidden_row() {
-    let _one = SERIAL
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
     // A wing's edge hides a whole row: the relaxed match and the readings of
     // what hid it run (the first labelling finds too few markers).
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photo_wing_row.png");
@@ -134,14 +131,7 @@ const BYTES_PER_PIXEL_BOUND: f64 = 16.0;
 /// ...and a fixed part (the blob and moment lists for `max_blobs`, grids, tables).
 const FIXED_BYTES_BOUND: f64 = 17.0e6;
 
-/// The tests share the counters: one at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-#[test]
 fn detector_memory_is_bounded_as_documented() {
-    let _one = SERIAL
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
     for (w, h) in [(1280u32, 720u32), (3840, 2160)] {
         let k = colormark::Intrinsics::new(
             w,
@@ -167,5 +157,24 @@ fn detector_memory_is_bounded_as_documented() {
             (held as f64) <= BYTES_PER_PIXEL_BOUND * px + FIXED_BYTES_BOUND,
             "{w}x{h}: {held} bytes"
         );
+    }
+}
+
+fn main() {
+    let checks: [(&str, fn()); 3] = [
+        ("detect_does_not_allocate", detect_does_not_allocate),
+        (
+            "detect_does_not_allocate_on_a_hidden_row",
+            detect_does_not_allocate_on_a_hidden_row,
+        ),
+        (
+            "detector_memory_is_bounded_as_documented",
+            detector_memory_is_bounded_as_documented,
+        ),
+    ];
+    // A failed check panics, which fails the suite.
+    for (name, check) in checks {
+        check();
+        println!("{name} ... ok");
     }
 }
