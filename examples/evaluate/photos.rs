@@ -315,6 +315,8 @@ pub struct Res {
     pub reason: String,
     pub inferred: bool,
     pub matched: usize,
+    /// `Detection::hidden_row_resolved`.
+    pub row_resolved: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -1011,17 +1013,25 @@ fn judge(d: &colormark::Result<colormark::Outcome>, truth: Option<[f64; 2]>) -> 
                 reason: String::new(),
                 inferred: d.rcm_inferred,
                 matched: d.markers_matched,
+                row_resolved: d.hidden_row_resolved,
             }
         }
         Ok(Err(r)) => Res {
             verdict: Verdict::Missed,
             err_px: None,
-            reason: {
-                let s = format!("{r:?}");
-                s.split([' ', '{', '(']).next().unwrap_or(&s).to_string()
+            reason: match r {
+                // Which first miss the retries could not mend.
+                colormark::NotFound::RecoveryBudget { first_miss, .. } => {
+                    format!("RecoveryBudget:{first_miss:?}")
+                }
+                _ => {
+                    let s = format!("{r:?}");
+                    s.split([' ', '{', '(']).next().unwrap_or(&s).to_string()
+                }
             },
             inferred: false,
             matched: 0,
+            row_resolved: false,
         },
         Err(e) => Res {
             verdict: Verdict::Error,
@@ -1029,6 +1039,7 @@ fn judge(d: &colormark::Result<colormark::Outcome>, truth: Option<[f64; 2]>) -> 
             reason: e.to_string(),
             inferred: false,
             matched: 0,
+            row_resolved: false,
         },
     }
 }
@@ -1040,6 +1051,7 @@ fn error_res(e: &str) -> Res {
         reason: e.to_string(),
         inferred: false,
         matched: 0,
+        row_resolved: false,
     }
 }
 
@@ -1462,14 +1474,14 @@ pub fn main(
 
 fn csv(sets: &[PSet], photos: &[Photo], o: &[POutcome]) -> String {
     let mut s = String::from(
-        "set,point,index,photo,category,marker_px,truth_u,truth_v,hidden,variant,ours,ours_err_px,ours_reason,ours_inferred,ours_matched,paper,paper_err_px,paper_reason,detect_ms,track_hit,track_ms,build_error\n",
+        "set,point,index,photo,category,marker_px,truth_u,truth_v,hidden,variant,ours,ours_err_px,ours_reason,ours_inferred,ours_matched,ours_row_resolved,paper,paper_err_px,paper_reason,detect_ms,track_hit,track_ms,build_error\n",
     );
     for x in o {
         let f = |e: Option<f64>| e.map_or(String::new(), |e| format!("{e:.4}"));
         let _ =
             writeln!(
             s,
-            "{},{},{},{},{},{:.2},{:.2},{:.2},{},\"{}\",{:?},{},{},{},{},{:?},{},{},{:.3},{},{},\"{}\"",
+            "{},{},{},{},{},{:.2},{:.2},{:.2},{},\"{}\",{:?},{},{},{},{},{},{:?},{},{},{:.3},{},{},\"{}\"",
             sets[x.job.set].id,
             sets[x.job.set].points[x.job.point].0,
             x.job.index,
@@ -1485,6 +1497,7 @@ fn csv(sets: &[PSet], photos: &[Photo], o: &[POutcome]) -> String {
             x.ours.reason,
             x.ours.inferred,
             x.ours.matched,
+            x.ours.row_resolved,
             x.paper.verdict,
             f(x.paper.err_px),
             x.paper.reason,
@@ -1653,6 +1666,20 @@ fn set_report(s: &mut String, set: &PSet, of_set: &[&POutcome]) {
     if !why.is_empty() && !absent {
         let list: Vec<String> = why.iter().map(|(k, v)| format!("{k} {v}")).collect();
         let _ = writeln!(s, "\ncolormark's not-found reasons: {}", list.join(", "));
+    }
+    // Detections whose RCM a hidden row's edge decided (see
+    // `Detection::hidden_row_resolved`), and how many of them are wrong.
+    let read: Vec<&&POutcome> = of_set.iter().filter(|x| x.ours.row_resolved).collect();
+    if !read.is_empty() {
+        let wrong = read
+            .iter()
+            .filter(|x| x.ours.verdict == Verdict::Wrong)
+            .count();
+        let _ = writeln!(
+            s,
+            "\ncolormark's detections read from what hid a row (`hidden_row_resolved`): {}, {wrong} of them wrong.",
+            read.len()
+        );
     }
     if let Some(t) = track_line(of_set) {
         let _ = writeln!(s, "\n{t}");
