@@ -60,6 +60,7 @@ pub enum NotFound {
     /// The first match failed and the recovery's retries stopped at their work
     /// budget ([`crate::MatchParams::recovery_budget`]) before one found the
     /// pattern.
+    // Non-exhaustive: what a budget stop reports may grow, as `first_miss` did.
     #[non_exhaustive]
     RecoveryBudget {
         /// Work charged to the budget, in pixel visits: the frame's first
@@ -67,7 +68,9 @@ pub enum NotFound {
         /// search charged as the pixel visits that take as long).
         spent_px: u64,
         /// Why the first match failed: the reason a frame whose retries all
-        /// ran and found nothing would give.
+        /// ran and found nothing would give (a match's reason: the retries
+        /// only follow a labelling that succeeded, so never
+        /// `NoValueInRange`, `TooManyBlobs` or `RecoveryBudget`).
         first_miss: MissKind,
     },
 }

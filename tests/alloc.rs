@@ -6,7 +6,8 @@
 //! The counters are the whole process's, so this suite has no test harness
 //! (`harness = false`): the harness's own threads start the next test and print
 //! results while one measures, and once counted 14 allocations that were not
-//! `detect`'s. `main` runs the checks one after another.
+//! `detect`'s. `main` runs the checks one after another, all three whatever
+//! arguments it is given (a test name filters nothing here).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -115,7 +116,8 @@ fn detect_does_not_allocate_on_a_hidden_row() {
     let before = ALLOCS.load(Ordering::SeqCst);
     let d = det.detect(&frame, &cfg.pose).unwrap();
     let after = ALLOCS.load(Ordering::SeqCst);
-    assert!(d.is_ok());
+    // The reading of what hid the row did run, and says so.
+    assert!(d.is_ok_and(|d| d.hidden_row_resolved), "{d:?}");
     assert_eq!(
         after - before,
         0,
