@@ -1024,23 +1024,13 @@ fn judge(d: &colormark::Result<colormark::Outcome>, truth: Option<[f64; 2]>) -> 
                 colormark::NotFound::RecoveryBudget { first_miss, .. } => {
                     format!("RecoveryBudget:{first_miss:?}")
                 }
-                _ => {
-                    let s = format!("{r:?}");
-                    s.split([' ', '{', '(']).next().unwrap_or(&s).to_string()
-                }
+                _ => format!("{:?}", r.kind()),
             },
             inferred: false,
             matched: 0,
             row_resolved: false,
         },
-        Err(e) => Res {
-            verdict: Verdict::Error,
-            err_px: None,
-            reason: e.to_string(),
-            inferred: false,
-            matched: 0,
-            row_resolved: false,
-        },
+        Err(e) => error_res(&e.to_string()),
     }
 }
 
@@ -1669,16 +1659,14 @@ fn set_report(s: &mut String, set: &PSet, of_set: &[&POutcome]) {
     }
     // Detections whose RCM a hidden row's edge decided (see
     // `Detection::hidden_row_resolved`), and how many of them are wrong.
-    let read: Vec<&&POutcome> = of_set.iter().filter(|x| x.ours.row_resolved).collect();
-    if !read.is_empty() {
-        let wrong = read
-            .iter()
-            .filter(|x| x.ours.verdict == Verdict::Wrong)
-            .count();
+    let read = of_set.iter().filter(|x| x.ours.row_resolved);
+    let (n, wrong) = read.fold((0, 0), |(n, w), x| {
+        (n + 1, w + usize::from(x.ours.verdict == Verdict::Wrong))
+    });
+    if n > 0 {
         let _ = writeln!(
             s,
-            "\ncolormark's detections read from what hid a row (`hidden_row_resolved`): {}, {wrong} of them wrong.",
-            read.len()
+            "\ncolormark's detections read from what hid a row (`hidden_row_resolved`): {n}, {wrong} of them wrong."
         );
     }
     if let Some(t) = track_line(of_set) {
