@@ -45,6 +45,7 @@
 //! max_residual_fraction = 0.15
 //! max_ambiguity = 0.7
 //! blur_merged = true   # find markers merged by motion blur as one group
+//! contrast_cut = true  # cut again by local contrast where blur mixed markers with the ground
 //! recovery_budget = 1000000  # pixel visits a failed first match and its retries may cost
 //!
 //! [detector]       # optional
@@ -206,6 +207,7 @@ struct RawMatching {
     max_residual_fraction: Option<f64>,
     max_ambiguity: Option<f64>,
     blur_merged: Option<bool>,
+    contrast_cut: Option<bool>,
     recovery_budget: Option<u64>,
 }
 
@@ -417,6 +419,7 @@ fn matching(m: Option<&RawMatching>, markers: usize, paper: bool) -> MatchParams
         max_residual_fraction: m.max_residual_fraction.unwrap_or(d.max_residual_fraction),
         max_ambiguity: m.max_ambiguity.unwrap_or(d.max_ambiguity),
         blur_merged: m.blur_merged.unwrap_or(d.blur_merged),
+        contrast_cut: m.contrast_cut.unwrap_or(d.contrast_cut),
         recovery_budget: m.recovery_budget.unwrap_or(d.recovery_budget),
     }
 }

@@ -178,6 +178,8 @@ pub(crate) struct Stages {
     /// recovery found the pattern as (a streak reaches well past the markers'
     /// centres, and tracking's window must hold all of it).
     pub(crate) streak_box: Option<[u32; 4]>,
+    /// The local-contrast cut's block statistics.
+    pub(crate) contrast: crate::recover::ContrastScratch,
 }
 
 /// What tracking keeps from frame to frame.
@@ -312,6 +314,7 @@ impl Detector {
         s.scratch.reserve(MAX_MARKERS);
         s.matcher.reserve(max_blobs.min(runs), w, h);
         s.refiner.reserve();
+        s.contrast.reserve(w);
     }
 
     /// The configuration.
@@ -335,8 +338,10 @@ impl Detector {
     /// stricter saturation floors and narrower hue windows (which separates markers
     /// that blur has bridged or that merged with ground of their hue), first where
     /// a partial match puts the pattern, then tries a match that misses more
-    /// markers under a tight fit, and last looks for markers merged into streaks
-    /// by motion blur; all of it within [`MatchParams::recovery_budget`].
+    /// markers under a tight fit, then cuts the frame near the predicted pattern
+    /// by local contrast in the gamut's colour (markers that blur mixed with
+    /// coloured ground), and last looks for markers merged into streaks by
+    /// motion blur; all of it within [`MatchParams::recovery_budget`].
     ///
     /// # Errors
     /// A frame whose size differs from the camera's, or a pose that puts a marker

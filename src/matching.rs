@@ -47,6 +47,11 @@ pub struct MatchParams {
     /// Whether, when no marker-by-marker match is found, the pattern may be found
     /// as one group of streaks that motion blur merged (single-colour patterns).
     pub blur_merged: bool,
+    /// Whether, when the re-cuts of the gamut's own pixels found no match, the
+    /// frame near the predicted pattern may be cut again by local contrast in the
+    /// gamut's colour: blur mixes each marker with the ground, and on coloured
+    /// ground the mix leaves the gamut (see `docs/method.md`).
+    pub contrast_cut: bool,
     /// Work a frame whose first match failed may cost beyond its pixel pass, in
     /// pixel visits (about 2 ns of one x86-64 core each): its first labelling and
     /// match are charged by the candidates' runs, blobs and pixels, and the
@@ -74,6 +79,7 @@ impl Default for MatchParams {
             max_residual_fraction: 0.15,
             max_ambiguity: 0.7,
             blur_merged: true,
+            contrast_cut: true,
             recovery_budget: DEFAULT_RECOVERY_BUDGET,
         }
     }
@@ -111,6 +117,7 @@ impl MatchParams {
             max_residual_fraction: 1.0e6,
             max_ambiguity: 1.0,
             blur_merged: false,
+            contrast_cut: false,
             recovery_budget: 0,
             ..d
         }

@@ -6,7 +6,7 @@
 //! The counters are the whole process's, so this suite has no test harness
 //! (`harness = false`): the harness's own threads start the next test and print
 //! results while one measures, and once counted 14 allocations that were not
-//! `detect`'s. `main` runs the checks one after another, all three whatever
+//! `detect`'s. `main` runs the checks one after another, all four whatever
 //! arguments it is given (a test name filters nothing here).
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -126,6 +126,42 @@ fn detect_does_not_allocate_on_a_hidden_row() {
     );
 }
 
+fn detect_does_not_allocate_in_the_contrast_cut() {
+    // Motion blur of R = 0.0175 over blue ground turns the markers magenta:
+    // only the local-contrast cut finds them (not found with it off).
+    let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 0.0, 10.0, 0.0).unwrap();
+    spec.background = Background::Flat([35, 55, 190]);
+    spec.noise_sigma = 2.0;
+    spec.lens_blur_sigma_px = 0.6;
+    spec.motion_blur = Some(colormark::synth::MotionBlur {
+        length_px: 0.0175 * 1280.0,
+        angle_deg: 0.0,
+    });
+    let scene = render(&spec).unwrap();
+    let frame = Frame::from_rgb_image(&scene.image).unwrap();
+    let cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());
+    let mut off = cfg.clone();
+    off.matching.contrast_cut = false;
+    let missed = Detector::new(off)
+        .unwrap()
+        .detect(&frame, &spec.pose)
+        .unwrap();
+    assert!(missed.is_err(), "found without the cut: {missed:?}");
+    let mut det = Detector::new(cfg).unwrap();
+    // The first call sizes the buffers for this frame.
+    assert!(det.detect(&frame, &spec.pose).unwrap().is_ok());
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let d = det.detect(&frame, &spec.pose).unwrap();
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert!(d.is_ok(), "{d:?}");
+    assert_eq!(
+        after - before,
+        0,
+        "detect allocated {} times",
+        after - before
+    );
+}
+
 /// The memory bound the README states for what `Detector::new` holds with the
 /// default one gamut and 100,000 `max_blobs`: a part per pixel of the camera's frame
 /// (worst-case runs, labels, candidate saturations)...
@@ -163,11 +199,15 @@ fn detector_memory_is_bounded_as_documented() {
 }
 
 fn main() {
-    let checks: [(&str, fn()); 3] = [
+    let checks: [(&str, fn()); 4] = [
         ("detect_does_not_allocate", detect_does_not_allocate),
         (
             "detect_does_not_allocate_on_a_hidden_row",
             detect_does_not_allocate_on_a_hidden_row,
+        ),
+        (
+            "detect_does_not_allocate_in_the_contrast_cut",
+            detect_does_not_allocate_in_the_contrast_cut,
         ),
         (
             "detector_memory_is_bounded_as_documented",

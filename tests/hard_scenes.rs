@@ -142,6 +142,21 @@ fn pose_error_of_half_a_degree_and_three_metres_is_tolerated() {
 /// detections); the evaluation's "correct" is 3 px, and 2 px keeps a margin inside it.
 const MERGED_TOLERANCE_PX: f64 = 2.0;
 
+/// The 384×288 window of the flight camera around the image centre, which keeps
+/// the rendering fast.
+fn window_384(spec: &SceneSpec) -> colormark::Intrinsics {
+    let full = spec.intrinsics;
+    colormark::Intrinsics::new(
+        384,
+        288,
+        full.fx(),
+        full.fy(),
+        full.cx() - (640.0 - 192.0),
+        full.cy() - (360.0 - 144.0),
+    )
+    .unwrap()
+}
+
 /// Motion blur of R = 0.025 (32 px, longer than the 30 px marker pitch) merges the
 /// markers into streaks; the pattern is still found, from its centre of mass, and
 /// flagged, and at least one such frame is found only by that path (not at all
@@ -154,16 +169,7 @@ fn markers_merged_by_motion_blur_are_found_and_flagged() {
     let angles = [0.0, 30.0, 90.0, 135.0];
     for (k, &angle) in angles.iter().enumerate() {
         let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 10.0 * k as f64, 10.0, 0.0).unwrap();
-        let full = spec.intrinsics;
-        spec.intrinsics = colormark::Intrinsics::new(
-            384,
-            288,
-            full.fx(),
-            full.fy(),
-            full.cx() - (640.0 - 192.0),
-            full.cy() - (360.0 - 144.0),
-        )
-        .unwrap();
+        spec.intrinsics = window_384(&spec);
         spec.background = Background::Terrain {
             seed: 40 + k as u64,
         };
@@ -202,4 +208,60 @@ fn markers_merged_by_motion_blur_are_found_and_flagged() {
     // and the blur-merged path must be what finds some.
     assert!(found >= 3, "found {found} of {}", angles.len());
     assert!(merged >= 1, "none of {found} found as blur-merged");
+}
+
+/// RCM accuracy required of a pattern found by the local-contrast cut: each
+/// marker comes back as the plateau of its blur, which a symmetric blur keeps
+/// centred on the marker; noise and the cut's block thresholds move it by a few
+/// tenths of a pixel. 1 px keeps a margin.
+const CONTRAST_TOLERANCE_PX: f64 = 1.0;
+
+/// Motion blur of R = 0.0175 (22 px, longer than the 15 px gap between markers)
+/// over plain coloured ground: the blur mixes each marker with the ground, so
+/// over yellow only a core of the marker stays in the red gamut, over blue it
+/// turns magenta, over pale pink it pales, and along the blur neighbouring
+/// markers are bridged. The local-contrast cut finds these; with it off, the
+/// gamut's own re-cuts find fewer.
+#[test]
+fn blurred_markers_on_coloured_ground_are_found_by_local_contrast() {
+    let grounds: [[u8; 3]; 3] = [[175, 195, 25], [35, 55, 190], [215, 175, 225]];
+    let angles = [0.0, 90.0];
+    let (mut found, mut found_without, mut n) = (0, 0, 0);
+    for (i, &ground) in grounds.iter().enumerate() {
+        for (j, &angle) in angles.iter().enumerate() {
+            let seed = 60 + (2 * i + j) as u64;
+            let mut spec =
+                SceneSpec::flight(15.0, [640.0, 360.0], 12.0 * j as f64, 10.0, 0.0).unwrap();
+            spec.intrinsics = window_384(&spec);
+            spec.background = Background::Flat(ground);
+            spec.noise_sigma = 2.0;
+            spec.lens_blur_sigma_px = 0.6;
+            spec.seed = seed;
+            spec.motion_blur = Some(colormark::synth::MotionBlur {
+                length_px: 0.0175 * 1280.0,
+                angle_deg: angle,
+            });
+            n += 1;
+            let cfg = DetectorConfig::new(spec.intrinsics, grid());
+            let (d, truth, _) = run(&spec, cfg.clone(), &spec.pose.clone());
+            let mut off = cfg;
+            off.matching.contrast_cut = false;
+            let (without, _, _) = run(&spec, off, &spec.pose.clone());
+            if without.is_ok() {
+                found_without += 1;
+            }
+            let Ok(d) = d else { continue };
+            let e = err(d.rcm_px, truth.rcm_px);
+            assert!(
+                e <= CONTRAST_TOLERANCE_PX,
+                "ground {ground:?}, blur at {angle}°: {e} px off ({d:?})"
+            );
+            found += 1;
+        }
+    }
+    assert!(found == n, "found {found} of {n}");
+    assert!(
+        found_without < found,
+        "found {found_without} of {n} without the cut as well"
+    );
 }

@@ -4,13 +4,16 @@
 //! markers from regions of similar hue, see `hue`), first where a partial match
 //! puts the pattern, then near every blob too large for a marker within the pose
 //! error's reach; then a match that may miss
-//! more markers under a tight fit (see `relaxed`), and last the pattern looked
+//! more markers under a tight fit (see `relaxed`), then the frame cut again by
+//! local contrast in the gamut's colour, for markers that blur mixed with
+//! coloured ground (see `contrast`), and last the pattern looked
 //! for as one group of streaks that motion blur merged (see `streaks`). Every
 //! retry, and before them the frame's first labelling and match, is charged to a
 //! work budget (`MatchParams::recovery_budget`) at its measured cost, which
 //! bounds the time a frame costs.
 
 mod blur;
+mod contrast;
 mod hue;
 mod occlusion;
 mod recut;
@@ -24,6 +27,8 @@ use crate::detector::{label, locate_with, Setup, Stages};
 use crate::matching::MatchParams;
 use crate::predict::Prediction;
 use crate::runs::Window;
+
+pub(crate) use contrast::Scratch as ContrastScratch;
 
 /// Attitude error of the pose from navigation that the recovery allows for,
 /// degrees: one and a half times the 0.5° the crate's evaluation gives its poses.
@@ -306,6 +311,16 @@ pub(crate) fn recover(
     })
     .or_else(|| recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b))
     .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
+    // The contrast cut reads the frame's pixels across the pose error's reach:
+    // in tracking's window it would read past the window, and the full-frame
+    // search after a window's miss runs it anyway.
+    .or_else(|| {
+        if every_floor {
+            None
+        } else {
+            contrast::cut(setup, stages, classified, pred, win, b)
+        }
+    })
     // The blur-merged search looks at the whole frame: a streak group must be
     // isolated from other colour, which a window's edge would hide.
     .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
@@ -548,6 +563,26 @@ fn floors_and_hues(
         recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
             .or_else(|| hue::windows(setup, stages, classified, pred, area, big, budget))
     }
+}
+
+/// Charges the labelling of the stages' cut runs (see [`label_cost`]), then
+/// labels and matches them as [`label_and_locate`] does: `None` when the
+/// budget refuses the labelling, otherwise that call's answer.
+fn label_cut(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &Classified<'_>,
+    pred: &Prediction,
+    params: &crate::matching::MatchParams,
+    budget: &mut Budget,
+) -> Option<Option<Outcome>> {
+    let kept = stages.runs.iter().map(|r| r.len() as u64).sum::<u64>();
+    if !budget.take(label_cost(kept)) {
+        return None;
+    }
+    Some(label_and_locate(
+        setup, stages, classified, pred, params, budget,
+    ))
 }
 
 /// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them

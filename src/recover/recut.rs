@@ -9,7 +9,7 @@ use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::Runs;
 
-use super::{label_and_locate, label_cost, Area, Budget};
+use super::{label_cut, Area, Budget};
 
 /// Saturation floors (1/255) above the gamuts' own, strictest first: the
 /// strictest keeps only the markers' own saturated core, which is what most often
@@ -87,12 +87,8 @@ pub(super) fn stricter_floors(
             continue;
         }
         pixels = now;
-        let kept = stages.runs.iter().map(|r| r.len() as u64).sum::<u64>();
-        if !budget.take(label_cost(kept)) {
-            return None;
-        }
         let params = &setup.config.matching;
-        match label_and_locate(setup, stages, classified, pred, params, budget) {
+        match label_cut(setup, stages, classified, pred, params, budget)? {
             None => break,
             Some(Ok(d)) => return Some(d),
             Some(Err(_)) => {}

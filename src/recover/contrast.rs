@@ -1,0 +1,632 @@
+//! Cuts by local contrast: motion blur and lens blur mix each marker's colour
+//! with the ground's, and on a coloured board or photograph the mix leaves the
+//! gamut. Over a yellow board a blurred red marker keeps only a core of red
+//! pixels a quarter of its area (broken up by noise, so below the area gate),
+//! over a blue one its blur turns magenta, and where the blur is longer than the
+//! gap between two markers the mix bridges them. No floor of the gamut's own
+//! saturation or hue parts what the gamut never held.
+//!
+//! Mixing is linear in the pixel's colour, so a colour score linear in it, the
+//! chroma along the gamut's middle hue, is linear in the share of the marker
+//! that a pixel's blur window covered. Along a blur longer than the gap, the
+//! share dips between two markers (to 0.32 of a marker at R = 0.0175 with 15 px
+//! markers, from a plateau of 0.68 at each marker's middle); across it the ground
+//! shows between the rows. A pixel is kept where its score is at least
+//! [`KEEP_FRACTIONS`] of the way from the lowest score within a marker side to the
+//! highest: the plateaus stay, the dips between them go, and each marker comes
+//! back as one blob about its own size. The local ground and peak come from
+//! blocks half a side wide, read at every other pixel of every other row.
+
+// Bounds: a window lies inside a frame of sides at most 2^14
+// (`camera::MAX_SIDE`) with `x0 < x1` and `y0 < y1` (`Grid::new` checks), so
+// pixel and block counts and indices stay below 2^28, and a score is at most
+// 256 · 510 + 222 · 255 in size.
+#![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
+
+use crate::classify::Classified;
+use crate::detection::Detection;
+use crate::detector::{Setup, Stages};
+use crate::predict::Prediction;
+use crate::runs::{Run, Runs, Window};
+
+use super::{label_cut, Budget};
+
+/// Blocks the local peak and ground are kept for, at most: reserved once, so
+/// that a cut never allocates. A window with more blocks of half a marker
+/// side gets larger blocks.
+pub(crate) const MAX_BLOCKS: usize = 1 << 14;
+/// Blocks a marker side: the peak and ground are kept for blocks of about half
+/// a side (an even number of pixels).
+const BLOCKS_PER_SIDE: f64 = 2.0;
+/// Reach of the local peak and ground, in marker sides either way: a pixel in
+/// the dip between two blurred markers sees both plateaus within one side, and
+/// one beside a row sees the ground between rows (half a side away on the
+/// grid pattern).
+const REACH_SIDES: f64 = 1.0;
+/// Where between the local ground and peak the cut lies, tried in order. The
+/// dip between markers stays below 0.6 of a plateau until the blur nears the
+/// marker pitch (0.47 at R = 0.0175, 0.71 at R = 0.02 with 15 px markers, from
+/// the shares above); 0.75 keeps most of a marker, 0.85 parts markers whose dip
+/// the lens blur and noise raised.
+const KEEP_FRACTIONS: [f64; 2] = [0.75, 0.85];
+/// Least difference between the local peak and ground, in score units (about
+/// 1/255 of a full-scale colour): below it the block holds only ground and its
+/// noise, and nothing there is cut (sensor noise of σ 3 spans about 25 within a
+/// marker side).
+const MIN_CONTRAST: i32 = 40 * SCORE_SCALE;
+/// Rows, and pixels of a row, between those the block statistics read.
+const STATS_STEP: usize = 2;
+/// Pixel visits (see the budget's costs in `recover`) the statistics cost a
+/// pixel they read, and a cut a pixel it reads: measured at 4.3-5.0 and
+/// 4.3-6.5 ns on the blurred real-photograph frames, on a core that ran the
+/// other retries 1.45 times slower than the one their costs were fitted on
+/// (3.0-3.4 and 3.0-4.5 ns there).
+const STATS_VISITS_PER_PX: u64 = 2;
+/// See [`STATS_VISITS_PER_PX`].
+const CUT_VISITS_PER_PX: u64 = 2;
+
+/// The buffers of the cut, reserved once.
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
+    /// The highest score of each block, then of its reach.
+    peak: Vec<i32>,
+    /// The lowest score of each block, then of its reach.
+    ground: Vec<i32>,
+    /// The cut's score threshold of each block ([`NEVER`] where nothing is cut).
+    thr: Vec<i32>,
+    /// One filter pass's output.
+    tmp: Vec<i32>,
+    /// A row of the window's pixels, and their scores.
+    row: Vec<[u8; 3]>,
+    scores: Vec<i32>,
+    /// The highest and lowest score of each sampled column over the sampled
+    /// rows of a row of blocks so far.
+    col_hi: Vec<i32>,
+    col_lo: Vec<i32>,
+    /// Whether each pixel of a span passes its block's threshold.
+    pass: Vec<bool>,
+}
+
+/// The threshold of a block where nothing is cut.
+const NEVER: i32 = i32::MAX;
+
+impl Scratch {
+    /// Reserves room for [`MAX_BLOCKS`] and a row of `width` pixels.
+    pub(crate) fn reserve(&mut self, width: u32) {
+        for v in [
+            &mut self.peak,
+            &mut self.ground,
+            &mut self.thr,
+            &mut self.tmp,
+        ] {
+            v.reserve(MAX_BLOCKS);
+        }
+        for v in [&mut self.scores, &mut self.col_hi, &mut self.col_lo] {
+            v.reserve(width as usize);
+        }
+        self.row.reserve(width as usize);
+        self.pass.reserve(width as usize);
+    }
+}
+
+/// The grid of blocks over a window.
+#[derive(Clone, Copy)]
+struct Grid {
+    win: Window,
+    /// Block side, pixels.
+    bs: u32,
+    nx: usize,
+    ny: usize,
+}
+
+impl Grid {
+    /// Blocks of about half `side_px` over `win`, larger where that would
+    /// make more than [`MAX_BLOCKS`]; `None` when even those would be larger
+    /// than a marker side (the peak and ground would mix markers and ground).
+    fn new(win: Window, side_px: f64) -> Option<Self> {
+        let (w, h) = (win.x1.checked_sub(win.x0)?, win.y1.checked_sub(win.y0)?);
+        if w == 0 || h == 0 || !side_px.is_finite() {
+            return None;
+        }
+        let area = f64::from(w) * f64::from(h);
+        // An even side, so that the statistics' every other pixel falls
+        // evenly into blocks.
+        let bs = (side_px / BLOCKS_PER_SIDE)
+            .max((area / MAX_BLOCKS as f64).sqrt())
+            .max(1.0);
+        let bs = 2.0 * (bs / 2.0).round().max(1.0);
+        if bs > side_px {
+            return None;
+        }
+        // At most a marker side, which a finite prediction keeps within u32.
+        let bs = bs as u32;
+        let (nx, ny) = (w.div_ceil(bs) as usize, h.div_ceil(bs) as usize);
+        // `bs` is at least sqrt(area / MAX_BLOCKS), but rounding up each side
+        // adds a row and a column of blocks.
+        (nx.checked_mul(ny)? <= MAX_BLOCKS).then_some(Self { win, bs, nx, ny })
+    }
+
+    fn blocks(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    fn pixels(&self) -> u64 {
+        u64::from(self.win.x1 - self.win.x0) * u64::from(self.win.y1 - self.win.y0)
+    }
+}
+
+/// Score units a unit of chroma (1/255 of full scale): the score is kept in
+/// integers, which the compiler's vector loops read fastest.
+const SCORE_SCALE: i32 = 256;
+
+/// The colour score of a gamut: chroma along its middle hue, linear in r, g, b,
+/// in [`SCORE_SCALE`] units.
+#[derive(Clone, Copy)]
+struct Score {
+    /// Weights of 2r − g − b and of g − b.
+    a: i32,
+    b: i32,
+}
+
+impl Score {
+    /// The score of the gamut whose hue range is `hue_deg` (wrapping through 0
+    /// when the first bound is the larger).
+    fn new(hue_deg: (f64, f64)) -> Self {
+        let (lo, hi) = hue_deg;
+        let mid = if lo <= hi {
+            (lo + hi) / 2.0
+        } else {
+            ((lo + hi + 360.0) / 2.0) % 360.0
+        };
+        let (sin, cos) = mid.to_radians().sin_cos();
+        // The opponent chroma (r − (g + b)/2, √3/2 (g − b)), whose angle is the
+        // hexcone hue near the primaries, projected on the gamut's middle hue:
+        // cos (r − (g + b)/2) + sin √3/2 (g − b), times SCORE_SCALE. Both
+        // weights are at most 256 in size.
+        let half = f64::from(SCORE_SCALE) / 2.0;
+        Self {
+            a: (cos * half).round() as i32,
+            b: (sin * 3f64.sqrt() * half).round() as i32,
+        }
+    }
+
+    /// At most 256 · 510 + 222 · 255 in size: well within i32.
+    #[inline]
+    fn of(&self, [r, g, b]: [u8; 3]) -> i32 {
+        let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
+        self.a * (2 * r - g - b) + self.b * (g - b)
+    }
+}
+
+/// Cuts the frame inside `win` by local contrast for each gamut, at each of
+/// [`KEEP_FRACTIONS`], and labels and matches each cut until one gives a
+/// detection.
+pub(super) fn cut(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &mut Classified<'_>,
+    pred: &Prediction,
+    win: Window,
+    budget: &mut Budget,
+) -> Option<Detection> {
+    if !setup.config.matching.contrast_cut {
+        return None;
+    }
+    let grid = Grid::new(win, pred.side_px())?;
+    let n_gamuts = classified.gamuts().min(stages.runs.len());
+    // The statistics read a quarter of the window's pixels.
+    let read =
+        (grid.pixels() / (STATS_STEP * STATS_STEP) as u64).saturating_mul(STATS_VISITS_PER_PX);
+    let reach = ((REACH_SIDES * pred.side_px()) / f64::from(grid.bs)).round() as usize;
+    let params = setup.config.matching;
+    // The gamut whose block statistics the buffers hold: read once for the one
+    // gamut of most patterns, again a fraction for each of several.
+    let mut held: Option<usize> = None;
+    for &keep in &KEEP_FRACTIONS {
+        for (g, out) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
+            let Some(gamut) = setup.gamuts.get(g) else {
+                out.runs.clear();
+                out.row_end.clear();
+                continue;
+            };
+            let score = Score::new(gamut.hue_deg());
+            let s = &mut stages.contrast;
+            if held != Some(g) {
+                if !budget.take(read) {
+                    return None;
+                }
+                stats(classified.frame(), &grid, score, reach, s);
+                held = Some(g);
+            }
+            thresholds(s, keep);
+            // The cut reads only the blocks where a marker may be.
+            let px = cut_runs(classified.frame(), &grid, score, s, out);
+            if !budget.take(px.saturating_mul(CUT_VISITS_PER_PX)) {
+                return None;
+            }
+        }
+        if let Some(Ok(d)) = label_cut(setup, stages, classified, pred, &params, budget)? {
+            return Some(d);
+        }
+    }
+    None
+}
+
+/// Each block's highest and lowest score, then the highest and lowest within
+/// `reach` blocks either way (a square), into `s.peak` and `s.ground`. Every
+/// other pixel of every other row is read: a marker blurred by the lens covers
+/// more than two pixels either way, and along a motion blur its plateau is
+/// as wide as the blur is longer than the marker (the score falls by 1/L of a
+/// marker a pixel off it, L the blur's length), so its peak is still seen, at
+/// a quarter of the reads.
+fn stats(
+    frame: &crate::frame::Frame<'_>,
+    grid: &Grid,
+    score: Score,
+    reach: usize,
+    s: &mut Scratch,
+) {
+    let nb = grid.blocks();
+    s.peak.clear();
+    s.peak.resize(nb, i32::MIN);
+    s.ground.clear();
+    s.ground.resize(nb, i32::MAX);
+    let w = (grid.win.x1 - grid.win.x0) as usize;
+    let bs = grid.bs as usize;
+    let packed = frame.format() == crate::frame::PixelFormat::Rgb8;
+    // Blocks have an even side (see `Grid::new`), so a block holds bs / 2 of
+    // a row's samples.
+    let per_block = (bs / STATS_STEP).max(1);
+    // The sampled rows of a row of blocks are reduced column by column first
+    // (element by element, which the compiler vectorises), and the columns into
+    // blocks once a row of blocks.
+    let rows = (grid.win.y0..grid.win.y1).step_by(STATS_STEP);
+    let mut band: Option<usize> = None;
+    for y in rows {
+        let by = (y - grid.win.y0) as usize / bs;
+        if band != Some(by) {
+            if let Some(done) = band {
+                fold_band(s, grid, done, per_block);
+            }
+            band = Some(by);
+            s.col_hi.clear();
+            s.col_lo.clear();
+        }
+        // Every other pixel's score: a packed RGB row read in place, a pair of
+        // pixels at a time, any other format copied first.
+        s.scores.clear();
+        let start = grid.win.x0 as usize * 3;
+        match frame.row(y).get(start..start + 3 * w) {
+            Some(bytes) if packed => {
+                let (pairs, last) = bytes.as_chunks::<6>();
+                s.scores
+                    .extend(pairs.iter().map(|&[r, g, b, ..]| score.of([r, g, b])));
+                if let [r, g, b] = *last {
+                    s.scores.push(score.of([r, g, b]));
+                }
+            }
+            _ => {
+                s.row.clear();
+                s.row.resize(w, [0; 3]);
+                frame.rgb_span(y, grid.win.x0, &mut s.row);
+                s.scores
+                    .extend(s.row.iter().step_by(STATS_STEP).map(|&p| score.of(p)));
+            }
+        }
+        if s.col_hi.is_empty() {
+            s.col_hi.extend_from_slice(&s.scores);
+            s.col_lo.extend_from_slice(&s.scores);
+        } else {
+            for ((hi, lo), &v) in s.col_hi.iter_mut().zip(s.col_lo.iter_mut()).zip(&s.scores) {
+                *hi = (*hi).max(v);
+                *lo = (*lo).min(v);
+            }
+        }
+    }
+    if let Some(done) = band {
+        fold_band(s, grid, done, per_block);
+    }
+    spread(&mut s.peak, &mut s.tmp, grid, reach, i32::max);
+    spread(&mut s.ground, &mut s.tmp, grid, reach, i32::min);
+}
+
+/// The scores of pixels `x0 .. x0 + len` of row `y` into `scores`: a packed
+/// RGB row read in place, any other format through `row`.
+fn scores_of(
+    frame: &crate::frame::Frame<'_>,
+    y: u32,
+    x0: u32,
+    len: usize,
+    score: Score,
+    row: &mut Vec<[u8; 3]>,
+    scores: &mut Vec<i32>,
+) {
+    scores.clear();
+    if frame.format() == crate::frame::PixelFormat::Rgb8 {
+        let start = x0 as usize * 3;
+        if let Some(px) = frame.row(y).get(start..start + 3 * len) {
+            let (px, _) = px.as_chunks::<3>();
+            scores.extend(px.iter().map(|&p| score.of(p)));
+            return;
+        }
+    }
+    row.clear();
+    row.resize(len, [0; 3]);
+    frame.rgb_span(y, x0, row);
+    scores.extend(row.iter().map(|&p| score.of(p)));
+}
+
+/// The column extremes of row of blocks `by` into its blocks' peak and ground.
+fn fold_band(s: &mut Scratch, grid: &Grid, by: usize, per_block: usize) {
+    let row0 = by * grid.nx;
+    let (Some(peak), Some(ground)) = (
+        s.peak.get_mut(row0..row0 + grid.nx),
+        s.ground.get_mut(row0..row0 + grid.nx),
+    ) else {
+        debug_assert!(false, "block row {by} of {}", grid.ny);
+        return;
+    };
+    for (p, hi) in peak.iter_mut().zip(s.col_hi.chunks(per_block)) {
+        *p = hi.iter().copied().fold(*p, i32::max);
+    }
+    for (g, lo) in ground.iter_mut().zip(s.col_lo.chunks(per_block)) {
+        *g = lo.iter().copied().fold(*g, i32::min);
+    }
+}
+
+/// `v` (one value a block) replaced by `pick` over the blocks within `reach`
+/// either way, along rows then columns; `tmp` is a pass's output.
+fn spread(
+    v: &mut [i32],
+    tmp: &mut Vec<i32>,
+    grid: &Grid,
+    reach: usize,
+    pick: impl Fn(i32, i32) -> i32,
+) {
+    let nx = grid.nx.max(1);
+    tmp.clear();
+    tmp.resize(v.len(), 0);
+    for (src, dst) in v.chunks(nx).zip(tmp.chunks_mut(nx)) {
+        for (i, d) in dst.iter_mut().enumerate() {
+            let lo = i.saturating_sub(reach);
+            let hi = (i + reach + 1).min(src.len());
+            if let Some((&first, rest)) = src.get(lo..hi).and_then(<[i32]>::split_first) {
+                *d = rest.iter().fold(first, |a, &b| pick(a, b));
+            }
+        }
+    }
+    let ny = grid.ny;
+    for (j, dst) in v.chunks_mut(nx).enumerate() {
+        let lo = j.saturating_sub(reach);
+        let hi = (j + reach + 1).min(ny);
+        let mut rows = tmp.chunks(nx).skip(lo).take(hi - lo);
+        if let Some(first) = rows.next() {
+            dst.copy_from_slice(first);
+        }
+        for row in rows {
+            for (d, &t) in dst.iter_mut().zip(row) {
+                *d = pick(*d, t);
+            }
+        }
+    }
+}
+
+/// Each block's score threshold, into `s.thr`: `keep` of the way from its
+/// ground to its peak, or [`NEVER`] where they differ by less than
+/// [`MIN_CONTRAST`].
+fn thresholds(s: &mut Scratch, keep: f64) {
+    s.thr.clear();
+    s.thr.extend(s.ground.iter().zip(&s.peak).map(|(&g, &p)| {
+        let c = i64::from(p) - i64::from(g);
+        if c >= i64::from(MIN_CONTRAST) {
+            // Between g and p, both i32.
+            (i64::from(g) + (keep * c as f64).ceil() as i64) as i32
+        } else {
+            NEVER
+        }
+    }));
+}
+
+/// The window's pixels whose score meets their block's threshold, as runs into
+/// `out` (rows before the window empty, rows after it left out). Only the
+/// blocks whose threshold can be met are read; the pixels read are returned.
+fn cut_runs(
+    frame: &crate::frame::Frame<'_>,
+    grid: &Grid,
+    score: Score,
+    s: &mut Scratch,
+    out: &mut Runs,
+) -> u64 {
+    out.runs.clear();
+    out.row_end.clear();
+    for _ in 0..grid.win.y0 {
+        out.row_end.push(0);
+    }
+    let bs = grid.bs as usize;
+    let mut read = 0u64;
+    for y in grid.win.y0..grid.win.y1 {
+        let row0 = ((y - grid.win.y0) as usize / bs) * grid.nx;
+        let t = s.thr.get(row0..row0 + grid.nx).unwrap_or(&[]);
+        // Each span of consecutive blocks with a threshold that can be met.
+        let mut b = 0usize;
+        while b < t.len() {
+            if t.get(b).is_none_or(|&v| v == NEVER) {
+                b += 1;
+                continue;
+            }
+            let first = b;
+            while t.get(b).is_some_and(|&v| v != NEVER) {
+                b += 1;
+            }
+            let x0 = grid.win.x0 + (first * bs) as u32;
+            let x1 = (grid.win.x0 + (b * bs) as u32).min(grid.win.x1);
+            let len = (x1 - x0) as usize;
+            read += len as u64;
+            scores_of(frame, y, x0, len, score, &mut s.row, &mut s.scores);
+            s.pass.clear();
+            for (block, &th) in s.scores.chunks(bs).zip(t.get(first..b).unwrap_or(&[])) {
+                s.pass.extend(block.iter().map(|&v| v >= th));
+            }
+            // The runs: from each passing pixel to the next failing one.
+            let mut i = 0usize;
+            while let Some(on) = s.pass.get(i..).and_then(|p| p.iter().position(|&k| k)) {
+                let start = i + on;
+                let len = s
+                    .pass
+                    .get(start..)
+                    .and_then(|p| p.iter().position(|&k| !k))
+                    .unwrap_or(s.pass.len() - start);
+                out.runs.push(Run {
+                    x0: x0 + start as u32,
+                    x1: x0 + (start + len) as u32,
+                });
+                i = start + len;
+            }
+        }
+        out.row_end.push(out.runs.len() as u32);
+    }
+    read
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::Frame;
+
+    #[test]
+    fn the_score_follows_the_gamut_middle_hue() {
+        // Red (340°-20°) wraps through 0: its middle is 0°, pure r − (g+b)/2.
+        let red = Score::new((340.0, 20.0));
+        assert_eq!((red.a, red.b), (128, 0));
+        assert_eq!(red.of([255, 0, 0]), 255 * SCORE_SCALE);
+        assert_eq!(red.of([90, 90, 90]), 0, "grey has no chroma");
+        // Blue (200°-260°), middle 230°: blue scores high, red and yellow low.
+        let blue = Score::new((200.0, 260.0));
+        assert!(blue.of([0, 0, 255]) > 200 * SCORE_SCALE);
+        assert!(blue.of([255, 0, 0]) < 0 && blue.of([255, 255, 0]) < 0);
+        // Linear in the colour: a half-and-half mix scores the mean.
+        let (m, g) = ([225, 35, 40], [35, 55, 190]);
+        let mix = [130, 45, 115];
+        assert_eq!(red.of(mix), (red.of(m) + red.of(g)) / 2);
+    }
+
+    #[test]
+    fn blocks_stay_within_the_reserved_count_or_the_grid_is_refused() {
+        let win = |w, h| Window {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        let g = Grid::new(win(600, 500), 15.0).unwrap();
+        assert_eq!(g.bs, 8);
+        assert!(g.blocks() <= MAX_BLOCKS);
+        // A large window gets larger blocks, never more of them.
+        let g = Grid::new(win(16384, 16384), 200.0).unwrap();
+        assert!(
+            g.blocks() <= MAX_BLOCKS && g.bs >= 128,
+            "{} blocks of {}",
+            g.blocks(),
+            g.bs
+        );
+        // Blocks that would have to be larger than a marker: no grid.
+        assert!(Grid::new(win(16384, 16384), 20.0).is_none());
+        assert!(Grid::new(win(100, 100), f64::NAN).is_none());
+        assert!(Grid::new(win(0, 100), 10.0).is_none());
+    }
+
+    #[test]
+    fn spread_is_the_extreme_over_the_square_reach() {
+        let grid = Grid {
+            win: Window {
+                x0: 0,
+                y0: 0,
+                x1: 7,
+                y1: 5,
+            },
+            bs: 1,
+            nx: 7,
+            ny: 5,
+        };
+        let v0: Vec<i32> = (0..35).map(|i| (i * 37 % 23) - 11).collect();
+        for reach in 0..4usize {
+            let mut v = v0.clone();
+            let mut tmp = Vec::new();
+            spread(&mut v, &mut tmp, &grid, reach, i32::max);
+            for j in 0..5usize {
+                for i in 0..7usize {
+                    let mut want = i32::MIN;
+                    for jj in j.saturating_sub(reach)..(j + reach + 1).min(5) {
+                        for ii in i.saturating_sub(reach)..(i + reach + 1).min(7) {
+                            want = want.max(v0[jj * 7 + ii]);
+                        }
+                    }
+                    assert_eq!(v[j * 7 + i], want, "reach {reach} at ({i}, {j})");
+                }
+            }
+        }
+    }
+
+    /// Two 15 px red markers 15 px apart on a row, blurred along the row by
+    /// 22 px over blue ground, as a box filter (the linear mix of a motion
+    /// blur): the gap between them dips to a third of a marker's colour, and the
+    /// cut parts them where no red gamut holds the magenta mix.
+    #[test]
+    fn the_cut_parts_markers_that_blur_bridged_on_coloured_ground() {
+        let (w, h) = (120usize, 60usize);
+        let (m, g) = ([225.0, 35.0, 40.0], [35.0, 55.0, 190.0]);
+        let share = |x: f64| -> f64 {
+            // Share of [x - 11, x + 11] covered by markers at [30, 45) and [60, 75).
+            let cover = |a: f64, b: f64| ((x + 11.0).min(b) - (x - 11.0).max(a)).max(0.0);
+            (cover(30.0, 45.0) + cover(60.0, 75.0)) / 22.0
+        };
+        let mut data = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let a = if (22..38).contains(&y) {
+                    share(x as f64 + 0.5)
+                } else {
+                    0.0
+                };
+                for c in 0..3 {
+                    data[(y * w + x) * 3 + c] = (a * m[c] + (1.0 - a) * g[c]).round() as u8;
+                }
+            }
+        }
+        let frame = Frame::rgb8(&data, w as u32, h as u32, w * 3).unwrap();
+        let win = Window {
+            x0: 0,
+            y0: 0,
+            x1: w as u32,
+            y1: h as u32,
+        };
+        let grid = Grid::new(win, 15.0).unwrap();
+        let score = Score::new((340.0, 20.0));
+        let mut s = Scratch::default();
+        s.reserve(w as u32);
+        stats(&frame, &grid, score, 3, &mut s);
+        thresholds(&mut s, KEEP_FRACTIONS[0]);
+        let mut out = Runs::default();
+        let read = cut_runs(&frame, &grid, score, &mut s, &mut out);
+        assert!(read > 0 && read < (w * h) as u64, "{read} pixels read");
+        // The middle row holds two runs, one on each marker, parted at the gap.
+        let row = out.row(30);
+        assert_eq!(row.len(), 2, "{row:?}");
+        let mid = |r: &Run| f64::from(r.x0 + r.x1) / 2.0;
+        assert!(
+            (mid(&row[0]) - 37.5).abs() <= 1.0 && (mid(&row[1]) - 67.5).abs() <= 1.0,
+            "{row:?}"
+        );
+        assert!(row[0].x1 <= 52 && row[1].x0 >= 53, "{row:?}");
+        // Nothing is cut on the plain ground above and below.
+        assert!(out.row(5).is_empty() && out.row(50).is_empty());
+        // The gap's middle is no red of the gamut's (its hue is beyond
+        // 340°-20°): no floor of the gamut's own pixels parts the two.
+        let gap = crate::gamut::rgb_to_hsv(
+            data[(30 * w + 52) * 3],
+            data[(30 * w + 52) * 3 + 1],
+            data[(30 * w + 52) * 3 + 2],
+        );
+        assert!(gap.0 > 20.0 && gap.0 < 340.0, "gap hue {gap:?}");
+    }
+}
