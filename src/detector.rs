@@ -393,7 +393,22 @@ impl Detector {
         let outcome = match first {
             Ok(d) => Ok(d),
             Err(miss) => {
-                recover::recover(setup, stages, &mut classified, &pred, miss, false, budget)
+                let whole = crate::runs::Window {
+                    y0: 0,
+                    y1: frame.height(),
+                    x0: 0,
+                    x1: frame.width(),
+                };
+                recover::recover(
+                    setup,
+                    stages,
+                    &mut classified,
+                    &pred,
+                    miss,
+                    false,
+                    whole,
+                    budget,
+                )
             }
         };
         self.tracking.last = outcome

@@ -58,6 +58,12 @@ impl Detector {
             let shift = pred.rcm() - last_pred;
             let window = window(&last, last_pred, last_box, &pred, shift, &k);
             if let (Some((rows, cols)), true) = (window, v_ranges.iter().any(Option::is_some)) {
+                let scanned = crate::runs::Window {
+                    y0: rows.start,
+                    y1: rows.end,
+                    x0: cols.start,
+                    x1: cols.end,
+                };
                 let scan = self.classifier.scan_window(frame, 1, rows, cols);
                 let n_gamuts = setup.gamuts.len().min(MAX_GAMUTS);
                 let mut classified = scan.resolve(v_ranges.get(..n_gamuts).unwrap_or(&[]));
@@ -69,7 +75,17 @@ impl Detector {
                         Ok(d) => Ok(d),
                         Err(miss) => {
                             let b = &mut budget;
-                            recover::recover(setup, stages, &mut classified, &pred, miss, true, b)
+                            let (p, every) = (&pred, true);
+                            recover::recover(
+                                setup,
+                                stages,
+                                &mut classified,
+                                p,
+                                miss,
+                                every,
+                                scanned,
+                                b,
+                            )
                         }
                     };
                     if let Ok(d) = found {

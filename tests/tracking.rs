@@ -170,3 +170,45 @@ fn track_on_every_fixture_stays_in_its_window() {
         "detect should find the pattern on every such fixture"
     );
 }
+
+/// Markers that motion blur mixed with blue ground are found only by the
+/// local-contrast cut (`contrast_cut`); `track` on the same frame finds them in
+/// its window too, by the same cut inside the window, without the full frame.
+#[test]
+fn track_finds_in_its_window_what_the_contrast_cut_found() {
+    use colormark::synth::MotionBlur;
+    let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 0.0, 10.0, 0.0).unwrap();
+    spec.background = Background::Flat([35, 55, 190]);
+    spec.noise_sigma = 2.0;
+    spec.lens_blur_sigma_px = 0.6;
+    spec.motion_blur = Some(MotionBlur {
+        length_px: 0.0175 * 1280.0,
+        angle_deg: 90.0,
+    });
+    let scene = render(&spec).unwrap();
+    let frame = Frame::from_rgb_image(&scene.image).unwrap();
+    let cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());
+    let mut off = cfg.clone();
+    off.matching.contrast_cut = false;
+    let missed = Detector::new(off)
+        .unwrap()
+        .detect(&frame, &spec.pose)
+        .unwrap();
+    assert!(missed.is_err(), "found without the cut: {missed:?}");
+    let mut det = Detector::new(cfg).unwrap();
+    let d = det.detect(&frame, &spec.pose).unwrap().unwrap();
+    let t = det.track(&frame, &spec.pose).unwrap().unwrap();
+    assert!(det.window_hit(), "track fell back to the whole frame");
+    let off_px = ((t.rcm_px[0] - d.rcm_px[0]).powi(2) + (t.rcm_px[1] - d.rcm_px[1]).powi(2)).sqrt();
+    assert!(
+        off_px <= WINDOW_CUT_TOLERANCE_PX,
+        "window's RCM {off_px} px from the frame's"
+    );
+}
+
+/// How far the RCM `track` finds by the contrast cut in its window may lie from
+/// the one `detect` found by the cut over the pose error's reach: the cut's
+/// blocks start at the window's corner, so a block's threshold, and with it a
+/// marker blob's edge pixels, can differ (measured: 0.002 px); a tenth of a
+/// pixel is far inside any pointing need.
+const WINDOW_CUT_TOLERANCE_PX: f64 = 0.1;

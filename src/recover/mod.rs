@@ -248,7 +248,10 @@ const REFINE_VISITS_PER_PX: u64 = 1;
 /// at their work `budget` ([`NotFound::RecoveryBudget`]; one budget serves a whole
 /// `detect` or `track` call). Every retry looks in the window where the pose's
 /// error lets the pattern be (see [`POSE_ERROR_DEG`]), or in part of it.
-/// `every_floor`: try every stricter floor (see [`recut::Floors`]).
+/// `every_floor`: try every stricter floor (see [`recut::Floors`]). `scanned`:
+/// the part of the frame the pass classified (tracking's window, or the whole
+/// frame), beyond which no retry reads the frame's pixels.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn recover(
     setup: &Setup,
     stages: &mut Stages,
@@ -256,6 +259,7 @@ pub(crate) fn recover(
     pred: &Prediction,
     miss: NotFound,
     every_floor: bool,
+    scanned: Window,
     budget: &mut Budget,
 ) -> Outcome {
     // The frame's own labelling and first match come out of the same budget:
@@ -311,15 +315,16 @@ pub(crate) fn recover(
     })
     .or_else(|| recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b))
     .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
-    // The contrast cut reads the frame's pixels across the pose error's reach:
-    // in tracking's window it would read past the window, and the full-frame
-    // search after a window's miss runs it anyway.
+    // The contrast cut reads the frame's own pixels: within what the pass
+    // classified (tracking's window stays a window).
     .or_else(|| {
-        if every_floor {
-            None
-        } else {
-            contrast::cut(setup, stages, classified, pred, win, b)
-        }
+        let within = Window {
+            x0: win.x0.max(scanned.x0),
+            y0: win.y0.max(scanned.y0),
+            x1: win.x1.min(scanned.x1),
+            y1: win.y1.min(scanned.y1),
+        };
+        contrast::cut(setup, stages, classified, pred, within, b)
     })
     // The blur-merged search looks at the whole frame: a streak group must be
     // isolated from other colour, which a window's edge would hide.
