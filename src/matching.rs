@@ -60,7 +60,8 @@ pub struct MatchParams {
     /// visits, every match
     /// [`MATCH_VISITS_PER_CANDIDATE`] a blob of marker area and
     /// [`MATCH_VISITS_PER_FRAGMENT`] any other, and the refinement of the
-    /// markers it may match, the blur-merged search a visit a blob it gathers. When the
+    /// markers it may match, the contrast cut the frame pixels it reads, the
+    /// blur-merged search a visit a blob it gathers. When the
     /// next retry would overspend, the recovery stops and the frame is
     /// [`crate::NotFound::RecoveryBudget`]. This bounds the worst frames'
     /// time (a frame full of marker-coloured ground otherwise pays for every retry

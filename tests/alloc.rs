@@ -147,9 +147,9 @@ fn detect_does_not_allocate_in_the_contrast_cut() {
         .detect(&frame, &spec.pose)
         .unwrap();
     assert!(missed.is_err(), "found without the cut: {missed:?}");
+    // Counted from the first call: the cut's buffers are reserved when the
+    // detector is built, not sized by a frame.
     let mut det = Detector::new(cfg).unwrap();
-    // The first call sizes the buffers for this frame.
-    assert!(det.detect(&frame, &spec.pose).unwrap().is_ok());
     let before = ALLOCS.load(Ordering::SeqCst);
     let d = det.detect(&frame, &spec.pose).unwrap();
     let after = ALLOCS.load(Ordering::SeqCst);

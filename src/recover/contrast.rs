@@ -18,9 +18,10 @@
 //! blocks half a side wide, read at every other pixel of every other row.
 
 // Bounds: a window lies inside a frame of sides at most 2^14
-// (`camera::MAX_SIDE`) with `x0 < x1` and `y0 < y1` (`Grid::new` checks), so
-// pixel and block counts and indices stay below 2^28, and a score is at most
-// 256 · 510 + 222 · 255 in size.
+// (`camera::MAX_SIDE`) with `x0 < x1` and `y0 < y1`, and a block's side is at
+// most the window's larger side rounded up to even (`Grid::new` checks both),
+// so pixel and block counts and indices stay below 2^29, and a score is at most
+// 128 · 510 + 222 · 255 in size.
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use crate::classify::Classified;
@@ -49,8 +50,8 @@ const REACH_SIDES: f64 = 1.0;
 /// the shares above); 0.75 keeps most of a marker, 0.85 parts markers whose dip
 /// the lens blur and noise raised.
 const KEEP_FRACTIONS: [f64; 2] = [0.75, 0.85];
-/// Least difference between the local peak and ground, in score units (about
-/// 1/255 of a full-scale colour): below it the block holds only ground and its
+/// Least difference between the local peak and ground: 40 of chroma (in 1/255
+/// of full scale), in [`SCORE_SCALE`] units. Below it the block holds only ground and its
 /// noise, and nothing there is cut (sensor noise of σ 3 spans about 25 within a
 /// marker side).
 const MIN_CONTRAST: i32 = 40 * SCORE_SCALE;
@@ -120,30 +121,33 @@ struct Grid {
 }
 
 impl Grid {
-    /// Blocks of about half `side_px` over `win`, larger where that would
-    /// make more than [`MAX_BLOCKS`]; `None` when even those would be larger
-    /// than a marker side (the peak and ground would mix markers and ground).
+    /// Blocks of about half `side_px` over `win` (an even number of pixels,
+    /// so that the statistics' every other pixel falls evenly into blocks),
+    /// larger where that would make more than [`MAX_BLOCKS`]; `None` when even
+    /// those would be larger than a marker side (the peak and ground would mix
+    /// markers and ground).
     fn new(win: Window, side_px: f64) -> Option<Self> {
         let (w, h) = (win.x1.checked_sub(win.x0)?, win.y1.checked_sub(win.y0)?);
         if w == 0 || h == 0 || !side_px.is_finite() {
             return None;
         }
-        let area = f64::from(w) * f64::from(h);
-        // An even side, so that the statistics' every other pixel falls
-        // evenly into blocks.
-        let bs = (side_px / BLOCKS_PER_SIDE)
-            .max((area / MAX_BLOCKS as f64).sqrt())
-            .max(1.0);
-        let bs = 2.0 * (bs / 2.0).round().max(1.0);
-        if bs > side_px {
+        // A block larger than the window is the window: a marker side beyond
+        // the frame (a degenerate pose) gives one block, not a side past u32.
+        let most = 2 * w.max(h).div_ceil(2);
+        let half = (side_px / BLOCKS_PER_SIDE).clamp(1.0, f64::from(most));
+        // At least 2 and at most `most`, both even and within u32.
+        let mut bs = (2.0 * (half / 2.0).round()).max(2.0) as u32;
+        let count = |bs: u32| (w.div_ceil(bs) as usize) * (h.div_ceil(bs) as usize);
+        // Grow by steps of 2 until the blocks fit (a window of at most 2^28
+        // pixels fits in 2^14 blocks of side 2^7 or more).
+        while count(bs) > MAX_BLOCKS && bs < most {
+            bs += 2;
+        }
+        if count(bs) > MAX_BLOCKS || f64::from(bs) > side_px {
             return None;
         }
-        // At most a marker side, which a finite prediction keeps within u32.
-        let bs = bs as u32;
         let (nx, ny) = (w.div_ceil(bs) as usize, h.div_ceil(bs) as usize);
-        // `bs` is at least sqrt(area / MAX_BLOCKS), but rounding up each side
-        // adds a row and a column of blocks.
-        (nx.checked_mul(ny)? <= MAX_BLOCKS).then_some(Self { win, bs, nx, ny })
+        Some(Self { win, bs, nx, ny })
     }
 
     fn blocks(&self) -> usize {
@@ -181,8 +185,8 @@ impl Score {
         let (sin, cos) = mid.to_radians().sin_cos();
         // The opponent chroma (r − (g + b)/2, √3/2 (g − b)), whose angle is the
         // hexcone hue near the primaries, projected on the gamut's middle hue:
-        // cos (r − (g + b)/2) + sin √3/2 (g − b), times SCORE_SCALE. Both
-        // weights are at most 256 in size.
+        // cos (r − (g + b)/2) + sin √3/2 (g − b), times SCORE_SCALE: at most
+        // 128 and 222 in size.
         let half = f64::from(SCORE_SCALE) / 2.0;
         Self {
             a: (cos * half).round() as i32,
@@ -190,7 +194,7 @@ impl Score {
         }
     }
 
-    /// At most 256 · 510 + 222 · 255 in size: well within i32.
+    /// At most 128 · 510 + 222 · 255 in size: well within i32.
     #[inline]
     fn of(&self, [r, g, b]: [u8; 3]) -> i32 {
         let (r, g, b) = (i32::from(r), i32::from(g), i32::from(b));
@@ -239,11 +243,14 @@ pub(super) fn cut(
                 held = Some(g);
             }
             thresholds(s, keep);
-            // The cut reads only the blocks where a marker may be.
-            let px = cut_runs(classified.frame(), &grid, score, s, out);
-            if !budget.take(px.saturating_mul(CUT_VISITS_PER_PX)) {
+            // The cut reads only the blocks where a marker may be, and is paid
+            // for before it runs.
+            let paid = cut_pixels(&grid, &s.thr);
+            if !budget.take(paid.saturating_mul(CUT_VISITS_PER_PX)) {
                 return None;
             }
+            let read = cut_runs(classified.frame(), &grid, score, s, out);
+            debug_assert_eq!(read, paid, "the cut read what it paid for");
         }
         if let Some(Ok(d)) = label_cut(setup, stages, classified, pred, &params, budget)? {
             return Some(d);
@@ -306,11 +313,10 @@ fn stats(
                 }
             }
             _ => {
-                s.row.clear();
-                s.row.resize(w, [0; 3]);
-                frame.rgb_span(y, grid.win.x0, &mut s.row);
+                // Only the sampled pixels (a YUV pixel is converted alone).
+                let xs = (grid.win.x0..grid.win.x1).step_by(STATS_STEP);
                 s.scores
-                    .extend(s.row.iter().step_by(STATS_STEP).map(|&p| score.of(p)));
+                    .extend(xs.map(|x| score.of(frame.rgb_at(x, y).unwrap_or([0; 3]))));
             }
         }
         if s.col_hi.is_empty() {
@@ -427,6 +433,25 @@ fn thresholds(s: &mut Scratch, keep: f64) {
     }));
 }
 
+/// The pixels of the blocks whose threshold `thr` can be met: what
+/// [`cut_runs`] reads.
+fn cut_pixels(grid: &Grid, thr: &[i32]) -> u64 {
+    let (w, h) = (grid.win.x1 - grid.win.x0, grid.win.y1 - grid.win.y0);
+    let bs = grid.bs;
+    let mut px = 0u64;
+    for (j, row) in thr.chunks(grid.nx.max(1)).enumerate() {
+        let rows = bs.min(h.saturating_sub(j as u32 * bs));
+        let cols: u32 = row
+            .iter()
+            .enumerate()
+            .filter(|&(_, &t)| t != NEVER)
+            .map(|(i, _)| bs.min(w.saturating_sub(i as u32 * bs)))
+            .sum();
+        px += u64::from(rows) * u64::from(cols);
+    }
+    px
+}
+
 /// The window's pixels whose score meets their block's threshold, as runs into
 /// `out` (rows before the window empty, rows after it left out). Only the
 /// blocks whose threshold can be met are read; the pixels read are returned.
@@ -529,6 +554,28 @@ mod tests {
             g.blocks(),
             g.bs
         );
+        // Ordinary windows whose rounding alone would pass the block count
+        // grow their blocks instead of refusing.
+        for (w, h, side) in [(3840, 2160, 30.0), (1100, 720, 10.0), (580, 580, 6.0)] {
+            let g = Grid::new(win(w, h), side).unwrap();
+            assert!(
+                g.blocks() <= MAX_BLOCKS && g.bs.is_multiple_of(2),
+                "{w}x{h} at {side} px"
+            );
+        }
+        // A marker side far past the frame (a degenerate pose): one block the
+        // window's size, whose far edge stays within u32.
+        let g = Grid::new(
+            Window {
+                x0: 4000,
+                y0: 0,
+                x1: 4300,
+                y1: 200,
+            },
+            1e15,
+        )
+        .unwrap();
+        assert_eq!((g.nx, g.ny, g.bs), (1, 1, 300));
         // Blocks that would have to be larger than a marker: no grid.
         assert!(Grid::new(win(16384, 16384), 20.0).is_none());
         assert!(Grid::new(win(100, 100), f64::NAN).is_none());
@@ -607,8 +654,10 @@ mod tests {
         stats(&frame, &grid, score, 3, &mut s);
         thresholds(&mut s, KEEP_FRACTIONS[0]);
         let mut out = Runs::default();
+        let paid = cut_pixels(&grid, &s.thr);
         let read = cut_runs(&frame, &grid, score, &mut s, &mut out);
         assert!(read > 0 && read < (w * h) as u64, "{read} pixels read");
+        assert_eq!(read, paid, "the cut reads what it is charged for");
         // The middle row holds two runs, one on each marker, parted at the gap.
         let row = out.row(30);
         assert_eq!(row.len(), 2, "{row:?}");

@@ -250,7 +250,7 @@ const REFINE_VISITS_PER_PX: u64 = 1;
 /// error lets the pattern be (see [`POSE_ERROR_DEG`]), or in part of it.
 /// `every_floor`: try every stricter floor (see [`recut::Floors`]). `scanned`:
 /// the part of the frame the pass classified (tracking's window, or the whole
-/// frame), beyond which no retry reads the frame's pixels.
+/// frame), beyond which the contrast cut reads no pixel.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn recover(
     setup: &Setup,
