@@ -130,6 +130,18 @@ fn detect_does_not_allocate_in_the_contrast_cut() {
     // Motion blur of R = 0.0175 over blue ground turns the markers magenta:
     // only the local-contrast cut finds them (not found with it off).
     let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 0.0, 10.0, 0.0).unwrap();
+    // A 384×288 window of the flight camera around the pattern: rendering the
+    // blur over the whole frame is slow under the aarch64 emulator.
+    let full = spec.intrinsics;
+    spec.intrinsics = colormark::Intrinsics::new(
+        384,
+        288,
+        full.fx(),
+        full.fy(),
+        full.cx() - 448.0,
+        full.cy() - 216.0,
+    )
+    .unwrap();
     spec.background = Background::Flat([35, 55, 190]);
     spec.noise_sigma = 2.0;
     spec.lens_blur_sigma_px = 0.6;
