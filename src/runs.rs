@@ -87,6 +87,17 @@ impl Window {
         }
     }
 
+    /// The part of the window inside `other` (empty, `x0 >= x1` or
+    /// `y0 >= y1`, when they do not meet).
+    pub(crate) fn within(&self, other: &Window) -> Window {
+        Window {
+            x0: self.x0.max(other.x0),
+            y0: self.y0.max(other.y0),
+            x1: self.x1.min(other.x1),
+            y1: self.y1.min(other.y1),
+        }
+    }
+
     /// The part of `run` inside the window's columns, if any.
     pub(crate) fn clip(&self, run: &Run) -> Option<Run> {
         let (x0, x1) = (run.x0.max(self.x0), run.x1.min(self.x1));

@@ -15,6 +15,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Pattern};
 
+#[path = "common/blurred.rs"]
+mod blurred;
+
 struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
@@ -129,26 +132,9 @@ fn detect_does_not_allocate_on_a_hidden_row() {
 fn detect_does_not_allocate_in_the_contrast_cut() {
     // Motion blur of R = 0.0175 over blue ground turns the markers magenta:
     // only the local-contrast cut finds them (not found with it off).
-    let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 0.0, 10.0, 0.0).unwrap();
     // A 384×288 window of the flight camera around the pattern: rendering the
     // blur over the whole frame is slow under the aarch64 emulator.
-    let full = spec.intrinsics;
-    spec.intrinsics = colormark::Intrinsics::new(
-        384,
-        288,
-        full.fx(),
-        full.fy(),
-        full.cx() - 448.0,
-        full.cy() - 216.0,
-    )
-    .unwrap();
-    spec.background = Background::Flat([35, 55, 190]);
-    spec.noise_sigma = 2.0;
-    spec.lens_blur_sigma_px = 0.6;
-    spec.motion_blur = Some(colormark::synth::MotionBlur {
-        length_px: 0.0175 * 1280.0,
-        angle_deg: 0.0,
-    });
+    let spec = blurred::blurred_on([35, 55, 190], 0.0, 0.0, true);
     let scene = render(&spec).unwrap();
     let frame = Frame::from_rgb_image(&scene.image).unwrap();
     let cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());

@@ -5,6 +5,9 @@ use colormark::synth::{render, Background, Clutter, SceneSpec, MARKER_RED};
 use colormark::{Detector, DetectorConfig, Frame, Gamut, Pattern, Pose, Preset};
 use nalgebra::{Rotation3, Unit, Vector3};
 
+#[path = "common/blurred.rs"]
+mod blurred;
+
 /// RCM accuracy required when the RCM's own blob is seen (the core tolerance).
 const SEEN_TOLERANCE_PX: f64 = 0.5;
 /// RCM accuracy required when it is inferred from the other eight markers: the fit
@@ -142,21 +145,6 @@ fn pose_error_of_half_a_degree_and_three_metres_is_tolerated() {
 /// detections); the evaluation's "correct" is 3 px, and 2 px keeps a margin inside it.
 const MERGED_TOLERANCE_PX: f64 = 2.0;
 
-/// The 384×288 window of the flight camera around the image centre, which keeps
-/// the rendering fast.
-fn window_384(spec: &SceneSpec) -> colormark::Intrinsics {
-    let full = spec.intrinsics;
-    colormark::Intrinsics::new(
-        384,
-        288,
-        full.fx(),
-        full.fy(),
-        full.cx() - (640.0 - 192.0),
-        full.cy() - (360.0 - 144.0),
-    )
-    .unwrap()
-}
-
 /// Motion blur of R = 0.025 (32 px, longer than the 30 px marker pitch) merges the
 /// markers into streaks; the pattern is still found, from its centre of mass, and
 /// flagged, and at least one such frame is found only by that path (not at all
@@ -169,7 +157,7 @@ fn markers_merged_by_motion_blur_are_found_and_flagged() {
     let angles = [0.0, 30.0, 90.0, 135.0];
     for (k, &angle) in angles.iter().enumerate() {
         let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 10.0 * k as f64, 10.0, 0.0).unwrap();
-        spec.intrinsics = window_384(&spec);
+        spec.intrinsics = blurred::window_384(&spec);
         spec.background = Background::Terrain {
             seed: 40 + k as u64,
         };
@@ -230,17 +218,8 @@ fn blurred_markers_on_coloured_ground_are_found_by_local_contrast() {
     for (i, &ground) in grounds.iter().enumerate() {
         for (j, &angle) in angles.iter().enumerate() {
             let seed = 60 + (2 * i + j) as u64;
-            let mut spec =
-                SceneSpec::flight(15.0, [640.0, 360.0], 12.0 * j as f64, 10.0, 0.0).unwrap();
-            spec.intrinsics = window_384(&spec);
-            spec.background = Background::Flat(ground);
-            spec.noise_sigma = 2.0;
-            spec.lens_blur_sigma_px = 0.6;
+            let mut spec = blurred::blurred_on(ground, angle, 12.0 * j as f64, true);
             spec.seed = seed;
-            spec.motion_blur = Some(colormark::synth::MotionBlur {
-                length_px: 0.0175 * 1280.0,
-                angle_deg: angle,
-            });
             n += 1;
             let cfg = DetectorConfig::new(spec.intrinsics, grid());
             let (d, truth, _) = run(&spec, cfg.clone(), &spec.pose.clone());

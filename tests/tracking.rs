@@ -4,6 +4,9 @@
 use colormark::synth::{render, Background, SceneSpec};
 use colormark::{Detector, DetectorConfig, Frame, Intrinsics, Pattern};
 
+#[path = "common/blurred.rs"]
+mod blurred;
+
 /// The size of the blurred scenes' frames (the evaluation's motion-blur window).
 const WINDOW: (u32, u32) = (384, 288);
 
@@ -176,15 +179,7 @@ fn track_on_every_fixture_stays_in_its_window() {
 /// its window too, by the same cut inside the window, without the full frame.
 #[test]
 fn track_finds_in_its_window_what_the_contrast_cut_found() {
-    use colormark::synth::MotionBlur;
-    let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], 0.0, 10.0, 0.0).unwrap();
-    spec.background = Background::Flat([35, 55, 190]);
-    spec.noise_sigma = 2.0;
-    spec.lens_blur_sigma_px = 0.6;
-    spec.motion_blur = Some(MotionBlur {
-        length_px: 0.0175 * 1280.0,
-        angle_deg: 90.0,
-    });
+    let spec = blurred::blurred_on([35, 55, 190], 90.0, 0.0, false);
     let scene = render(&spec).unwrap();
     let frame = Frame::from_rgb_image(&scene.image).unwrap();
     let cfg = DetectorConfig::new(spec.intrinsics, Pattern::grid3x3(2.0, 4.0).unwrap());

@@ -208,7 +208,7 @@ impl Score {
 pub(super) fn cut(
     setup: &Setup,
     stages: &mut Stages,
-    classified: &mut Classified<'_>,
+    classified: &Classified<'_>,
     pred: &Prediction,
     win: Window,
     budget: &mut Budget,
@@ -280,7 +280,6 @@ fn stats(
     s.ground.resize(nb, i32::MAX);
     let w = (grid.win.x1 - grid.win.x0) as usize;
     let bs = grid.bs as usize;
-    let packed = frame.format() == crate::frame::PixelFormat::Rgb8;
     // Blocks have an even side (see `Grid::new`), so a block holds bs / 2 of
     // a row's samples.
     let per_block = (bs / STATS_STEP).max(1);
@@ -299,26 +298,13 @@ fn stats(
             s.col_hi.clear();
             s.col_lo.clear();
         }
-        // Every other pixel's score: a packed RGB row read in place, a pair of
-        // pixels at a time, any other format copied first.
-        s.scores.clear();
-        let start = grid.win.x0 as usize * 3;
-        match frame.row(y).get(start..start + 3 * w) {
-            Some(bytes) if packed => {
-                let (pairs, last) = bytes.as_chunks::<6>();
-                s.scores
-                    .extend(pairs.iter().map(|&[r, g, b, ..]| score.of([r, g, b])));
-                if let [r, g, b] = *last {
-                    s.scores.push(score.of([r, g, b]));
-                }
-            }
-            _ => {
-                // Only the sampled pixels (a YUV pixel is converted alone).
-                let xs = (grid.win.x0..grid.win.x1).step_by(STATS_STEP);
-                s.scores
-                    .extend(xs.map(|x| score.of(frame.rgb_at(x, y).unwrap_or([0; 3]))));
-            }
-        }
+        let at = Span {
+            y,
+            x0: grid.win.x0,
+            len: w,
+            every_other: true,
+        };
+        scores_of(frame, at, score, &mut s.row, &mut s.scores);
         if s.col_hi.is_empty() {
             s.col_hi.extend_from_slice(&s.scores);
             s.col_lo.extend_from_slice(&s.scores);
@@ -336,30 +322,52 @@ fn stats(
     spread(&mut s.ground, &mut s.tmp, grid, reach, i32::min);
 }
 
-/// The scores of pixels `x0 .. x0 + len` of row `y` into `scores`: a packed
-/// RGB row read in place, any other format through `row`.
-fn scores_of(
-    frame: &crate::frame::Frame<'_>,
+/// Pixels `x0 .. x0 + len` of row `y`, or every other one of them.
+#[derive(Clone, Copy)]
+struct Span {
     y: u32,
     x0: u32,
     len: usize,
+    every_other: bool,
+}
+
+/// The scores of the pixels of `at` into `scores`: a packed RGB row read in
+/// place (a pair of pixels at a time for every other pixel), any other format
+/// copied through `row` (every other pixel converted alone: a YUV pixel is
+/// converted on its own anyway).
+fn scores_of(
+    frame: &crate::frame::Frame<'_>,
+    at: Span,
     score: Score,
     row: &mut Vec<[u8; 3]>,
     scores: &mut Vec<i32>,
 ) {
     scores.clear();
-    if frame.format() == crate::frame::PixelFormat::Rgb8 {
-        let start = x0 as usize * 3;
-        if let Some(px) = frame.row(y).get(start..start + 3 * len) {
-            let (px, _) = px.as_chunks::<3>();
-            scores.extend(px.iter().map(|&p| score.of(p)));
-            return;
+    let start = at.x0 as usize * 3;
+    let bytes = frame.row(at.y).get(start..start + 3 * at.len);
+    match bytes {
+        Some(bytes) if frame.format() == crate::frame::PixelFormat::Rgb8 => {
+            if at.every_other {
+                let (pairs, last) = bytes.as_chunks::<6>();
+                scores.extend(pairs.iter().map(|&[r, g, b, ..]| score.of([r, g, b])));
+                if let [r, g, b] = *last {
+                    scores.push(score.of([r, g, b]));
+                }
+            } else {
+                scores.extend(bytes.as_chunks::<3>().0.iter().map(|&p| score.of(p)));
+            }
+        }
+        _ if at.every_other => {
+            let xs = (at.x0..at.x0 + at.len as u32).step_by(STATS_STEP);
+            scores.extend(xs.map(|x| score.of(frame.rgb_at(x, at.y).unwrap_or([0; 3]))));
+        }
+        _ => {
+            row.clear();
+            row.resize(at.len, [0; 3]);
+            frame.rgb_span(at.y, at.x0, row);
+            scores.extend(row.iter().map(|&p| score.of(p)));
         }
     }
-    row.clear();
-    row.resize(len, [0; 3]);
-    frame.rgb_span(y, x0, row);
-    scores.extend(row.iter().map(|&p| score.of(p)));
 }
 
 /// The column extremes of row of blocks `by` into its blocks' peak and ground.
@@ -487,7 +495,13 @@ fn cut_runs(
             let x1 = (grid.win.x0 + (b * bs) as u32).min(grid.win.x1);
             let len = (x1 - x0) as usize;
             read += len as u64;
-            scores_of(frame, y, x0, len, score, &mut s.row, &mut s.scores);
+            let at = Span {
+                y,
+                x0,
+                len,
+                every_other: false,
+            };
+            scores_of(frame, at, score, &mut s.row, &mut s.scores);
             s.pass.clear();
             for (block, &th) in s.scores.chunks(bs).zip(t.get(first..b).unwrap_or(&[])) {
                 s.pass.extend(block.iter().map(|&v| v >= th));

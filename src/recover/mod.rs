@@ -317,15 +317,7 @@ pub(crate) fn recover(
     .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
     // The contrast cut reads the frame's own pixels: within what the pass
     // classified (tracking's window stays a window).
-    .or_else(|| {
-        let within = Window {
-            x0: win.x0.max(scanned.x0),
-            y0: win.y0.max(scanned.y0),
-            x1: win.x1.min(scanned.x1),
-            y1: win.y1.min(scanned.y1),
-        };
-        contrast::cut(setup, stages, classified, pred, within, b)
-    })
+    .or_else(|| contrast::cut(setup, stages, classified, pred, win.within(&scanned), b))
     // The blur-merged search looks at the whole frame: a streak group must be
     // isolated from other colour, which a window's edge would hide.
     .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
@@ -490,12 +482,7 @@ fn locus(
     let shift = [shift[0] / c, shift[1] / c];
     let near = pred.window_at(shift, LOCUS_MARGIN_SIDES * side, k.width(), k.height());
     // Within the pose error's reach, as every retry.
-    let local = Window {
-        x0: near.x0.max(win.x0),
-        y0: near.y0.max(win.y0),
-        x1: near.x1.min(win.x1),
-        y1: near.y1.min(win.y1),
-    };
+    let local = near.within(win);
     (local.x0 < local.x1 && local.y0 < local.y1).then_some(local)
 }
 
@@ -570,9 +557,11 @@ fn floors_and_hues(
     }
 }
 
-/// Charges the labelling of the stages' cut runs (see [`label_cost`]), then
-/// labels and matches them as [`label_and_locate`] does: `None` when the
-/// budget refuses the labelling, otherwise that call's answer.
+/// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
+/// under `params`, the labelling (see [`label_cost`]) and the match charged to
+/// `budget`. `None` when the budget refuses the labelling; `Some(None)` when the
+/// labelling gives up (too many blobs) or the budget refuses the match;
+/// otherwise the match's outcome.
 fn label_cut(
     setup: &Setup,
     stages: &mut Stages,
@@ -585,23 +574,6 @@ fn label_cut(
     if !budget.take(label_cost(kept)) {
         return None;
     }
-    Some(label_and_locate(
-        setup, stages, classified, pred, params, budget,
-    ))
-}
-
-/// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
-/// under `params`, the match charged to `budget`. `None` when the labelling
-/// gives up (too many blobs) or the budget refuses the match; otherwise the
-/// match's outcome.
-fn label_and_locate(
-    setup: &Setup,
-    stages: &mut Stages,
-    classified: &Classified<'_>,
-    pred: &Prediction,
-    params: &crate::matching::MatchParams,
-    budget: &mut Budget,
-) -> Option<Outcome> {
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     // The cut runs move out while the stages label and match them.
     let runs = core::mem::take(&mut stages.runs);
@@ -628,7 +600,7 @@ fn label_and_locate(
         _ => None,
     };
     stages.runs = runs;
-    found
+    Some(found)
 }
 
 /// Labels each gamut's candidates inside `win` (cut into the stages' runs), as
