@@ -1,13 +1,16 @@
-//! The recovery step, after the paper's four steps found no pattern: the
-//! classified pixels re-cut at stricter saturation floors (which separates markers
-//! that blur or haze has bridged) and at narrower hue windows (which separates
-//! markers from regions of similar hue, see `hue`), first where a partial match
-//! puts the pattern, then near every blob too large for a marker within the pose
-//! error's reach; then a match that may miss
-//! more markers under a tight fit (see `relaxed`), then the frame cut again by
-//! local contrast in the gamut's colour, for markers that blur mixed with
-//! coloured ground (see `contrast`), and last the pattern looked
-//! for as one group of streaks that motion blur merged (see `streaks`). Every
+//! The recovery step, after the paper's four steps found no pattern: first the
+//! frame's blobs matched again with more markers allowed missing under a tight
+//! fit (see `relaxed`: an edge hid them; taken at once only where no blob too
+//! large for a marker could be parted by a re-cut), then the classified pixels
+//! re-cut at stricter saturation floors (which separates markers that blur or
+//! haze has bridged) and at narrower hue windows (which separates markers from
+//! regions of similar hue, see `hue`), first where a partial match puts the
+//! pattern, then near every blob too large for a marker within the pose error's
+//! reach, each re-cut's blobs matched in full and, failing that, relaxed (kept
+//! for the end); then the frame cut again by local contrast in the gamut's
+//! colour, for markers that blur mixed with coloured ground (see `contrast`),
+//! then the pattern looked for as one group of streaks that motion blur merged
+//! (see `streaks`), and last the relaxed match kept on the way. Every
 //! retry, and before them the frame's first labelling and match, is charged to a
 //! work budget (`MatchParams::recovery_budget`) at its measured cost, which
 //! bounds the time a frame costs.
@@ -22,7 +25,7 @@ mod streaks;
 
 use crate::blobs::Blob;
 use crate::classify::Classified;
-use crate::detection::{NotFound, Outcome};
+use crate::detection::{Detection, NotFound, Outcome};
 use crate::detector::{label, locate_with, Setup, Stages};
 use crate::matching::MatchParams;
 use crate::predict::Prediction;
@@ -98,6 +101,13 @@ pub(crate) struct Budget {
     left: u64,
     /// A retry was refused for want of budget.
     refused: bool,
+    /// A relaxed match (see `relaxed`) found while blobs too large for markers
+    /// were about: taken only when no full match is found. A re-cut that parts
+    /// those blobs finds more markers and places the RCM better (on the
+    /// real-photograph blur set a relaxed match of 6-7 markers read first put
+    /// the RCM up to 1.7 px off where a re-cut's 9 markers put it within
+    /// 0.3 px), and a blur streak can pass for a hidden row.
+    fallback: Option<Detection>,
 }
 
 impl Budget {
@@ -112,6 +122,28 @@ impl Budget {
             limit,
             left: limit,
             refused: false,
+            fallback: None,
+        }
+    }
+
+    /// Keeps `d` for when every full match fails: the first relaxed match of
+    /// the most markers.
+    pub(super) fn keep(&mut self, d: Detection) {
+        let better = self
+            .fallback
+            .as_ref()
+            .is_none_or(|f| d.markers_matched > f.markers_matched);
+        if better {
+            self.fallback = Some(d);
+        }
+    }
+
+    /// Spends what `part` (made by [`Budget::part`]) spent, and keeps its
+    /// fallback.
+    fn absorb(&mut self, part: Budget) {
+        self.spend(part.spent());
+        if let Some(d) = part.fallback {
+            self.keep(d);
         }
     }
 
@@ -272,7 +304,6 @@ pub(crate) fn recover(
     }
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     let area = |win: Window| Area::of(classified, win, n_gamuts);
-    let whole = area(win);
     // The re-cuts only part blobs too large to be markers: they look near those.
     let (focus, base_big, big_within, largest_px) = focus(setup, stages, pred, &win);
     let focus = area(focus);
@@ -284,7 +315,9 @@ pub(crate) fn recover(
         every: every_floor,
     };
     let b = &mut *budget;
-    // Cheapest first: the re-cuts where a partial match puts the pattern, then
+    // Cheapest first: a match of the first labelling's blobs that may miss
+    // more markers (an edge hid them), then the re-cuts where a partial match
+    // puts the pattern, then
     // near the blobs too large for markers (within the pose error's reach) the
     // strictest floor and the hue windows, which part most merges, then the
     // looser floors. A blob larger than the whole pattern is a region of the
@@ -297,30 +330,49 @@ pub(crate) fn recover(
     } else {
         hue::Big::No
     };
-    let found = local(
-        setup,
-        stages,
-        classified,
-        pred,
-        &win,
-        every_floor,
-        region,
-        b,
-    )
-    .or_else(|| {
-        let floors = floors(strictest);
-        floors_and_hues(
-            setup, stages, classified, pred, focus, floors, big, region, b,
-        )
-    })
-    .or_else(|| recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b))
-    .or_else(|| relaxed::relaxed(setup, stages, classified, pred, whole, b))
-    // The contrast cut reads the frame's own pixels: within what the pass
-    // classified (tracking's window stays a window).
-    .or_else(|| contrast::cut(setup, stages, classified, pred, win.within(&scanned), b))
-    // The blur-merged search looks at the whole frame: a streak group must be
-    // isolated from other colour, which a window's edge would hide.
-    .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
+    // The relaxed match of the first labelling is taken at once only where no
+    // blob too large for a marker is within reach (nothing a re-cut could
+    // part); elsewhere it waits until every full match has failed. In
+    // tracking's window the re-cuts run without such a blob too (`every_floor`:
+    // a blob the window's edge clips may be too large in the whole frame), and
+    // it waits there as well, so that the window finds what the frame found.
+    let early = relaxed::first_blobs(setup, stages, classified, pred, &win, b);
+    let early = match early {
+        Some(d) if base_big || every_floor => {
+            b.keep(d);
+            None
+        }
+        early => early,
+    };
+    let found = early
+        .or_else(|| {
+            local(
+                setup,
+                stages,
+                classified,
+                pred,
+                &win,
+                every_floor,
+                region,
+                b,
+            )
+        })
+        .or_else(|| {
+            let floors = floors(strictest);
+            floors_and_hues(
+                setup, stages, classified, pred, focus, floors, big, region, b,
+            )
+        })
+        .or_else(|| {
+            recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
+        })
+        // The contrast cut reads the frame's own pixels: within what the pass
+        // classified (tracking's window stays a window).
+        .or_else(|| contrast::cut(setup, stages, classified, pred, win.within(&scanned), b))
+        // The blur-merged search looks at the whole frame: a streak group must be
+        // isolated from other colour, which a window's edge would hide.
+        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b))
+        .or_else(|| b.fallback.take());
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),
@@ -500,7 +552,7 @@ fn local(
     every_floor: bool,
     region: bool,
     budget: &mut Budget,
-) -> Option<crate::detection::Detection> {
+) -> Option<Detection> {
     let win = locus(setup, stages, pred, win, budget)?;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     let area = Area::of(classified, win, n_gamuts);
@@ -527,7 +579,7 @@ fn local(
         region,
         &mut part,
     );
-    budget.spend(part.spent());
+    budget.absorb(part);
     found
 }
 
@@ -546,7 +598,7 @@ fn floors_and_hues(
     big: hue::Big,
     region: bool,
     budget: &mut Budget,
-) -> Option<crate::detection::Detection> {
+) -> Option<Detection> {
     if region {
         hue::windows(setup, stages, classified, pred, area, big, budget).or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
@@ -588,14 +640,26 @@ fn label_cut(
                 true,
             ) =>
         {
-            Some(locate_with(
-                setup,
-                stages,
-                classified.frame(),
-                |g| runs.get(g),
-                pred,
-                params,
-            ))
+            let frame = classified.frame();
+            let outcome = locate_with(setup, stages, frame, |g| runs.get(g), pred, params);
+            // A re-cut may part the markers from what they merged with while an
+            // edge hides others: the relaxed match then reads them, kept for
+            // when no later cut finds the pattern in full.
+            if outcome.is_err() {
+                if let Some(d) = relaxed::on_blobs(
+                    setup,
+                    stages,
+                    frame,
+                    |g| runs.get(g),
+                    pred,
+                    params,
+                    relaxed::Cut::Recut,
+                    budget,
+                ) {
+                    budget.keep(d);
+                }
+            }
+            Some(outcome)
         }
         _ => None,
     };
@@ -658,5 +722,31 @@ mod tests {
             "a part never holds more than is left"
         );
         assert_eq!(Budget::with_limit(10).part(f64::NAN).limit, 0);
+    }
+
+    /// A detection at `rcm` that saw `seen` markers.
+    fn seen(rcm: f64, seen: usize) -> crate::Detection {
+        let px: Vec<Option<[f64; 2]>> = (0..9)
+            .map(|i| (i < seen).then_some([i as f64, 0.0]))
+            .collect();
+        crate::Detection::new([rcm, 0.0], 0.0, 0.0, &px).unwrap()
+    }
+
+    /// The fallback is the first relaxed match of the most markers, and a
+    /// part's fallback comes back to the whole with what it spent.
+    #[test]
+    fn the_fallback_is_the_first_of_the_most_markers() {
+        let mut whole = Budget::with_limit(1000);
+        whole.keep(seen(1.0, 6));
+        whole.keep(seen(2.0, 6));
+        assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(1.0));
+        let mut part = whole.part(0.3);
+        assert!(part.take(100));
+        part.keep(seen(3.0, 7));
+        whole.absorb(part);
+        assert_eq!(whole.spent(), 100);
+        assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
+        whole.keep(seen(4.0, 6));
+        assert_eq!(whole.fallback.as_ref().map(|d| d.markers_matched), Some(7));
     }
 }

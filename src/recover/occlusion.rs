@@ -1,6 +1,6 @@
 //! Which marker is the RCM when an edge hides a whole row of the grid. The
 //! markers left then fit the pattern shifted by one pitch as well as where the
-//! match put them (see [`super::relaxed::shift_ambiguous`]), and the pose from
+//! match put them (see [`super::relaxed::least_off_shift`]), and the pose from
 //! navigation is not precise enough to tell the two apart (its error is about a
 //! pitch at flight range). What tells them apart is what hides the row:
 //!
@@ -66,16 +66,24 @@ const MIN_SIDE_SAMPLES: usize = 3;
 /// at least this.
 const NOISE_FLOOR: f64 = 4.0;
 /// Least step score (the step over the far side's spread) that counts as an
-/// occluder's edge: on the real-photograph edge set a wing scored 6-33 where
-/// it was seen, the wrong reading's ground 0.2-2.5.
-const MIN_EVIDENCE: f64 = 4.0;
+/// occluder's edge: on the real-photograph edge set a wing scored 3.0-53
+/// where it hid the markers, and a right reading that scored 3-4 had a rival
+/// of at most 0.54 (ground going on); the rival ratio below keeps such weak
+/// steps to readings whose rival shows nothing.
+const MIN_EVIDENCE: f64 = 3.0;
 /// Largest ratio of the second-best reading's evidence to the best's.
 const RIVAL_RATIO: f64 = 0.5;
-/// Largest evidence the second-best reading may have: what would count as an
-/// occluder's edge for it too makes the readings alike (on the
-/// real-photograph edge set a right reading scored 7.6 beside a plain dark
-/// region, which the wrong one, at 21, took for the occluder).
-const MAX_RIVAL_EVIDENCE: f64 = MIN_EVIDENCE;
+/// Largest evidence the second-best reading may have under [`RIVAL_RATIO`]:
+/// above it the rival's place shows an occluder-like step too (a board's edge
+/// with plain ground beyond), and the best must then outscore it by
+/// [`CLEAR_RIVAL_RATIO`].
+const MAX_RIVAL_EVIDENCE: f64 = 4.0;
+/// Largest ratio of a rival's evidence to the best's when the rival's is above
+/// [`MAX_RIVAL_EVIDENCE`]. On the real-photograph edge set, where both readings
+/// showed such a step, the wrong reading scored best at ratios 0.36, 0.76 and
+/// 0.99 (a plain dark region beyond a board's edge scored 20.9 against the
+/// wing's 7.6); the right readings taken at this limit scored 0.00-0.24.
+const CLEAR_RIVAL_RATIO: f64 = 0.25;
 
 /// A seen marker: its pattern position, its pixel and its gamut.
 type Seen = (Vector3<f64>, [f64; 2], u8);
@@ -164,13 +172,23 @@ pub(super) fn resolve(
         }
     }
     let (best, step) = best;
+    let ratio = decided(best, rival, params.max_ambiguity)?;
+    shifted(d, world, seen, &map, step, tol, k, ratio)
+}
+
+/// Whether the best reading's evidence `best` clearly beats the rival's
+/// `rival` (the next best; below 0 when there is none): its ratio of the two
+/// when it does. The best must show an occluder's edge ([`MIN_EVIDENCE`]), the
+/// rival score at most [`RIVAL_RATIO`] (and `max_ambiguity`) of it, and a
+/// rival that shows an occluder-like step too ([`MAX_RIVAL_EVIDENCE`]) at most
+/// [`CLEAR_RIVAL_RATIO`].
+fn decided(best: f64, rival: f64, max_ambiguity: f64) -> Option<f64> {
     let rival = rival.max(0.0);
     let ratio = rival / best;
-    let limit = RIVAL_RATIO.min(params.max_ambiguity);
-    if !(best >= MIN_EVIDENCE && ratio <= limit && rival <= MAX_RIVAL_EVIDENCE) {
-        return None;
-    }
-    shifted(d, world, seen, &map, step, tol, k, ratio)
+    let limit = RIVAL_RATIO.min(max_ambiguity);
+    let clear = rival <= MAX_RIVAL_EVIDENCE || ratio <= CLEAR_RIVAL_RATIO;
+    // A NaN anywhere compares false: undecided.
+    (best >= MIN_EVIDENCE && ratio <= limit && clear).then_some(ratio)
 }
 
 /// `d` read with its markers moved by `step`: marker k takes the pixel of the
@@ -524,6 +542,31 @@ mod tests {
     }
 
     #[test]
+    fn a_reading_is_taken_only_when_clearly_best() {
+        let ambiguity = MatchParams::default().max_ambiguity;
+        let taken = |best: f64, rival: f64| decided(best, rival, ambiguity).is_some();
+        // A weak step where the rival's place shows nothing (ground going on).
+        assert!(taken(3.5, 0.5));
+        assert!(!taken(2.9, 0.0), "too weak a step for an occluder's edge");
+        // The rival without an occluder-like step: up to half the best's.
+        assert!(taken(7.0, 3.4));
+        assert!(!taken(7.0, 3.6));
+        // Both show such a step: the best must outscore it four times (the
+        // wrong reading of a board's edge over plain ground scored 20.9 against
+        // the wing's 7.6).
+        assert!(taken(20.0, 4.4));
+        assert!(!taken(20.9, 7.6));
+        // The frame's edge explains its reading whatever the rival's step.
+        assert!(taken(OFF_FRAME_EVIDENCE, 7.6));
+        // No rival, or nothing measured.
+        assert!(taken(5.0, f64::NEG_INFINITY));
+        assert!(!taken(f64::NAN, 0.0));
+        assert!(!taken(f64::NEG_INFINITY, f64::NEG_INFINITY));
+        // A stricter configured ambiguity limit holds as well.
+        assert!(decided(7.0, 3.4, 0.3).is_none());
+    }
+
+    #[test]
     fn without_an_occluder_or_with_the_frames_edge() {
         let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
         let k = intrinsics();
@@ -550,5 +593,18 @@ mod tests {
         let r = resolve_grid(&frame, &[], &pattern, &k, &d).expect("the frame's edge explains it");
         assert_eq!(r.rcm_px, moved(C));
         assert!(r.hidden_row_resolved);
+        // Plain dark ground beyond the bottom row (a board's edge), where the
+        // other reading's hidden row would lie: that reading shows an
+        // occluder-like step too, but the frame's edge explains its own
+        // reading with certainty, and it is still taken.
+        let mut rgb = rgb;
+        let band = (C[1] + 1.5 * PITCH) as usize - cut;
+        for px in rgb[band * (W * 3) as usize..].chunks_exact_mut(3) {
+            px.copy_from_slice(&[30, 30, 30]);
+        }
+        let frame = Frame::rgb8(&rgb, W, h, (W * 3) as usize).unwrap();
+        let r = resolve_grid(&frame, &[], &pattern, &k, &d)
+            .expect("the frame's edge still explains it");
+        assert_eq!(r.rcm_px, moved(C));
     }
 }

@@ -8,12 +8,15 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
-use super::{label_base, Area, Budget};
+use super::Budget;
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
+use crate::frame::Frame;
+use crate::matching::MatchParams;
 use crate::pattern::Pattern;
 use crate::predict::Prediction;
+use crate::runs::{Runs, Window};
 
 /// Most markers a relaxed match may miss.
 const RELAXED_MISSING: usize = 3;
@@ -23,69 +26,139 @@ const RELAXED_AMBIGUITY: f64 = 0.5;
 /// Two pattern positions closer than this fraction of the marker size are one.
 pub(super) const SAME_POSITION_FRACTION: f64 = 0.25;
 
-/// Matches the candidates again with up to [`RELAXED_MISSING`] markers missing,
-/// under the tight fit and rival limits. Not tried when the configuration wants
-/// every marker (`max_missing = 0`) or already allows as many missing. A match
-/// that fits the pattern shifted as well is taken only when what hid its
-/// markers tells the readings apart.
-pub(super) fn relaxed(
+/// Matches the first labelling's blobs within `win` again with up to
+/// [`RELAXED_MISSING`] markers missing, under the tight fit and rival limits
+/// (see [`on_blobs`]). Tried before the re-cuts: a frame where an edge hid
+/// markers and nothing else went wrong needs no re-cut, and on the
+/// real-photograph frames whose re-cuts spent the budget over a region of the
+/// markers' hue this match had not been reached.
+pub(super) fn first_blobs(
     setup: &Setup,
     stages: &mut Stages,
-    classified: &mut Classified<'_>,
+    classified: &Classified<'_>,
     pred: &Prediction,
-    area: Area,
+    win: &Window,
+    budget: &mut Budget,
+) -> Option<Detection> {
+    // Only blobs within the pose error's reach, as every retry (later retries
+    // label again, so the list may shrink here).
+    stages.blobs.retain(|b| win.meets(b.bbox));
+    let params = setup.config.matching;
+    on_blobs(
+        setup,
+        stages,
+        classified.frame(),
+        |g| classified.candidates(g),
+        pred,
+        &params,
+        Cut::First,
+        budget,
+    )
+}
+
+/// Which labelling the blobs of a relaxed match come from.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Cut {
+    /// The frame's first labelling.
+    First,
+    /// A re-cut at a stricter floor or a narrower hue window.
+    Recut,
+}
+
+/// Matches the stages' blobs (cut into `runs`) with up to [`RELAXED_MISSING`]
+/// markers missing, under `base` made stricter: the tight fit and rival limits.
+/// `None` when the configuration wants every marker (`max_missing = 0`) or
+/// already allows as many missing, when too few blobs pass the area gate, or
+/// when the budget refuses the match. A match that fits the pattern shifted as
+/// well is taken only when what hid its markers tells the readings apart, and
+/// one of a re-cut's blobs (`cut`) that would fit it but for one marker is
+/// refused.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn on_blobs<'r>(
+    setup: &Setup,
+    stages: &mut Stages,
+    frame: &Frame,
+    runs: impl Fn(usize) -> Option<&'r Runs>,
+    pred: &Prediction,
+    base: &MatchParams,
+    cut: Cut,
     budget: &mut Budget,
 ) -> Option<Detection> {
     let config = &setup.config;
-    let mut params = config.matching;
+    let mut params = *base;
     let n = config.pattern.len();
     let most = RELAXED_MISSING.min(n.saturating_sub(3));
     if params.max_missing == 0 || most <= params.max_missing {
         return None;
     }
-    let cost = area.base_cost();
-    if !budget.take(cost) || !label_base(setup, stages, classified, &area.win) {
-        return None;
-    }
     params.max_missing = most;
     params.max_residual_fraction = params.max_residual_fraction.min(TIGHT_RESIDUAL_FRACTION);
     params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
-    if !budget.take_matching(&stages.blobs, pred.side_px(), &params, n, 1, true) {
+    // Too few marker-sized blobs for even a relaxed match: nothing to pay for.
+    let side = pred.side_px();
+    let area = side * side;
+    let (amin, amax) = (area * params.area_ratio.0, area * params.area_ratio.1);
+    let sized = stages
+        .blobs
+        .iter()
+        .filter(|b| (amin..=amax).contains(&f64::from(b.area)))
+        .count();
+    if sized.saturating_add(most) < n {
         return None;
     }
-    let frame = classified.frame();
-    let runs = core::mem::take(&mut stages.runs);
-    let found = locate_with(setup, stages, frame, |g| runs.get(g), pred, &params);
-    stages.runs = runs;
-    let d = found.ok()?;
-    let gamut_of = &setup.given_gamut;
-    if !shift_ambiguous(&config.pattern, gamut_of, &d) {
-        return Some(d);
+    if !budget.take_matching(&stages.blobs, side, &params, n, 1, true) {
+        return None;
     }
-    // A hidden row: which reading is right, the frame's edge or an occluder's
-    // edge may tell (see `occlusion`).
-    super::occlusion::resolve(
-        frame,
-        &stages.blobs,
-        &config.pattern,
-        gamut_of,
-        &config.intrinsics,
-        pred.side_px(),
-        &params,
-        &d,
-    )
+    let d = locate_with(setup, stages, frame, runs, pred, &params).ok()?;
+    let recut = cut == Cut::Recut;
+    let gamut_of = &setup.given_gamut;
+    let resolve = |d: &Detection| {
+        super::occlusion::resolve(
+            frame,
+            &stages.blobs,
+            &config.pattern,
+            gamut_of,
+            &config.intrinsics,
+            side,
+            &params,
+            d,
+        )
+    };
+    match least_off_shift(&config.pattern, gamut_of, &d) {
+        // A hidden row: which reading is right, the frame's edge or an
+        // occluder's edge may tell (see `occlusion`).
+        0 => resolve(&d),
+        // Every marker but one fits the pattern moved by a step as well: the
+        // reading rests on that one blob. A re-cut leaves fragments of what
+        // the markers merged with, and one where the shifted reading's hidden
+        // row lies makes a wrong reading (in a 384x288 window of a
+        // real-photograph edge scene a wing hid a row, a fragment of a brown
+        // region stood in for a marker, and the RCM was taken a pitch off with
+        // 7 markers at a 0.35 px fit): not found rather than wrong. The first
+        // labelling's blobs are the frame's own, and such readings of them
+        // were right on the real-photograph edge set (five of five).
+        1 if recut => None,
+        _ => Some(d),
+    }
 }
 
-/// Whether the markers `d` saw, each moved by the step between two markers of
-/// the pattern, would all land on markers again: then the same blobs fit the
+/// Whether the markers `d` saw are shift-ambiguous: [`least_off_shift`] is 0.
+#[cfg(test)]
+fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> bool {
+    least_off_shift(pattern, gamut_of, d) == 0
+}
+
+/// How many of the markers `d` saw, at the fewest, miss a marker of their own
+/// colour when all are moved by one step between two markers of the pattern;
+/// `usize::MAX` for a pattern without two markers. At 0 the same blobs fit the
 /// pattern shifted by that step as well as here, and which marker is the RCM
-/// cannot be told (a wing edge along a row of the grid hides the whole row, and
-/// the two rows left fit either way). A marker only lands on one of its own
-/// colour (`gamut_of`, each marker's gamut in the pattern's order): colours
-/// tell the readings apart where they differ. With at most one marker missing
-/// a grid has no such step; with more it may. `occlusion::resolve` then looks
-/// for what hid the markers.
-pub(super) fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> bool {
+/// cannot be told from them (a wing edge along a row of the grid hides the
+/// whole row, and the two rows left fit either way): `occlusion::resolve` then
+/// looks for what hid the markers. At 1 the reading rests on one blob. A marker
+/// only lands on one of its own colour (`gamut_of`, each marker's gamut in the
+/// pattern's order): colours tell the readings apart where they differ. With at
+/// most one marker missing a grid has no such step; with more it may.
+pub(super) fn least_off_shift(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> usize {
     let world = pattern.markers();
     let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
     let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
@@ -102,12 +175,19 @@ pub(super) fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection)
             .enumerate()
             .filter_map(|(i, (px, m))| px.map(|_| (m, gamut(i))))
     };
-    world.iter().enumerate().any(|(i, a)| {
-        world.iter().enumerate().any(|(j, b)| {
-            let step = b - a;
-            i != j && seen().all(|(m, g)| lands(m + step, g))
+    world
+        .iter()
+        .enumerate()
+        .flat_map(|(i, a)| {
+            world
+                .iter()
+                .enumerate()
+                .filter(move |&(j, _)| j != i)
+                .map(move |(_, b)| b - a)
         })
-    })
+        .map(|step| seen().filter(|&(m, g)| !lands(m + step, g)).count())
+        .min()
+        .unwrap_or(usize::MAX)
 }
 
 #[cfg(test)]
@@ -170,5 +250,28 @@ mod tests {
         }
         assert!(ambiguous(&colours, &row));
         assert!(!ambiguous(&colours, &column));
+    }
+
+    #[test]
+    fn a_reading_that_rests_on_one_marker_is_counted() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let p = 4.0;
+        let at = |x: f64, y: f64| {
+            pattern
+                .markers()
+                .iter()
+                .position(|m| m.x == x && m.y == y)
+                .unwrap()
+        };
+        let off = |hidden: &[usize]| {
+            least_off_shift(&pattern, &ONE_COLOUR, &seen_all_but(&pattern, hidden))
+        };
+        // A whole row hidden: ambiguous.
+        assert_eq!(off(&[at(-p, -p), at(0.0, -p), at(p, -p)]), 0);
+        // Two of that row hidden: only its third marker tells the readings
+        // apart, so the reading rests on that one blob.
+        assert_eq!(off(&[at(-p, -p), at(0.0, -p)]), 1);
+        // Nothing hidden: a step moves a whole row or column off the grid.
+        assert_eq!(off(&[]), 3);
     }
 }
