@@ -6,11 +6,11 @@
 //! haze has bridged) and at narrower hue windows (which separates markers from
 //! regions of similar hue, see `hue`), first where a partial match puts the
 //! pattern, then near every blob too large for a marker within the pose error's
-//! reach, each re-cut's blobs matched in full and, failing that, relaxed (kept
-//! for the end); then the frame cut again by local contrast in the gamut's
-//! colour, for markers that blur mixed with coloured ground (see `contrast`),
-//! then the pattern looked for as one group of streaks that motion blur merged
-//! (see `streaks`), and last the relaxed match kept on the way. Every
+//! reach, each re-cut's blobs matched in full and, failing that, relaxed (the
+//! first relaxed match kept until the re-cuts are done, then taken); then the
+//! frame cut again by local contrast in the gamut's colour, for markers that
+//! blur mixed with coloured ground (see `contrast`), and last the pattern looked
+//! for as one group of streaks that motion blur merged (see `streaks`). Every
 //! retry, and before them the frame's first labelling and match, is charged to a
 //! work budget (`MatchParams::recovery_budget`) at its measured cost, which
 //! bounds the time a frame costs.
@@ -102,11 +102,13 @@ pub(crate) struct Budget {
     /// A retry was refused for want of budget.
     refused: bool,
     /// A relaxed match (see `relaxed`) found while blobs too large for markers
-    /// were about: taken only when no full match is found. A re-cut that parts
+    /// were about: taken when the re-cuts find no full match (before the cuts
+    /// for blur). A re-cut that parts
     /// those blobs finds more markers and places the RCM better (on the
     /// real-photograph blur set a relaxed match of 6-7 markers read first put
     /// the RCM up to 1.7 px off where a re-cut's 9 markers put it within
-    /// 0.3 px), and a blur streak can pass for a hidden row.
+    /// 0.3 px), and a blur streak can pass for a hidden row. A part made by
+    /// [`Budget::part`] starts with the whole's.
     fallback: Option<Detection>,
 }
 
@@ -126,14 +128,10 @@ impl Budget {
         }
     }
 
-    /// Keeps `d` for when every full match fails: the first relaxed match of
-    /// the most markers.
+    /// Keeps `d` for when the re-cuts find no full match, unless one is kept
+    /// already.
     pub(super) fn keep(&mut self, d: Detection) {
-        let better = self
-            .fallback
-            .as_ref()
-            .is_none_or(|f| d.markers_matched > f.markers_matched);
-        if better {
+        if self.fallback.is_none() {
             self.fallback = Some(d);
         }
     }
@@ -152,7 +150,10 @@ impl Budget {
     /// afterwards with [`Budget::spend`], and its refusal is its own.
     fn part(&self, share: f64) -> Self {
         let cap = (self.limit as f64 * share.clamp(0.0, 1.0)) as u64;
-        Self::with_limit(cap.min(self.left))
+        Self {
+            fallback: self.fallback,
+            ..Self::with_limit(cap.min(self.left))
+        }
     }
 
     /// Work spent so far.
@@ -332,7 +333,7 @@ pub(crate) fn recover(
     };
     // The relaxed match of the first labelling is taken at once only where no
     // blob too large for a marker is within reach (nothing a re-cut could
-    // part); elsewhere it waits until every full match has failed. In
+    // part); elsewhere it waits until the re-cuts' full matches have failed. In
     // tracking's window the re-cuts run without such a blob too (`every_floor`:
     // a blob the window's edge clips may be too large in the whole frame), and
     // it waits there as well, so that the window finds what the frame found.
@@ -366,13 +367,16 @@ pub(crate) fn recover(
         .or_else(|| {
             recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
         })
+        // The relaxed match kept on the way, before the cuts for blur: they
+        // look at more of the frame, and on edge frames cost more than the
+        // re-cuts (taken after them it made edge frames half as slow again).
+        .or_else(|| b.fallback.take())
         // The contrast cut reads the frame's own pixels: within what the pass
         // classified (tracking's window stays a window).
         .or_else(|| contrast::cut(setup, stages, classified, pred, win.within(&scanned), b))
         // The blur-merged search looks at the whole frame: a streak group must be
         // isolated from other colour, which a window's edge would hide.
-        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b))
-        .or_else(|| b.fallback.take());
+        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),
@@ -645,7 +649,11 @@ fn label_cut(
             // A re-cut may part the markers from what they merged with while an
             // edge hides others: the relaxed match then reads them, kept for
             // when no later cut finds the pattern in full.
-            if outcome.is_err() {
+            // Once one is kept no other is read: the first is the cheapest
+            // cut's, and a hidden row's reading reads the frame's pixels
+            // around the pattern, which the budget does not charge (read after
+            // every re-cut it made edge frames up to three times slower).
+            if outcome.is_err() && budget.fallback.is_none() {
                 if let Some(d) = relaxed::on_blobs(
                     setup,
                     stages,
@@ -732,21 +740,24 @@ mod tests {
         crate::Detection::new([rcm, 0.0], 0.0, 0.0, &px).unwrap()
     }
 
-    /// The fallback is the first relaxed match of the most markers, and a
-    /// part's fallback comes back to the whole with what it spent.
+    /// The fallback is the first relaxed match kept; a part sees the whole's
+    /// and brings its own back with what it spent.
     #[test]
-    fn the_fallback_is_the_first_of_the_most_markers() {
-        let mut whole = Budget::with_limit(1000);
-        whole.keep(seen(1.0, 6));
-        whole.keep(seen(2.0, 6));
-        assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(1.0));
-        let mut part = whole.part(0.3);
+    fn the_fallback_is_the_first_kept() {
+        let mut part = Budget::with_limit(1000).part(0.3);
         assert!(part.take(100));
         part.keep(seen(3.0, 7));
+        let mut whole = Budget::with_limit(1000);
         whole.absorb(part);
         assert_eq!(whole.spent(), 100);
         assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
-        whole.keep(seen(4.0, 6));
-        assert_eq!(whole.fallback.as_ref().map(|d| d.markers_matched), Some(7));
+        whole.keep(seen(4.0, 8));
+        assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
+        let part = whole.part(0.3);
+        assert_eq!(part.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
+        let mut fresh = Budget::with_limit(1000);
+        fresh.keep(seen(1.0, 6));
+        fresh.keep(seen(2.0, 6));
+        assert_eq!(fresh.fallback.as_ref().map(|d| d.rcm_px[0]), Some(1.0));
     }
 }
