@@ -103,8 +103,8 @@ pub(crate) struct Budget {
     refused: bool,
     /// A relaxed match (see `relaxed`) found while blobs too large for markers
     /// were about: taken when the re-cuts find no full match (before the cuts
-    /// for blur). A re-cut that parts
-    /// those blobs finds more markers and places the RCM better (on the
+    /// for blur). A re-cut that parts those blobs finds more markers and
+    /// places the RCM better (on the
     /// real-photograph blur set a relaxed match of 6-7 markers read first put
     /// the RCM up to 1.7 px off where a re-cut's 9 markers put it within
     /// 0.3 px), and a blur streak can pass for a hidden row. A part made by
@@ -195,15 +195,8 @@ impl Budget {
         refine: bool,
     ) -> bool {
         use crate::matching::{MATCH_VISITS_PER_CANDIDATE, MATCH_VISITS_PER_FRAGMENT};
-        let marker_area = side_px * side_px;
-        let (amin, amax) = (
-            marker_area * params.area_ratio.0,
-            marker_area * params.area_ratio.1,
-        );
-        let candidates = blobs
-            .iter()
-            .filter(|b| (amin..=amax).contains(&f64::from(b.area)))
-            .count();
+        let amax = side_px * side_px * params.area_ratio.1;
+        let candidates = marker_sized(blobs, side_px, params);
         let fragments = blobs.len().saturating_sub(candidates) as u64;
         let mut cost = fragments
             .saturating_mul(MATCH_VISITS_PER_FRAGMENT)
@@ -219,6 +212,19 @@ impl Budget {
         }
         self.take(cost)
     }
+}
+
+/// How many of `blobs` pass the area gate of `params` for markers of `side_px`.
+pub(super) fn marker_sized(blobs: &[Blob], side_px: f64, params: &MatchParams) -> usize {
+    let marker_area = side_px * side_px;
+    let (amin, amax) = (
+        marker_area * params.area_ratio.0,
+        marker_area * params.area_ratio.1,
+    );
+    blobs
+        .iter()
+        .filter(|b| (amin..=amax).contains(&f64::from(b.area)))
+        .count()
 }
 
 // What the re-cuts cost, in pixel visits (the unit: about 2 ns on one x86-64
@@ -648,11 +654,11 @@ fn label_cut(
             let outcome = locate_with(setup, stages, frame, |g| runs.get(g), pred, params);
             // A re-cut may part the markers from what they merged with while an
             // edge hides others: the relaxed match then reads them, kept for
-            // when no later cut finds the pattern in full.
-            // Once one is kept no other is read: the first is the cheapest
-            // cut's, and a hidden row's reading reads the frame's pixels
-            // around the pattern, which the budget does not charge (read after
-            // every re-cut it made edge frames up to three times slower).
+            // when no later cut finds the pattern in full. Once one is kept no
+            // other is read: the first is the cheapest cut's, and a hidden
+            // row's reading reads the frame's pixels around the pattern, which
+            // the budget does not charge (read after every re-cut it made edge
+            // frames up to three times slower).
             if outcome.is_err() && budget.fallback.is_none() {
                 if let Some(d) = relaxed::on_blobs(
                     setup,

@@ -8,7 +8,7 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
-use super::Budget;
+use super::{marker_sized, Budget};
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
@@ -96,24 +96,18 @@ pub(super) fn on_blobs<'r>(
     params.max_ambiguity = params.max_ambiguity.min(RELAXED_AMBIGUITY);
     // Too few marker-sized blobs for even a relaxed match: nothing to pay for.
     let side = pred.side_px();
-    let area = side * side;
-    let (amin, amax) = (area * params.area_ratio.0, area * params.area_ratio.1);
-    let sized = stages
-        .blobs
-        .iter()
-        .filter(|b| (amin..=amax).contains(&f64::from(b.area)))
-        .count();
-    if sized.saturating_add(most) < n {
+    if marker_sized(&stages.blobs, side, &params).saturating_add(most) < n {
         return None;
     }
     if !budget.take_matching(&stages.blobs, side, &params, n, 1, true) {
         return None;
     }
     let d = locate_with(setup, stages, frame, runs, pred, &params).ok()?;
-    let recut = cut == Cut::Recut;
     let gamut_of = &setup.given_gamut;
-    let resolve = |d: &Detection| {
-        super::occlusion::resolve(
+    match least_off_shift(&config.pattern, gamut_of, &d) {
+        // A hidden row: which reading is right, the frame's edge or an
+        // occluder's edge may tell (see `occlusion`).
+        0 => super::occlusion::resolve(
             frame,
             &stages.blobs,
             &config.pattern,
@@ -121,13 +115,8 @@ pub(super) fn on_blobs<'r>(
             &config.intrinsics,
             side,
             &params,
-            d,
-        )
-    };
-    match least_off_shift(&config.pattern, gamut_of, &d) {
-        // A hidden row: which reading is right, the frame's edge or an
-        // occluder's edge may tell (see `occlusion`).
-        0 => resolve(&d),
+            &d,
+        ),
         // Every marker but one fits the pattern moved by a step as well: the
         // reading rests on that one blob. A re-cut leaves fragments of what
         // the markers merged with, and one where the shifted reading's hidden
@@ -137,7 +126,7 @@ pub(super) fn on_blobs<'r>(
         // 7 markers at a 0.35 px fit): not found rather than wrong. The first
         // labelling's blobs are the frame's own, and such readings of them
         // were right on the real-photograph edge set (five of five).
-        1 if recut => None,
+        1 if cut == Cut::Recut => None,
         _ => Some(d),
     }
 }
@@ -209,16 +198,19 @@ mod tests {
         Detection::new([0.0, 0.0], 0.0, 0.0, &px).unwrap()
     }
 
+    /// The index of the marker of `pattern` at (`x`, `y`).
+    fn marker_at(pattern: &Pattern, x: f64, y: f64) -> usize {
+        pattern
+            .markers()
+            .iter()
+            .position(|m| m.x == x && m.y == y)
+            .unwrap()
+    }
+
     #[test]
     fn a_hidden_row_is_shift_ambiguous_and_scattered_misses_are_not() {
         let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
-        let at = |x: f64, y: f64| {
-            pattern
-                .markers()
-                .iter()
-                .position(|m| m.x == x && m.y == y)
-                .unwrap()
-        };
+        let at = |x: f64, y: f64| marker_at(&pattern, x, y);
         let p = 4.0;
         // Whether the markers not in `hidden` (of colours `colours`) fit a step.
         let ambiguous = |colours: &[u8], hidden: &[usize]| {
@@ -256,13 +248,7 @@ mod tests {
     fn a_reading_that_rests_on_one_marker_is_counted() {
         let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
         let p = 4.0;
-        let at = |x: f64, y: f64| {
-            pattern
-                .markers()
-                .iter()
-                .position(|m| m.x == x && m.y == y)
-                .unwrap()
-        };
+        let at = |x: f64, y: f64| marker_at(&pattern, x, y);
         let off = |hidden: &[usize]| {
             least_off_shift(&pattern, &ONE_COLOUR, &seen_all_but(&pattern, hidden))
         };
