@@ -9,12 +9,13 @@
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
 use super::{marker_sized, Budget};
+use crate::blobs::Blob;
 use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{locate_with, Setup, Stages};
 use crate::frame::Frame;
 use crate::matching::MatchParams;
-use crate::pattern::Pattern;
+use crate::pattern::{Pattern, MAX_MARKERS};
 use crate::predict::Prediction;
 use crate::runs::{Runs, Window};
 
@@ -120,13 +121,18 @@ pub(super) fn on_blobs<'r>(
         // Every marker but one fits the pattern moved by a step as well: the
         // reading rests on that one blob. A re-cut leaves fragments of what
         // the markers merged with, and one where the shifted reading's hidden
-        // row lies makes a wrong reading (in a 384x288 window of a
-        // real-photograph edge scene a wing hid a row, a fragment of a brown
-        // region stood in for a marker, and the RCM was taken a pitch off with
-        // 7 markers at a 0.35 px fit): not found rather than wrong. The first
-        // labelling's blobs are the frame's own, and such readings of them
-        // were right on the real-photograph edge set (five of five).
-        1 if cut == Cut::Recut => None,
+        // row lies would make a wrong reading (in a 384x288 window of a
+        // real-photograph edge scene a fragment of a brown region once stood
+        // in for a marker and put the RCM a pitch off, 7 markers at a 0.35 px
+        // fit): that blob must look like the cut's other markers. Refusing
+        // every such reading cost 10 of the 2800 real-photograph scenes (hue
+        // photographs whose re-cut parted all but two markers from what they
+        // had merged with) and kept no wrong one out. The first labelling's
+        // blobs are the frame's own, and such readings of them were right on
+        // the real-photograph edge set (five of five).
+        1 if cut == Cut::Recut => {
+            deciders_marker_like(&config.pattern, gamut_of, &d, &stages.blobs, side).then_some(d)
+        }
         _ => Some(d),
     }
 }
@@ -143,11 +149,39 @@ fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> bool {
 /// pattern shifted by that step as well as here, and which marker is the RCM
 /// cannot be told from them (a wing edge along a row of the grid hides the
 /// whole row, and the two rows left fit either way): `occlusion::resolve` then
-/// looks for what hid the markers. At 1 the reading rests on one blob. A marker
-/// only lands on one of its own colour (`gamut_of`, each marker's gamut in the
-/// pattern's order): colours tell the readings apart where they differ. With at
-/// most one marker missing a grid has no such step; with more it may.
+/// looks for what hid the markers. At 1 the reading rests on one blob (see
+/// [`deciding_markers`]). A marker only lands on one of its own colour
+/// (`gamut_of`, each marker's gamut in the pattern's order): colours tell the
+/// readings apart where they differ. With at most one marker missing a grid has
+/// no such step; with more it may.
 pub(super) fn least_off_shift(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> usize {
+    let mut least = usize::MAX;
+    for_each_step(pattern, gamut_of, d, |off, _| least = least.min(off));
+    least
+}
+
+/// The markers `d` saw that are, each, the only one to miss a marker of its
+/// own colour under some step of the pattern (see [`least_off_shift`]): the
+/// blobs a reading rests on, `true` at their index in the pattern's order.
+fn deciding_markers(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> [bool; MAX_MARKERS] {
+    let mut deciding = [false; MAX_MARKERS];
+    for_each_step(pattern, gamut_of, d, |off, last| {
+        if let (1, Some(slot)) = (off, last.and_then(|i| deciding.get_mut(i))) {
+            *slot = true;
+        }
+    });
+    deciding
+}
+
+/// Calls `each` for every step between two markers of the pattern with how
+/// many of the markers `d` saw miss a marker of their own colour when moved by
+/// it, and the index of the last of those.
+fn for_each_step(
+    pattern: &Pattern,
+    gamut_of: &[u8],
+    d: &Detection,
+    mut each: impl FnMut(usize, Option<usize>),
+) {
     let world = pattern.markers();
     let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
     let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
@@ -157,26 +191,98 @@ pub(super) fn least_off_shift(pattern: &Pattern, gamut_of: &[u8], d: &Detection)
             .enumerate()
             .any(|(j, q)| (q - p).norm() <= tol && gamut(j) == g)
     };
-    let seen = || {
-        d.markers_px()
-            .iter()
-            .zip(world)
-            .enumerate()
-            .filter_map(|(i, (px, m))| px.map(|_| (m, gamut(i))))
-    };
-    world
-        .iter()
-        .enumerate()
-        .flat_map(|(i, a)| {
-            world
-                .iter()
-                .enumerate()
-                .filter(move |&(j, _)| j != i)
-                .map(move |(_, b)| b - a)
-        })
-        .map(|step| seen().filter(|&(m, g)| !lands(m + step, g)).count())
-        .min()
-        .unwrap_or(usize::MAX)
+    for (i, a) in world.iter().enumerate() {
+        for (j, b) in world.iter().enumerate() {
+            if i == j {
+                continue;
+            }
+            let step = b - a;
+            let (mut off, mut last) = (0, None);
+            for (k, (px, m)) in d.markers_px().iter().zip(world).enumerate() {
+                if px.is_some() && !lands(m + step, gamut(k)) {
+                    off += 1;
+                    last = Some(k);
+                }
+            }
+            each(off, last);
+        }
+    }
+}
+
+/// Largest ratio, either way, of the area of a blob a reading rests on to the
+/// median area of the other markers' blobs in the same cut. Blur and a cut's
+/// floor change every marker's blob alike; on the real-photograph sets such a
+/// blob of a right reading was 0.79-2.0 times its peers, and 2.6 in one
+/// blurred frame.
+const DECIDING_AREA_RATIO: f64 = 3.0;
+/// Largest compactness (see [`compactness`]) of a blob a reading rests on: a
+/// square is 1.0 and a blur streak up to about three sides long stays below
+/// 1.6 (an L × w rectangle scores (L² + w²) / (2·L·w)), while a ragged or
+/// thin fragment of a region scores more (on the real-photograph sets right
+/// readings' blobs scored 0.98-1.39).
+const DECIDING_COMPACTNESS: f64 = 1.6;
+
+/// A blob's second moments against those of a square of its area: the trace
+/// of its spread over area / 6, 1.0 for a square of any orientation, more the
+/// more its pixels spread (elongated, ragged or hollow). NaN for an empty blob.
+fn compactness(b: &Blob) -> f64 {
+    let [sxx, syy, _] = b.spread;
+    (sxx + syy) * 6.0 / f64::from(b.area)
+}
+
+/// Whether every blob a reading of a re-cut's blobs rests on (see
+/// [`deciding_markers`]) looks like a marker of the same cut: its area within
+/// [`DECIDING_AREA_RATIO`] of the other seen markers' (their median) and its
+/// pixels as compact as a marker's, blurred or not ([`DECIDING_COMPACTNESS`]).
+/// A fragment of what the markers merged with, which a stricter floor or a
+/// narrower hue window cut apart, must then have a marker's size and shape as
+/// well as a marker's place. Each seen marker's blob is the one whose centroid
+/// its refined centre lies nearest (refining moves a centre by at most a tenth
+/// of a side; none within `side_px` refuses the reading).
+fn deciders_marker_like(
+    pattern: &Pattern,
+    gamut_of: &[u8],
+    d: &Detection,
+    blobs: &[Blob],
+    side_px: f64,
+) -> bool {
+    let deciding = deciding_markers(pattern, gamut_of, d);
+    let mut peer_areas = [0u32; MAX_MARKERS];
+    let mut deciders = [None; MAX_MARKERS];
+    let (mut n_peers, mut n_deciders) = (0, 0);
+    for (px, &dec) in d.markers_px().iter().zip(&deciding) {
+        let Some(p) = px else { continue };
+        let dist = |b: &&Blob| (b.centroid[0] - p[0]).hypot(b.centroid[1] - p[1]);
+        let Some(b) = blobs.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))) else {
+            return false;
+        };
+        // A NaN distance (a degenerate centre) compares false: refused.
+        let near = dist(&b) <= side_px;
+        if !near {
+            return false;
+        }
+        if dec {
+            if let Some(slot) = deciders.get_mut(n_deciders) {
+                *slot = Some(b);
+                n_deciders += 1;
+            }
+        } else if let Some(slot) = peer_areas.get_mut(n_peers) {
+            *slot = b.area;
+            n_peers += 1;
+        }
+    }
+    let peers = peer_areas.get_mut(..n_peers).unwrap_or(&mut []);
+    if peers.is_empty() {
+        return false;
+    }
+    peers.sort_unstable();
+    let median = f64::from(peers.get(n_peers / 2).copied().unwrap_or(0));
+    deciders.iter().flatten().all(|b| {
+        let ratio = f64::from(b.area) / median;
+        // A NaN (an empty blob or peer) compares false: refused.
+        (1.0 / DECIDING_AREA_RATIO..=DECIDING_AREA_RATIO).contains(&ratio)
+            && compactness(b) <= DECIDING_COMPACTNESS
+    })
 }
 
 #[cfg(test)]
@@ -259,5 +365,82 @@ mod tests {
         assert_eq!(off(&[at(-p, -p), at(0.0, -p)]), 1);
         // Nothing hidden: a step moves a whole row or column off the grid.
         assert_eq!(off(&[]), 3);
+    }
+
+    /// A square blob of side `a` pixels centred on `c`, spread as a square's
+    /// pixels are (a²/12 on each axis).
+    fn square(c: [f64; 2], a: f64) -> Blob {
+        let h = a / 2.0;
+        Blob {
+            area: (a * a) as u32,
+            bbox: [
+                (c[0] - h) as u32,
+                (c[1] - h) as u32,
+                (c[0] + h) as u32,
+                (c[1] + h) as u32,
+            ],
+            centroid: c,
+            spread: [a * a / 12.0, a * a / 12.0, 0.0],
+            gamut: 0,
+        }
+    }
+
+    #[test]
+    fn the_blob_a_reading_rests_on_must_look_like_a_marker() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let at = |x: f64, y: f64| marker_at(&pattern, x, y);
+        let p = 4.0;
+        // Markers 20 px a side, 40 px apart: pattern metres × 10, off 100 px.
+        let side = 20.0;
+        let px = |m: &nalgebra::Vector3<f64>| [100.0 + 10.0 * m.x, 100.0 + 10.0 * m.y];
+        let hidden = [at(-p, -p), at(0.0, -p)];
+        let d = seen_all_but(&pattern, &hidden);
+        let markers: Vec<Option<[f64; 2]>> = d
+            .markers_px()
+            .iter()
+            .zip(pattern.markers())
+            .map(|(s, m)| s.map(|_| px(m)))
+            .collect();
+        let d = Detection::new([100.0, 100.0], 0.0, 0.0, &markers).unwrap();
+        // Only the third marker of the half-hidden row tells the readings apart.
+        let deciding = deciding_markers(&pattern, &ONE_COLOUR, &d);
+        let decider = at(p, -p);
+        for (i, &dec) in deciding.iter().enumerate().take(pattern.len()) {
+            assert_eq!(dec, i == decider, "marker {i}");
+        }
+        let blobs_with = |decider_blob: Blob| -> Vec<Blob> {
+            pattern
+                .markers()
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !hidden.contains(i))
+                .map(|(i, m)| {
+                    if i == decider {
+                        decider_blob
+                    } else {
+                        square(px(m), side)
+                    }
+                })
+                .collect()
+        };
+        let like = |blobs: &[Blob]| deciders_marker_like(&pattern, &ONE_COLOUR, &d, blobs, side);
+        let centre = px(&pattern.markers()[decider]);
+        assert!(like(&blobs_with(square(centre, side))), "a marker's blob");
+        // A blob four times the others' area (two sides a side) is no marker.
+        assert!(!like(&blobs_with(square(centre, 2.0 * side))));
+        // Nor is a thin sliver of a marker's area: 80 × 5 px, compactness
+        // (80² + 5²) / (2·80·5) ≈ 8.
+        let mut sliver = square(centre, side);
+        sliver.spread = [80.0 * 80.0 / 12.0, 5.0 * 5.0 / 12.0, 0.0];
+        assert!(compactness(&sliver) > DECIDING_COMPACTNESS);
+        assert!(!like(&blobs_with(sliver)));
+        // A blur streak of twice a side's length still is (compactness 1.25).
+        let mut streak = square(centre, side);
+        streak.area = (2.0 * side * side) as u32;
+        streak.spread = [4.0 * side * side / 12.0, side * side / 12.0, 0.0];
+        assert!(like(&blobs_with(streak)));
+        // No blob within a side of the decider's centre: refused.
+        let far = square([centre[0] + 2.0 * side, centre[1]], side);
+        assert!(!like(&blobs_with(far)));
     }
 }
