@@ -7,9 +7,10 @@
 //! regions of similar hue, see `hue`), first where a partial match puts the
 //! pattern, then near every blob too large for a marker within the pose error's
 //! reach, each re-cut's blobs matched in full and, failing that, relaxed (the
-//! first relaxed match kept until the re-cuts are done, then taken); then the
-//! frame cut again by local contrast in the gamut's colour, for markers that
-//! blur mixed with coloured ground (see `contrast`), and last the pattern looked
+//! first relaxed match kept until the re-cuts are done, then taken, or after
+//! the contrast cut where its markers are blur streaks); then the frame cut
+//! again by local contrast in the gamut's colour, for markers that blur mixed
+//! with coloured ground (see `contrast`), and last the pattern looked
 //! for as one group of streaks that motion blur merged (see `streaks`). Every
 //! retry, and before them the frame's first labelling and match, is charged to a
 //! work budget (`MatchParams::recovery_budget`) at its measured cost, which
@@ -103,13 +104,28 @@ pub(crate) struct Budget {
     refused: bool,
     /// A relaxed match (see `relaxed`) found while blobs too large for markers
     /// were about: taken when the re-cuts find no full match (before the cuts
-    /// for blur). A re-cut that parts those blobs finds more markers and
-    /// places the RCM better (on the
-    /// real-photograph blur set a relaxed match of 6-7 markers read first put
-    /// the RCM up to 1.7 px off where a re-cut's 9 markers put it within
-    /// 0.3 px), and a blur streak can pass for a hidden row. A part made by
-    /// [`Budget::part`] starts with the whole's.
-    fallback: Option<Detection>,
+    /// for blur, or after the contrast cut where its markers are blur
+    /// streaks, see [`Kept`]). A re-cut that parts those blobs finds more
+    /// markers and places the RCM better (on the real-photograph blur set a
+    /// relaxed match of 6-7 markers read first put the RCM up to 1.7 px off
+    /// where a re-cut's 9 markers put it within 0.3 px), and a blur streak can
+    /// pass for a hidden row. A part made by [`Budget::part`] starts with the
+    /// whole's.
+    fallback: Option<Kept>,
+}
+
+/// A relaxed match kept by [`Budget::keep`], and whether its markers' blobs
+/// are blur streaks (see `relaxed::streaked`). A streaked one is taken only
+/// after the contrast cut, which reads blurred markers whole: on the
+/// real-photograph blur set, taken before it, such matches of 6-7 markers put
+/// the RCM 0.2-1.4 px off where the cut had put it within 0.3 px, and one 3.0 px
+/// off (a wrong detection) where the cut had put it 0.02 px off. The relaxed
+/// matches of the edge set, which the contrast cut cannot find (too many
+/// markers hidden) and whose time it would only add to, were not streaked.
+#[derive(Clone, Copy)]
+struct Kept {
+    d: Detection,
+    streaked: bool,
 }
 
 impl Budget {
@@ -129,10 +145,22 @@ impl Budget {
     }
 
     /// Keeps `d` for when the re-cuts find no full match, unless one is kept
-    /// already.
-    pub(super) fn keep(&mut self, d: Detection) {
+    /// already; `streaked`: its markers' blobs are blur streaks.
+    pub(super) fn keep(&mut self, d: Detection, streaked: bool) {
         if self.fallback.is_none() {
-            self.fallback = Some(d);
+            self.fallback = Some(Kept { d, streaked });
+        }
+    }
+
+    /// Takes the match kept, if any and unless it is streaked and
+    /// `streaked_too` is not set.
+    fn take_kept(&mut self, streaked_too: bool) -> Option<Detection> {
+        match self.fallback {
+            Some(k) if streaked_too || !k.streaked => {
+                self.fallback = None;
+                Some(k.d)
+            }
+            _ => None,
         }
     }
 
@@ -140,8 +168,8 @@ impl Budget {
     /// fallback.
     fn absorb(&mut self, part: Budget) {
         self.spend(part.spent());
-        if let Some(d) = part.fallback {
-            self.keep(d);
+        if let Some(k) = part.fallback {
+            self.keep(k.d, k.streaked);
         }
     }
 
@@ -346,43 +374,52 @@ pub(crate) fn recover(
     let early = relaxed::first_blobs(setup, stages, classified, pred, &win, b);
     let early = match early {
         Some(d) if base_big || every_floor => {
-            b.keep(d);
+            b.keep(d, relaxed::streaked(&d, &stages.blobs, pred.side_px()));
             None
         }
         early => early,
     };
-    let found = early
-        .or_else(|| {
-            local(
-                setup,
-                stages,
-                classified,
-                pred,
-                &win,
-                every_floor,
-                region,
-                b,
-            )
-        })
-        .or_else(|| {
-            let floors = floors(strictest);
-            floors_and_hues(
-                setup, stages, classified, pred, focus, floors, big, region, b,
-            )
-        })
-        .or_else(|| {
-            recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
-        })
-        // The relaxed match kept on the way, before the cuts for blur: they
-        // look at more of the frame, and on edge frames cost more than the
-        // re-cuts (taken after them it made edge frames half as slow again).
-        .or_else(|| b.fallback.take())
-        // The contrast cut reads the frame's own pixels: within what the pass
-        // classified (tracking's window stays a window).
-        .or_else(|| contrast::cut(setup, stages, classified, pred, win.within(&scanned), b))
-        // The blur-merged search looks at the whole frame: a streak group must be
-        // isolated from other colour, which a window's edge would hide.
-        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
+    let found =
+        early
+            .or_else(|| {
+                local(
+                    setup,
+                    stages,
+                    classified,
+                    pred,
+                    &win,
+                    every_floor,
+                    region,
+                    b,
+                )
+            })
+            .or_else(|| {
+                let floors = floors(strictest);
+                floors_and_hues(
+                    setup, stages, classified, pred, focus, floors, big, region, b,
+                )
+            })
+            .or_else(|| {
+                recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
+            })
+            // The relaxed match kept on the way, before the cuts for blur: they
+            // look at more of the frame, and on edge frames cost more than the
+            // re-cuts (taken after them it made edge frames half as slow again).
+            .or_else(|| b.take_kept(false))
+            .or_else(|| {
+                // A kept match of blur streaks waits for the contrast cut. One the
+                // contrast cut's own blobs give is not taken: on the blur set such
+                // readings (6 markers, a hidden row read across a streak) were a
+                // pitch off.
+                let waiting = b.fallback.is_some();
+                // The contrast cut reads the frame's own pixels: within what the
+                // pass classified (tracking's window stays a window).
+                contrast::cut(setup, stages, classified, pred, win.within(&scanned), b)
+                    .or_else(|| if waiting { b.take_kept(true) } else { None })
+            })
+            // The blur-merged search looks at the whole frame: a streak group must be
+            // isolated from other colour, which a window's edge would hide.
+            .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),
@@ -670,7 +707,8 @@ fn label_cut(
                     relaxed::Cut::Recut,
                     budget,
                 ) {
-                    budget.keep(d);
+                    let streaked = relaxed::streaked(&d, &stages.blobs, pred.side_px());
+                    budget.keep(d, streaked);
                 }
             }
             Some(outcome)
@@ -752,18 +790,31 @@ mod tests {
     fn the_fallback_is_the_first_kept() {
         let mut part = Budget::with_limit(1000).part(0.3);
         assert!(part.take(100));
-        part.keep(seen(3.0, 7));
+        part.keep(seen(3.0, 7), false);
         let mut whole = Budget::with_limit(1000);
         whole.absorb(part);
         assert_eq!(whole.spent(), 100);
-        assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
-        whole.keep(seen(4.0, 8));
-        assert_eq!(whole.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
+        assert_eq!(whole.fallback.as_ref().map(|k| k.d.rcm_px[0]), Some(3.0));
+        whole.keep(seen(4.0, 8), false);
+        assert_eq!(whole.fallback.as_ref().map(|k| k.d.rcm_px[0]), Some(3.0));
         let part = whole.part(0.3);
-        assert_eq!(part.fallback.as_ref().map(|d| d.rcm_px[0]), Some(3.0));
+        assert_eq!(part.fallback.as_ref().map(|k| k.d.rcm_px[0]), Some(3.0));
         let mut fresh = Budget::with_limit(1000);
-        fresh.keep(seen(1.0, 6));
-        fresh.keep(seen(2.0, 6));
-        assert_eq!(fresh.fallback.as_ref().map(|d| d.rcm_px[0]), Some(1.0));
+        fresh.keep(seen(1.0, 6), false);
+        fresh.keep(seen(2.0, 6), false);
+        assert_eq!(fresh.fallback.as_ref().map(|k| k.d.rcm_px[0]), Some(1.0));
+    }
+
+    /// A streaked match waits for the contrast cut; a sharp one does not.
+    #[test]
+    fn a_streaked_match_is_taken_only_after_the_contrast_cut() {
+        let mut b = Budget::with_limit(1000);
+        b.keep(seen(5.0, 7), true);
+        assert!(b.take_kept(false).is_none(), "not before the contrast cut");
+        assert_eq!(b.take_kept(true).map(|d| d.rcm_px[0]), Some(5.0));
+        assert!(b.take_kept(true).is_none(), "taken once");
+        let mut b = Budget::with_limit(1000);
+        b.keep(seen(6.0, 7), false);
+        assert_eq!(b.take_kept(false).map(|d| d.rcm_px[0]), Some(6.0));
     }
 }

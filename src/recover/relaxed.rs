@@ -236,9 +236,8 @@ fn compactness(b: &Blob) -> f64 {
 /// pixels as compact as a marker's, blurred or not ([`DECIDING_COMPACTNESS`]).
 /// A fragment of what the markers merged with, which a stricter floor or a
 /// narrower hue window cut apart, must then have a marker's size and shape as
-/// well as a marker's place. Each seen marker's blob is the one whose centroid
-/// its refined centre lies nearest (refining moves a centre by at most a tenth
-/// of a side; none within `side_px` refuses the reading).
+/// well as a marker's place. A seen marker without its blob (see [`blob_at`])
+/// refuses the reading.
 fn deciders_marker_like(
     pattern: &Pattern,
     gamut_of: &[u8],
@@ -252,15 +251,9 @@ fn deciders_marker_like(
     let (mut n_peers, mut n_deciders) = (0, 0);
     for (px, &dec) in d.markers_px().iter().zip(&deciding) {
         let Some(p) = px else { continue };
-        let dist = |b: &&Blob| (b.centroid[0] - p[0]).hypot(b.centroid[1] - p[1]);
-        let Some(b) = blobs.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))) else {
+        let Some(b) = blob_at(blobs, *p, side_px) else {
             return false;
         };
-        // A NaN distance (a degenerate centre) compares false: refused.
-        let near = dist(&b) <= side_px;
-        if !near {
-            return false;
-        }
         if dec {
             if let Some(slot) = deciders.get_mut(n_deciders) {
                 *slot = Some(b);
@@ -283,6 +276,48 @@ fn deciders_marker_like(
         (1.0 / DECIDING_AREA_RATIO..=DECIDING_AREA_RATIO).contains(&ratio)
             && compactness(b) <= DECIDING_COMPACTNESS
     })
+}
+
+/// The blob of a matched marker whose refined centre is `p`: the one whose
+/// centroid lies nearest (refining moves a centre by at most a tenth of a
+/// side), `None` when none lies within `side_px`.
+fn blob_at(blobs: &[Blob], p: [f64; 2], side_px: f64) -> Option<&Blob> {
+    let dist = |b: &&Blob| (b.centroid[0] - p[0]).hypot(b.centroid[1] - p[1]);
+    let b = blobs.iter().min_by(|a, b| dist(a).total_cmp(&dist(b)))?;
+    // A NaN distance (a degenerate centre) compares false: none.
+    let near = dist(&b) <= side_px;
+    near.then_some(b)
+}
+
+/// Median anisotropy (see [`anisotropy`]) of a match's blobs above which its
+/// markers are taken for blur streaks. On the real-photograph sets the relaxed
+/// matches kept in the edge set (sharp markers, an edge hiding a row) had a
+/// median of 0.015-0.16 and those of the motion-blur set 0.22-0.79.
+const STREAK_ANISOTROPY: f64 = 0.2;
+
+/// How elongated a blob's pixels are: the difference of its spread's principal
+/// variances over their sum, 0 for a square (or a disc), 1 for a line; NaN for
+/// a blob without spread.
+fn anisotropy(b: &Blob) -> f64 {
+    let [sxx, syy, sxy] = b.spread;
+    ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt() / (sxx + syy)
+}
+
+/// Whether the markers `d` matched among `blobs` are blur streaks: the median
+/// anisotropy of their blobs (see [`blob_at`]) above [`STREAK_ANISOTROPY`].
+pub(super) fn streaked(d: &Detection, blobs: &[Blob], side_px: f64) -> bool {
+    let mut a = [0.0f64; MAX_MARKERS];
+    let mut n = 0;
+    for p in d.markers_px().iter().flatten() {
+        if let (Some(b), Some(slot)) = (blob_at(blobs, *p, side_px), a.get_mut(n)) {
+            *slot = anisotropy(b);
+            n += 1;
+        }
+    }
+    let a = a.get_mut(..n).unwrap_or(&mut []);
+    a.sort_unstable_by(f64::total_cmp);
+    // None found, or a NaN median, compares false: not streaked.
+    a.get(n / 2).is_some_and(|&m| m > STREAK_ANISOTROPY)
 }
 
 #[cfg(test)]
@@ -442,5 +477,37 @@ mod tests {
         // No blob within a side of the decider's centre: refused.
         let far = square([centre[0] + 2.0 * side, centre[1]], side);
         assert!(!like(&blobs_with(far)));
+    }
+
+    #[test]
+    fn streaks_are_told_from_square_markers() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let side = 20.0;
+        let px = |m: &nalgebra::Vector3<f64>| [100.0 + 10.0 * m.x, 100.0 + 10.0 * m.y];
+        let markers: Vec<Option<[f64; 2]>> =
+            pattern.markers().iter().map(|m| Some(px(m))).collect();
+        let d = Detection::new([100.0, 100.0], 0.0, 0.0, &markers).unwrap();
+        let squares: Vec<Blob> = pattern
+            .markers()
+            .iter()
+            .map(|m| square(px(m), side))
+            .collect();
+        assert!(!streaked(&d, &squares, side));
+        // Streaks twice a side long, along a diagonal: anisotropy 0.6.
+        let streaks: Vec<Blob> = squares
+            .iter()
+            .map(|b| Blob {
+                spread: [
+                    2.5 * side * side / 12.0,
+                    2.5 * side * side / 12.0,
+                    1.5 * side * side / 12.0,
+                ],
+                ..*b
+            })
+            .collect();
+        assert!((anisotropy(&streaks[0]) - 0.6).abs() < 1e-12);
+        assert!(streaked(&d, &streaks, side));
+        // Without the blobs nothing is taken for a streak.
+        assert!(!streaked(&d, &[], side));
     }
 }
