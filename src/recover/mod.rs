@@ -118,8 +118,10 @@ pub(crate) struct Budget {
 /// are blur streaks (see `relaxed::streaked`). A streaked one is taken only
 /// after the contrast cut, which reads blurred markers whole: on the
 /// real-photograph blur set, taken before it, such matches of 6-7 markers put
-/// the RCM 0.2-1.4 px off where the cut had put it within 0.3 px, and one 3.0 px
-/// off (a wrong detection) where the cut had put it 0.02 px off. The relaxed
+/// the RCM 0.22-2.2 px off in 12 scenes where the cut puts it within 0.32 px,
+/// and 3.0 px off (a wrong detection) in one where the cut puts it 0.02 px off;
+/// in two scenes the cut's reading is the farther (0.032 against 0.010 px, 2.29
+/// against 1.47 px). The relaxed
 /// matches of the edge set, which the contrast cut cannot find (too many
 /// markers hidden) and whose time it would only add to, were not streaked.
 #[derive(Clone, Copy)]
