@@ -10,7 +10,8 @@
 //!
 //! `--photos DIR` runs the real-photograph sets of `evaluate/photos.rs` instead
 //! (`photos.md`, `photos.csv`); with `--photo-fixture SET:POINT:INDEX:PATH` it
-//! writes one scene as a fixture, and with `--photo-bench-frames FRAMES` (no
+//! writes one scene as a fixture (a 384×288 window; `--photo-frame` the same
+//! spec at the full 1280×720 the evaluation detects on), and with `--photo-bench-frames FRAMES` (no
 //! OUT_DIR needed) it writes the fixed selection of full-size frames, with
 //! sidecars, that the `photo-frames` bench group times.
 //!
@@ -229,6 +230,8 @@ struct Args {
     photo_sets: Vec<usize>,
     photo_frames: bool,
     photo_fixture: Option<String>,
+    /// Whether `photo_fixture` is written as the whole frame.
+    photo_fixture_full: bool,
     /// Where to write the bench's full-size real-photograph frames.
     photo_bench_frames: Option<PathBuf>,
     /// colormark's recovery budget in the photograph sets (`none`: no limit).
@@ -238,7 +241,7 @@ struct Args {
 const USAGE: &str = "usage: evaluate [--quick] [--scenes N] [--seed S] [--only 1,2,3,4] \
                      [--motion-full-frame] [--frames] [--replay SET:POINT:INDEX] \
                      [--photos DIR [--photo-sets 1,..,7] [--photo-frames] \
-                     [--photo-fixture SET:POINT:INDEX:PATH] [--photo-bench-frames DIR] \
+                     [--photo-fixture|--photo-frame SET:POINT:INDEX:PATH] [--photo-bench-frames DIR] \
                      [--recovery-budget N|none]] \
                      [--lenses] OUT_DIR";
 
@@ -287,6 +290,7 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
         photo_sets: Vec::new(),
         photo_frames: false,
         photo_fixture: None,
+        photo_fixture_full: false,
         photo_bench_frames: None,
         recovery_budget: colormark::DEFAULT_RECOVERY_BUDGET,
     };
@@ -322,6 +326,10 @@ fn parse_args() -> Result<Args, Box<dyn Error>> {
                 }
             }
             Long("photo-fixture") => a.photo_fixture = Some(parser.value()?.string()?),
+            Long("photo-frame") => {
+                a.photo_fixture = Some(parser.value()?.string()?);
+                a.photo_fixture_full = true;
+            }
             Long("photo-bench-frames") => a.photo_bench_frames = Some(parser.value()?.into()),
             Short('h') | Long("help") => return Err(USAGE.into()),
             Value(v) if out.is_none() => out = Some(PathBuf::from(v)),
@@ -433,7 +441,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         FULL_PER_POINT
     });
     if let (Some(dir), Some(spec)) = (&args.photos, &args.photo_fixture) {
-        return photos::fixture(dir, spec, args.seed);
+        return photos::fixture(dir, spec, args.seed, args.photo_fixture_full);
     }
     if let (Some(dir), Some(frames)) = (&args.photos, &args.photo_bench_frames) {
         return photos::bench_frames(dir, frames, args.seed);

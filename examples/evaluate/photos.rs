@@ -1288,8 +1288,9 @@ fn write_scene(
 
 /// Writes scene `SETID:POINT:INDEX` as a fixture `PATH.png`, `PATH.toml` (the
 /// window's camera and the perturbed pose) and `PATH.truth.toml`, and prints the
-/// scene's photograph, variant and truth.
-pub fn fixture(dir: &Path, spec: &str, seed: u64) -> Result<(), Box<dyn Error>> {
+/// scene's photograph, variant and truth; `full`: the whole frame rather than
+/// the fixtures' window.
+pub fn fixture(dir: &Path, spec: &str, seed: u64, full: bool) -> Result<(), Box<dyn Error>> {
     let parts: Vec<&str> = spec.splitn(4, ':').collect();
     let [set_id, point, index, path] = parts[..] else {
         return Err(format!("--photo-fixture {spec}: expected SET:POINT:INDEX:PATH").into());
@@ -1302,8 +1303,13 @@ pub fn fixture(dir: &Path, spec: &str, seed: u64) -> Result<(), Box<dyn Error>> 
     let b = build(&job, &photos, &pattern).map_err(|e| e.to_string())?;
     let scene = format!("P{set_id}:{point}:{index}");
     let photo = &photos[b.photo];
-    write_scene(Path::new(path), &b, photo, &pattern, &scene, FIXTURE_WINDOW)
-        .map_err(|e| e.to_string())?;
+    let window = if full {
+        let k = Camera::Flight.intrinsics()?;
+        (k.width(), k.height())
+    } else {
+        FIXTURE_WINDOW
+    };
+    write_scene(Path::new(path), &b, photo, &pattern, &scene, window).map_err(|e| e.to_string())?;
     // The true pose, for reference: how far off the sidecar's is.
     let d = (b.pose.position() - b.noisy.position()).norm();
     println!(
