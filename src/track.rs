@@ -64,7 +64,9 @@ impl Detector {
                     x0: cols.start,
                     x1: cols.end,
                 };
-                let scan = self.classifier.scan_window(frame, 1, rows, cols);
+                // The window's values are not ranked: the last whole frame's
+                // intervals serve.
+                let scan = self.classifier.scan_window(frame, 1, rows, cols, false);
                 let n_gamuts = setup.gamuts.len().min(MAX_GAMUTS);
                 let mut classified = scan.resolve(v_ranges.get(..n_gamuts).unwrap_or(&[]));
                 let stages = &mut self.stages;

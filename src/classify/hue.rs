@@ -176,7 +176,7 @@ mod tests {
         let mut cl = Classifier::new(&tests);
         cl.reserve(w, h, 1);
         let mut classified = cl
-            .scan_window(&frame, 1, 0..h, 0..w)
+            .scan_window(&frame, 1, 0..h, 0..w, true)
             .resolve(&[Some((0, 255)); 3]);
         let windows = [
             Window::whole(w, h),

@@ -51,6 +51,13 @@ impl BlockOut {
     }
 }
 
+/// The value histogram counts every this many rows of the frame. It only ranks
+/// the frame's values (the equalisation of Sec. 3.1.1): on the 40 real-photograph
+/// bench frames the equalised level of every value from every other row's
+/// histogram is within one level of the whole frame's, while counting the other
+/// rows cost 1.1 M of the 5.7 M instructions a found 1280×720 frame took.
+pub(crate) const HIST_ROW_STEP: u32 = 2;
+
 /// One thread's share of the pass: its histogram and its row scratch.
 #[derive(Debug, Clone)]
 pub(super) struct Band {
@@ -113,10 +120,12 @@ impl Band {
         let rows_of_busy = out.busy.chunks_mut(wpr.max(1));
         for ((y, chunks), busy) in rows.zip(rows_of_chunks).zip(rows_of_busy) {
             let row = frame.row_packed_cols(y, cols.clone(), &mut yuv_row);
+            // The histogram counts every HIST_ROW_STEP-th row of the frame.
+            let count = pre.count && y % HIST_ROW_STEP == 0;
             let vector = pre.kernel != Kernel::Portable
-                && self.scan_row_vector::<BPP, R>(row, &thr, pre, chunks, busy);
+                && self.scan_row_vector::<BPP, R>(row, &thr, pre, count, chunks, busy);
             if !vector {
-                self.scan_row_portable::<BPP, R>(row, &thr, pre, chunks);
+                self.scan_row_portable::<BPP, R>(row, &thr, pre, count, chunks);
                 for (word, group) in busy.iter_mut().zip(chunks.chunks(64)) {
                     let mut bits = 0u64;
                     for (c, ch) in group.iter().enumerate() {
@@ -139,6 +148,7 @@ impl Band {
         row: &[u8],
         thr: &Thresholds,
         pre: &Prefilter,
+        count: bool,
         chunks: &mut [ChunkOut],
     ) {
         chunks.fill(ChunkOut::EMPTY);
@@ -195,15 +205,17 @@ impl Band {
         {
             // Histogram with four interleaved counters, so repeated values do not
             // serialise on one counter.
-            let mut quads_v = mxc.chunks_exact(4 * BPP);
-            for qv in &mut quads_v {
-                self.sub[0][usize::from(qv[0])] += 1;
-                self.sub[1][usize::from(qv[BPP])] += 1;
-                self.sub[2][usize::from(qv[2 * BPP])] += 1;
-                self.sub[3][usize::from(qv[3 * BPP])] += 1;
-            }
-            for &v in quads_v.remainder().iter().step_by(BPP) {
-                self.sub[0][usize::from(v)] += 1;
+            if count {
+                let mut quads_v = mxc.chunks_exact(4 * BPP);
+                for qv in &mut quads_v {
+                    self.sub[0][usize::from(qv[0])] += 1;
+                    self.sub[1][usize::from(qv[BPP])] += 1;
+                    self.sub[2][usize::from(qv[2 * BPP])] += 1;
+                    self.sub[3][usize::from(qv[3 * BPP])] += 1;
+                }
+                for &v in quads_v.remainder().iter().step_by(BPP) {
+                    self.sub[0][usize::from(v)] += 1;
+                }
             }
             if max_byte(fc) > 0 {
                 let mut mask = 0u16;
@@ -232,6 +244,7 @@ impl Band {
         row: &[u8],
         thr: &Thresholds,
         pre: &Prefilter,
+        count: bool,
         chunks: &mut [ChunkOut],
         busy: &mut [u64],
     ) -> bool {
@@ -240,6 +253,9 @@ impl Band {
         let (v, tests) = (&mut self.vrow, pre.tests);
         if !simd::classify_row::<BPP, R>(pre.kernel, row, thr, tests, v, chunks, busy) {
             return false;
+        }
+        if !count {
+            return true;
         }
         // Eight interleaved counters: neighbouring pixels often share a value,
         // and increments of one counter would wait on each other.
@@ -291,17 +307,21 @@ impl Classifier {
     /// on them. [`Scan::resolve`] then applies the value interval.
     pub(crate) fn scan<'p>(&'p mut self, frame: &'p Frame<'p>, threads: usize) -> Scan<'p> {
         let rows = 0..frame.height();
-        self.scan_window(frame, threads, rows, 0..frame.width())
+        self.scan_window(frame, threads, rows, 0..frame.width(), true)
     }
 
     /// [`Classifier::scan`] restricted to a window of rows and columns (the
-    /// histogram then counts the window only).
+    /// histogram then counts the window only); without `ranked` the histogram
+    /// is left empty, for a caller that brings its value intervals (tracking's
+    /// window keeps the last whole frame's), which would count the values for
+    /// nothing.
     pub(crate) fn scan_window<'p>(
         &'p mut self,
         frame: &'p Frame<'p>,
         threads: usize,
         rows: core::ops::Range<u32>,
         cols: core::ops::Range<u32>,
+        ranked: bool,
     ) -> Scan<'p> {
         let rows = rows.start.min(frame.height())..rows.end.min(frame.height());
         let cols = cols.start.min(frame.width())..cols.end.min(frame.width());
@@ -331,6 +351,7 @@ impl Classifier {
             allow: [allow(0), allow(1), allow(2)],
             kernel: self.kernel,
             tests: &self.tests,
+            count: ranked,
         };
         // Blocks of rows, taken in turn by whichever thread is free. The caller's
         // thread starts at once; helpers join when they wake (which takes longer

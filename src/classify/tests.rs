@@ -77,8 +77,12 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
         cl.set_kernel(kernel);
         let scan = cl.scan(&frame, 1);
         let hist = *scan.hist();
+        // The histogram counts every HIST_ROW_STEP-th row.
         let mut want_hist = [0u32; 256];
-        for p in buf.chunks_exact(3) {
+        let rows = buf
+            .chunks_exact(w as usize * 3)
+            .step_by(super::pass::HIST_ROW_STEP as usize);
+        for p in rows.flat_map(|r| r.chunks_exact(3)) {
             want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
         }
         assert_eq!(hist, want_hist);
@@ -184,8 +188,20 @@ fn kernels_note_what_portable_notes() {
                 for kernel in Kernel::available() {
                     let mut cl = Classifier::new(&tests);
                     cl.set_kernel(kernel);
-                    let hist = *cl.scan_window(f, 1, rows.clone(), cols.clone()).hist();
-                    got.push((hist, cl.noted()));
+                    let hist = *cl
+                        .scan_window(f, 1, rows.clone(), cols.clone(), true)
+                        .hist();
+                    let noted = cl.noted();
+                    // Unranked (tracking's window): the same chunks, no histogram.
+                    let none = *cl
+                        .scan_window(f, 1, rows.clone(), cols.clone(), false)
+                        .hist();
+                    assert_eq!(
+                        none, [0u32; 256],
+                        "{kernel:?}: an unranked pass counts nothing"
+                    );
+                    assert_eq!(cl.noted(), noted, "{kernel:?}: unranked, the same chunks");
+                    got.push((hist, noted));
                 }
                 for g in &got[1..] {
                     assert_eq!(g, &got[0], "{:?} {rows:?} {cols:?}", f.format());
@@ -323,7 +339,7 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
             }
             for (f, (rows, cols), vr) in cases {
                 {
-                    let scan = cl.scan_window(f, threads, rows.clone(), cols.clone());
+                    let scan = cl.scan_window(f, threads, rows.clone(), cols.clone(), true);
                     let mut classified = scan.resolve(vr);
                     for (g, s_min) in (0..4).flat_map(|g| [(g, 0u8), (g, 150)]) {
                         let mut runs = Runs::default();

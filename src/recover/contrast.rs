@@ -30,7 +30,7 @@ use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::{Run, Runs, Window};
 
-use super::{label_cut, Budget};
+use super::{label_cut, Budget, Relax};
 
 /// Blocks the local peak and ground are kept for, at most: reserved once, so
 /// that a cut never allocates. A window with more blocks of half a marker
@@ -252,7 +252,15 @@ pub(super) fn cut(
             let read = cut_runs(classified.frame(), &grid, score, s, out);
             debug_assert_eq!(read, paid, "the cut read what it paid for");
         }
-        if let Some(Ok(d)) = label_cut(setup, stages, classified, pred, &params, budget)? {
+        if let Some(Ok(d)) = label_cut(
+            setup,
+            stages,
+            classified,
+            pred,
+            &params,
+            Relax::Never,
+            budget,
+        )? {
             return Some(d);
         }
     }

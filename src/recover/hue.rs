@@ -9,7 +9,7 @@ use crate::detection::Detection;
 use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 
-use super::{label_base, label_cut, Area, Budget};
+use super::{label_base, label_cut, Area, Budget, Relax};
 
 /// Width of a hue window, in 1/254 of the gamut's hue range: a third of
 /// it (about 13° of the red preset's 40°), wider than a marker's own hue spread
@@ -86,7 +86,15 @@ pub(super) fn windows(
         for (g, runs) in stages.runs.iter_mut().enumerate().take(n_gamuts) {
             classified.cut_hue(g, window, win, runs);
         }
-        if let Some(Ok(d)) = label_cut(setup, stages, classified, pred, &params, budget)? {
+        if let Some(Ok(d)) = label_cut(
+            setup,
+            stages,
+            classified,
+            pred,
+            &params,
+            Relax::Keep,
+            budget,
+        )? {
             return Some(d);
         }
     }

@@ -381,47 +381,43 @@ pub(crate) fn recover(
         }
         early => early,
     };
-    let found =
-        early
-            .or_else(|| {
-                local(
-                    setup,
-                    stages,
-                    classified,
-                    pred,
-                    &win,
-                    every_floor,
-                    region,
-                    b,
-                )
-            })
-            .or_else(|| {
-                let floors = floors(strictest);
-                floors_and_hues(
-                    setup, stages, classified, pred, focus, floors, big, region, b,
-                )
-            })
-            .or_else(|| {
-                recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
-            })
-            // The relaxed match kept on the way, before the cuts for blur: they
-            // look at more of the frame, and on edge frames cost more than the
-            // re-cuts (taken after them it made edge frames half as slow again).
-            .or_else(|| b.take_kept(false))
-            .or_else(|| {
-                // A kept match of blur streaks waits for the contrast cut. One the
-                // contrast cut's own blobs give is not taken: on the blur set such
-                // readings (6 markers, a hidden row read across a streak) were a
-                // pitch off.
-                let waiting = b.fallback.is_some();
-                // The contrast cut reads the frame's own pixels: within what the
-                // pass classified (tracking's window stays a window).
-                contrast::cut(setup, stages, classified, pred, win.within(&scanned), b)
-                    .or_else(|| if waiting { b.take_kept(true) } else { None })
-            })
-            // The blur-merged search looks at the whole frame: a streak group must be
-            // isolated from other colour, which a window's edge would hide.
-            .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
+    let found = early
+        .or_else(|| {
+            local(
+                setup,
+                stages,
+                classified,
+                pred,
+                &win,
+                every_floor,
+                region,
+                b,
+            )
+        })
+        .or_else(|| {
+            let floors = floors(strictest);
+            floors_and_hues(
+                setup, stages, classified, pred, focus, floors, big, region, b,
+            )
+        })
+        .or_else(|| {
+            recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
+        })
+        // The relaxed match kept on the way, before the cuts for blur: they
+        // look at more of the frame, and on edge frames cost more than the
+        // re-cuts (taken after them it made edge frames half as slow again).
+        .or_else(|| b.take_kept(false))
+        .or_else(|| {
+            // A kept match of blur streaks waits for the contrast cut (whose
+            // own blobs are not matched relaxed, see `label_cut`). The
+            // contrast cut reads the frame's own pixels: within what the
+            // pass classified (tracking's window stays a window).
+            contrast::cut(setup, stages, classified, pred, win.within(&scanned), b)
+                .or_else(|| b.take_kept(true))
+        })
+        // The blur-merged search looks at the whole frame: a streak group must be
+        // isolated from other colour, which a window's edge would hide.
+        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),
@@ -660,7 +656,8 @@ fn floors_and_hues(
 
 /// Labels the stages' cut runs (the first `n_gamuts` gamuts') and matches them
 /// under `params`, the labelling (see [`label_cost`]) and the match charged to
-/// `budget`. `None` when the budget refuses the labelling; `Some(None)` when the
+/// `budget`; with `relax`, a failed match is tried relaxed and kept (see
+/// below). `None` when the budget refuses the labelling; `Some(None)` when the
 /// labelling gives up (too many blobs) or the budget refuses the match;
 /// otherwise the match's outcome.
 fn label_cut(
@@ -669,6 +666,7 @@ fn label_cut(
     classified: &Classified<'_>,
     pred: &Prediction,
     params: &crate::matching::MatchParams,
+    relax: Relax,
     budget: &mut Budget,
 ) -> Option<Option<Outcome>> {
     let kept = stages.runs.iter().map(|r| r.len() as u64).sum::<u64>();
@@ -698,7 +696,7 @@ fn label_cut(
             // row's reading reads the frame's pixels around the pattern, which
             // the budget does not charge (read after every re-cut it made edge
             // frames up to three times slower).
-            if outcome.is_err() && budget.fallback.is_none() {
+            if relax == Relax::Keep && outcome.is_err() && budget.fallback.is_none() {
                 if let Some(d) = relaxed::on_blobs(
                     setup,
                     stages,
@@ -719,6 +717,18 @@ fn label_cut(
     };
     stages.runs = runs;
     Some(found)
+}
+
+/// Whether [`label_cut`] tries a failed match relaxed.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Relax {
+    /// Tried, and the first such match kept (the re-cuts).
+    Keep,
+    /// Not tried: the contrast cut's blobs are blurred markers, and a relaxed
+    /// reading of them was never taken (on the blur set such readings, six
+    /// markers with a hidden row read across a streak, were a pitch off), so
+    /// reading one was work for nothing.
+    Never,
 }
 
 /// Labels each gamut's candidates inside `win` (cut into the stages' runs), as

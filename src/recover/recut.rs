@@ -9,7 +9,7 @@ use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::Runs;
 
-use super::{label_cut, Area, Budget};
+use super::{label_cut, Area, Budget, Relax};
 
 /// Saturation floors (1/255) above the gamuts' own, strictest first: the
 /// strictest keeps only the markers' own saturated core, which is what most often
@@ -88,7 +88,7 @@ pub(super) fn stricter_floors(
         }
         pixels = now;
         let params = &setup.config.matching;
-        match label_cut(setup, stages, classified, pred, params, budget)? {
+        match label_cut(setup, stages, classified, pred, params, Relax::Keep, budget)? {
             None => break,
             Some(Ok(d)) => return Some(d),
             Some(Err(_)) => {}
