@@ -11,9 +11,10 @@
 //! `--photos DIR` runs the real-photograph sets of `evaluate/photos.rs` instead
 //! (`photos.md`, `photos.csv`); with `--photo-fixture SET:POINT:INDEX:PATH` it
 //! writes one scene as a fixture (a 384×288 window; `--photo-frame` the same
-//! spec at the full 1280×720 the evaluation detects on), and with `--photo-bench-frames FRAMES` (no
-//! OUT_DIR needed) it writes the fixed selection of full-size frames, with
-//! sidecars, that the `photo-frames` bench group times.
+//! spec at the full 1280×720 the evaluation detects on), and with
+//! `--photo-bench-frames FRAMES` (no OUT_DIR needed) it writes the fixed
+//! selection of full-size frames, with sidecars, that the `photo-frames` bench
+//! group times.
 //!
 //! `--lenses` runs the wide-angle and fisheye lens sets of `evaluate/lenses.rs`
 //! instead (`--scenes N` per set, `--quick` a few), into `lenses.md` and

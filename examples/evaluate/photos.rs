@@ -1286,6 +1286,13 @@ fn write_scene(
     Ok(())
 }
 
+/// The flight camera's whole frame, as a [`write_scene`] window: the scene kept
+/// as the evaluation detects on it.
+fn flight_frame() -> Result<(u32, u32), Box<dyn Error>> {
+    let k = Camera::Flight.intrinsics()?;
+    Ok((k.width(), k.height()))
+}
+
 /// Writes scene `SETID:POINT:INDEX` as a fixture `PATH.png`, `PATH.toml` (the
 /// window's camera and the perturbed pose) and `PATH.truth.toml`, and prints the
 /// scene's photograph, variant and truth; `full`: the whole frame rather than
@@ -1304,8 +1311,7 @@ pub fn fixture(dir: &Path, spec: &str, seed: u64, full: bool) -> Result<(), Box<
     let scene = format!("P{set_id}:{point}:{index}");
     let photo = &photos[b.photo];
     let window = if full {
-        let k = Camera::Flight.intrinsics()?;
-        (k.width(), k.height())
+        flight_frame()?
     } else {
         FIXTURE_WINDOW
     };
@@ -1349,10 +1355,7 @@ pub fn bench_frames(dir: &Path, out: &Path, seed: u64) -> Result<(), Box<dyn Err
             }
         }
     }
-    let full = {
-        let k = Camera::Flight.intrinsics()?;
-        (k.width(), k.height())
-    };
+    let full = flight_frame()?;
     let rows: Vec<Result<String, String>> = list
         .par_iter()
         .map(|&(set_id, point, index)| {

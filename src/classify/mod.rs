@@ -136,8 +136,9 @@ struct Prefilter<'t> {
     kernel: Kernel,
     /// The exact hue and saturation tests, one a gamut.
     tests: &'t [ChromaTest],
-    /// Whether the pass counts values into the histogram.
-    count: bool,
+    /// Whether the pass counts values into the histogram (see
+    /// [`Classifier::scan_window`]'s `ranked`).
+    ranked: bool,
 }
 
 /// Rows in one block of the pass: the unit the threads share out.

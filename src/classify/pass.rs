@@ -121,7 +121,7 @@ impl Band {
         for ((y, chunks), busy) in rows.zip(rows_of_chunks).zip(rows_of_busy) {
             let row = frame.row_packed_cols(y, cols.clone(), &mut yuv_row);
             // The histogram counts every HIST_ROW_STEP-th row of the frame.
-            let count = pre.count && y % HIST_ROW_STEP == 0;
+            let count = pre.ranked && y % HIST_ROW_STEP == 0;
             let vector = pre.kernel != Kernel::Portable
                 && self.scan_row_vector::<BPP, R>(row, &thr, pre, count, chunks, busy);
             if !vector {
@@ -351,7 +351,7 @@ impl Classifier {
             allow: [allow(0), allow(1), allow(2)],
             kernel: self.kernel,
             tests: &self.tests,
-            count: ranked,
+            ranked,
         };
         // Blocks of rows, taken in turn by whichever thread is free. The caller's
         // thread starts at once; helpers join when they wake (which takes longer
