@@ -220,10 +220,14 @@ impl Match {
 }
 
 /// Uniform grid over candidate blob centroids for nearest-neighbour queries, so
-/// matching is linear in the number of blobs. Cells are the gate radius wide.
+/// matching is linear in the number of blobs. Cells are the gate radius wide,
+/// or wider where that would make far more cells than candidates.
 #[derive(Debug, Default)]
 struct Grid {
     cell: f64,
+    /// Pixel position of the first cell's corner: the grid spans the
+    /// candidates' centroids only.
+    origin: [f64; 2],
     cols: usize,
     rows: usize,
     /// Prefix offsets of each cell's entries in `items` (`cols·rows + 1` long).
@@ -239,18 +243,52 @@ const MAX_GRID_CELLS: f64 = (1u32 << 20) as f64;
 /// Smallest grid cell side, pixels.
 const MIN_CELL_PX: f64 = 4.0;
 
+/// Most grid cells per candidate. The grid is cleared and summed cell by cell
+/// on every match: gate-wide cells over the whole frame made a retry's match of
+/// a few hundred blobs clear and copy 57,600 cells (4 px markers), over a tenth
+/// of the instructions of a clutter frame's retries. Wider cells only put more
+/// candidates in each cell a query visits, and the nearest is found the same.
+const CELLS_PER_CANDIDATE: f64 = 4.0;
+
 impl Grid {
     fn build(&mut self, blobs: &[Blob], cands: &[u32], width: u32, height: u32, radius: f64) {
         let (w, h) = (f64::from(width), f64::from(height));
-        // Cells at least 4 px wide: a 3×3 cell search still covers the gate, and
-        // the grid needs at most one cell per 16 pixels.
+        // The candidates' centroids, clamped to the frame as `cell_of` clamps.
+        let (mut lo, mut hi) = ([w, h], [0.0f64, 0.0f64]);
+        for b in cands.iter().filter_map(|&c| blobs.get(c as usize)) {
+            let [x, y] = b.centroid;
+            let (x, y) = (x.max(0.0).min(w), y.max(0.0).min(h));
+            lo = [lo[0].min(x), lo[1].min(y)];
+            hi = [hi[0].max(x), hi[1].max(y)];
+        }
+        if lo[0] > hi[0] || lo[1] > hi[1] {
+            // No candidate: one empty cell.
+            lo = [0.0, 0.0];
+            hi = [0.0, 0.0];
+        }
+        let (span_x, span_y) = (hi[0] - lo[0], hi[1] - lo[1]);
+        // Cells at least 4 px wide and at least the gate, so a query visits at
+        // most 3×3 cells; wider when the span would hold far more cells than
+        // candidates, or more than the grid's bound.
+        let most = (cands.len() as f64 * CELLS_PER_CANDIDATE).clamp(1.0, MAX_GRID_CELLS);
         let mut cell = radius.max(MIN_CELL_PX);
-        if (w / cell).ceil() * (h / cell).ceil() > MAX_GRID_CELLS {
-            cell = (w * h / MAX_GRID_CELLS).sqrt().ceil() + 1.0;
+        if (span_x / cell + 1.0) * (span_y / cell + 1.0) > most {
+            // (s_x/c + 1)(s_y/c + 1) <= most holds for c at or above the
+            // positive root of (most − 1)c² − (s_x + s_y)c − s_x·s_y = 0
+            // (none needed when `most` is 1: one cell as wide as the span).
+            let a = most - 1.0;
+            let b = span_x + span_y;
+            cell = if a > 0.0 {
+                let root = (b + (b * b + 4.0 * a * span_x * span_y).sqrt()) / (2.0 * a);
+                cell.max(root * (1.0 + f64::EPSILON) + f64::EPSILON)
+            } else {
+                cell.max(b + 1.0)
+            };
         }
         self.cell = cell;
-        self.cols = ((w / cell).ceil() as usize).max(1);
-        self.rows = ((h / cell).ceil() as usize).max(1);
+        self.origin = lo;
+        self.cols = ((span_x / cell) as usize).saturating_add(1);
+        self.rows = ((span_y / cell) as usize).saturating_add(1);
         let ncell = self.cols * self.rows;
         self.start.clear();
         self.start.resize(ncell + 1, 0);
@@ -288,10 +326,18 @@ impl Grid {
         }
     }
 
+    /// The cell column (or row, `axis` 1) holding coordinate `v`, clamped to
+    /// the grid. A float-to-integer cast truncates and saturates (a negative or
+    /// NaN value gives 0), so no `floor` is needed: that is a library call on
+    /// baseline x86-64, and `nearest` makes four per query.
+    fn index(&self, v: f64, axis: usize) -> usize {
+        let last = if axis == 0 { self.cols } else { self.rows }.saturating_sub(1);
+        let o = self.origin.get(axis).copied().unwrap_or(0.0);
+        (((v - o) / self.cell) as usize).min(last)
+    }
+
     fn cell_of(&self, p: [f64; 2]) -> usize {
-        let cx = ((p[0].max(0.0) / self.cell) as usize).min(self.cols - 1);
-        let cy = ((p[1].max(0.0) / self.cell) as usize).min(self.rows - 1);
-        cy * self.cols + cx
+        self.index(p[1], 1) * self.cols + self.index(p[0], 0)
     }
 
     /// Nearest candidate within `radius` of `p` that is not in `used`.
@@ -306,15 +352,11 @@ impl Grid {
         if !(p.x.is_finite() && p.y.is_finite()) {
             return None;
         }
-        let c = self.cell;
-        let x0 = ((p.x - radius) / c).floor().max(0.0) as usize;
-        let y0 = ((p.y - radius) / c).floor().max(0.0) as usize;
-        let x1 = (((p.x + radius) / c).floor().max(0.0) as usize).min(self.cols - 1);
-        let y1 = (((p.y + radius) / c).floor().max(0.0) as usize).min(self.rows - 1);
-        if x0 > x1 || y0 > y1 {
-            // The gate lies past the frame's right or bottom edge.
-            return None;
-        }
+        // The cells the gate's square overlaps, clamped to the grid (a gate
+        // past the grid's edge visits the edge cells, whose candidates then
+        // all lie beyond the gate).
+        let (x0, y0) = (self.index(p.x - radius, 0), self.index(p.y - radius, 1));
+        let (x1, y1) = (self.index(p.x + radius, 0), self.index(p.y + radius, 1));
         let r2 = radius * radius;
         let mut best: Option<(u32, f64)> = None;
         for cy in y0..=y1 {
@@ -593,4 +635,86 @@ fn shares_blobs(a: &[Option<u32>; MAX_MARKERS], b: &[Option<u32>; MAX_MARKERS]) 
     a.iter()
         .flatten()
         .any(|x| b.iter().flatten().any(|y| x == y))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A one-pixel blob of gamut `gamut` at `c`.
+    fn blob(c: [f64; 2], gamut: u8) -> Blob {
+        Blob {
+            area: 1,
+            bbox: [0; 4],
+            centroid: c,
+            spread: [0.0; 3],
+            gamut,
+        }
+    }
+
+    /// The nearest blob of `cands` within `radius` of `p`, by looking at all of
+    /// them: what the grid must answer whatever its cells.
+    fn brute(
+        blobs: &[Blob],
+        cands: &[u32],
+        p: Point2<f64>,
+        radius: f64,
+        gamut: u8,
+        used: &[u32],
+    ) -> Option<(u32, f64)> {
+        let mut best: Option<(u32, f64)> = None;
+        for &i in cands {
+            let b = &blobs[i as usize];
+            let d2 = (b.centroid[0] - p.x).powi(2) + (b.centroid[1] - p.y).powi(2);
+            let better = best.is_none_or(|(bi, bd)| d2 < bd || (d2 == bd && i < bi));
+            if d2 <= radius * radius && better && b.gamut == gamut && !used.contains(&i) {
+                best = Some((i, d2));
+            }
+        }
+        best.map(|(i, d2)| (i, d2.sqrt()))
+    }
+
+    proptest! {
+        /// Whatever the spread of the candidates (a cluster in a corner, or the
+        /// whole frame), their number against the cells the gate asks for, and
+        /// queries inside, beside or far outside the grid, the grid's nearest is
+        /// the brute-force nearest, ties and all.
+        #[test]
+        fn the_grid_finds_the_nearest_candidate(
+            pts in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0u8..2), 0..60),
+            spread in 0.01f64..1.0,
+            corner in (0.0f64..1.0, 0.0f64..1.0),
+            radius in 0.5f64..80.0,
+            queries in proptest::collection::vec((-0.3f64..1.3, -0.3f64..1.3), 1..20),
+            snap in any::<bool>(),
+        ) {
+            let (w, h) = (640u32, 480u32);
+            let (fw, fh) = (f64::from(w), f64::from(h));
+            let at = |u: f64, v: f64| {
+                let c = [
+                    (corner.0 * (1.0 - spread) + u * spread) * fw,
+                    (corner.1 * (1.0 - spread) + v * spread) * fh,
+                ];
+                // Snapped to whole pixels, centroids tie in distance.
+                if snap { [c[0].round(), c[1].round()] } else { c }
+            };
+            let blobs: Vec<Blob> = pts.iter().map(|&(u, v, g)| blob(at(u, v), g)).collect();
+            let cands: Vec<u32> = (0..blobs.len() as u32).collect();
+            let mut grid = Grid::default();
+            grid.build(&blobs, &cands, w, h, radius);
+            prop_assert!(grid.cols as f64 * grid.rows as f64 <= (cands.len() as f64 * CELLS_PER_CANDIDATE).max(1.0)
+                || grid.cell <= radius.max(MIN_CELL_PX));
+            let used = [0u32, 3];
+            for &(u, v) in &queries {
+                let p = Point2::new(u * fw, v * fh);
+                for gamut in 0..2 {
+                    prop_assert_eq!(
+                        grid.nearest(&blobs, p, radius, gamut, &used),
+                        brute(&blobs, &cands, p, radius, gamut, &used)
+                    );
+                }
+            }
+        }
+    }
 }
