@@ -84,8 +84,6 @@ pub(crate) struct Scratch {
     /// rows of a row of blocks so far.
     col_hi: Vec<i32>,
     col_lo: Vec<i32>,
-    /// Whether each pixel of a span passes its block's threshold.
-    pass: Vec<bool>,
 }
 
 /// The threshold of a block where nothing is cut.
@@ -106,7 +104,6 @@ impl Scratch {
             v.reserve(width as usize);
         }
         self.row.reserve(width as usize);
-        self.pass.reserve(width as usize);
     }
 }
 
@@ -310,9 +307,8 @@ fn stats(
             y,
             x0: grid.win.x0,
             len: w,
-            every_other: true,
         };
-        scores_of(frame, at, score, &mut s.row, &mut s.scores);
+        scores_of(frame, at, score, &mut s.scores);
         if s.col_hi.is_empty() {
             s.col_hi.extend_from_slice(&s.scores);
             s.col_lo.extend_from_slice(&s.scores);
@@ -330,50 +326,32 @@ fn stats(
     spread(&mut s.ground, &mut s.tmp, grid, reach, i32::min);
 }
 
-/// Pixels `x0 .. x0 + len` of row `y`, or every other one of them.
+/// Pixels `x0 .. x0 + len` of row `y`.
 #[derive(Clone, Copy)]
 struct Span {
     y: u32,
     x0: u32,
     len: usize,
-    every_other: bool,
 }
 
-/// The scores of the pixels of `at` into `scores`: a packed RGB row read in
-/// place (a pair of pixels at a time for every other pixel), any other format
-/// copied through `row` (every other pixel converted alone: a YUV pixel is
-/// converted on its own anyway).
-fn scores_of(
-    frame: &crate::frame::Frame<'_>,
-    at: Span,
-    score: Score,
-    row: &mut Vec<[u8; 3]>,
-    scores: &mut Vec<i32>,
-) {
+/// The scores of every other pixel of `at` (its first, third, ...) into
+/// `scores`: a packed RGB row read in place, a pair of pixels at a time; any
+/// other format a pixel at a time (a YUV pixel is converted on its own anyway).
+fn scores_of(frame: &crate::frame::Frame<'_>, at: Span, score: Score, scores: &mut Vec<i32>) {
     scores.clear();
     let start = at.x0 as usize * 3;
     let bytes = frame.row(at.y).get(start..start + 3 * at.len);
     match bytes {
         Some(bytes) if frame.format() == crate::frame::PixelFormat::Rgb8 => {
-            if at.every_other {
-                let (pairs, last) = bytes.as_chunks::<6>();
-                scores.extend(pairs.iter().map(|&[r, g, b, ..]| score.of([r, g, b])));
-                if let [r, g, b] = *last {
-                    scores.push(score.of([r, g, b]));
-                }
-            } else {
-                scores.extend(bytes.as_chunks::<3>().0.iter().map(|&p| score.of(p)));
+            let (pairs, last) = bytes.as_chunks::<6>();
+            scores.extend(pairs.iter().map(|&[r, g, b, ..]| score.of([r, g, b])));
+            if let [r, g, b] = *last {
+                scores.push(score.of([r, g, b]));
             }
         }
-        _ if at.every_other => {
+        _ => {
             let xs = (at.x0..at.x0 + at.len as u32).step_by(STATS_STEP);
             scores.extend(xs.map(|x| score.of(frame.rgb_at(x, at.y).unwrap_or([0; 3]))));
-        }
-        _ => {
-            row.clear();
-            row.resize(at.len, [0; 3]);
-            frame.rgb_span(at.y, at.x0, row);
-            scores.extend(row.iter().map(|&p| score.of(p)));
         }
     }
 }
@@ -503,36 +481,57 @@ fn cut_runs(
             let x1 = (grid.win.x0 + (b * bs) as u32).min(grid.win.x1);
             let len = (x1 - x0) as usize;
             read += len as u64;
-            let at = Span {
-                y,
-                x0,
-                len,
-                every_other: false,
-            };
-            scores_of(frame, at, score, &mut s.row, &mut s.scores);
-            s.pass.clear();
-            for (block, &th) in s.scores.chunks(bs).zip(t.get(first..b).unwrap_or(&[])) {
-                s.pass.extend(block.iter().map(|&v| v >= th));
-            }
-            // The runs: from each passing pixel to the next failing one.
-            let mut i = 0usize;
-            while let Some(on) = s.pass.get(i..).and_then(|p| p.iter().position(|&k| k)) {
-                let start = i + on;
-                let len = s
-                    .pass
-                    .get(start..)
-                    .and_then(|p| p.iter().position(|&k| !k))
-                    .unwrap_or(s.pass.len() - start);
-                out.runs.push(Run {
-                    x0: x0 + start as u32,
-                    x1: x0 + (start + len) as u32,
-                });
-                i = start + len;
+            let thr = t.get(first..b).unwrap_or(&[]);
+            let start = x0 as usize * 3;
+            match frame.row(y).get(start..start + 3 * len) {
+                // A packed RGB row is read in place ...
+                Some(bytes) if frame.format() == crate::frame::PixelFormat::Rgb8 => {
+                    let blocks = bytes.chunks(3 * bs).map(|c| c.as_chunks::<3>().0);
+                    push_runs(blocks, x0, score, thr, &mut out.runs);
+                }
+                // ... any other format converted into `row` first.
+                _ => {
+                    s.row.clear();
+                    s.row.resize(len, [0; 3]);
+                    frame.rgb_span(y, x0, &mut s.row);
+                    push_runs(s.row.chunks(bs), x0, score, thr, &mut out.runs);
+                }
             }
         }
         out.row_end.push(out.runs.len() as u32);
     }
     read
+}
+
+/// The runs of one span's pixels (given block by block, from pixel `x0` on)
+/// whose score meets their block's threshold `thr`, into `runs`: from each
+/// passing pixel to the next failing one, or to the span's end. Scoring,
+/// testing and the run ends in one pass, so that no score or flag is stored;
+/// the branch is taken only where a run starts or ends.
+fn push_runs<'p>(
+    blocks: impl Iterator<Item = &'p [[u8; 3]]>,
+    x0: u32,
+    score: Score,
+    thr: &[i32],
+    runs: &mut Vec<Run>,
+) {
+    let mut x = x0;
+    let mut open: Option<u32> = None;
+    for (block, &th) in blocks.zip(thr) {
+        for &p in block {
+            let on = score.of(p) >= th;
+            if on != open.is_some() {
+                match open.take() {
+                    Some(from) => runs.push(Run { x0: from, x1: x }),
+                    None => open = Some(x),
+                }
+            }
+            x += 1;
+        }
+    }
+    if let Some(from) = open {
+        runs.push(Run { x0: from, x1: x });
+    }
 }
 
 #[cfg(test)]

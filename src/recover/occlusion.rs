@@ -365,14 +365,24 @@ fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
         .sqrt()
 }
 
-/// The frame's colour at the pixel nearest `q`, `None` off the frame.
+/// The frame's colour at the pixel nearest `q` (halves rounded up, as
+/// `f64::round` rounds them away from zero), `None` off the frame.
 fn rgb_near(frame: &Frame, q: Vector2<f64>) -> Option<[u8; 3]> {
-    let (x, y) = (q.x.round(), q.y.round());
-    if !(x >= 0.0 && y >= 0.0 && x < f64::from(frame.width()) && y < f64::from(frame.height())) {
+    frame.rgb_at(nearest(q.x, frame.width())?, nearest(q.y, frame.height())?)
+}
+
+/// `v.round()` as an index below `n`, or `None` where that is off `0..n` (or
+/// `v` is NaN). Without `f64::round`, which is a library call on baseline
+/// x86-64 and was a tenth of the occlusion test's instructions: `round(v)`
+/// lies in `0..n` exactly when `v` is in `(−0.5, n − 0.5)` (both bounds exact
+/// for `n` below 2^52), and there the cast truncates and the fraction, exact
+/// below 2^32, says whether to round up (a `v` in `(−0.5, 0)` casts to 0).
+fn nearest(v: f64, n: u32) -> Option<u32> {
+    if !(v > -0.5 && v < f64::from(n) - 0.5) {
         return None;
     }
-    // In range and finite, checked above.
-    frame.rgb_at(x as u32, y as u32)
+    let t = v as u32;
+    Some(if v - f64::from(t) >= 0.5 { t + 1 } else { t })
 }
 
 /// The least-squares affine map from the pattern's plane (x, y) to pixels,
@@ -503,6 +513,28 @@ mod tests {
 
     /// The top row (y = −p) hidden: markers 1, 2, 3 of `Pattern::grid3x3`.
     const TOP_ROW: [usize; 3] = [1, 2, 3];
+
+    #[test]
+    fn nearest_rounds_as_f64_round_does() {
+        // What `rgb_near` did with `f64::round`, for a side of `n` pixels.
+        let by_round = |v: f64, n: u32| {
+            let r = v.round();
+            (r >= 0.0 && r < f64::from(n)).then_some(r as u32)
+        };
+        let n = 7u32;
+        let mut values = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e300, 1e300];
+        for k in -20..=80 {
+            let v = f64::from(k) / 8.0;
+            // Each value, and the floats either side of it: halves and the
+            // frame's edges are where rounding turns.
+            values.extend([v, v.next_down(), v.next_up()]);
+        }
+        values.extend([0.49999999999999994, 6.499999999999999, -0.49999999999999994]);
+        for v in values {
+            assert_eq!(nearest(v, n), by_round(v, n), "v = {v:e}");
+        }
+        assert_eq!(nearest(0.0, 0), None, "a side without pixels");
+    }
 
     #[test]
     fn an_occluders_edge_picks_the_reading_it_explains() {
