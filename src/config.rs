@@ -46,7 +46,7 @@
 //! max_ambiguity = 0.7
 //! blur_merged = true   # find markers merged by motion blur as one group
 //! contrast_cut = true  # cut again by local contrast where blur mixed markers with the ground
-//! recovery_budget = 1000000  # pixel visits a failed first match and its retries may cost
+//! recovery_budget = 1500000  # pixel visits a failed first match and its retries may cost
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value

@@ -125,11 +125,15 @@ impl MatchParams {
     }
 }
 
-/// Default [`MatchParams::recovery_budget`]: about 2 ms of first labelling and
-/// retries on one x86-64 core, so that with the pixel pass no real-photograph
-/// frame of 1280×720 took over 2.5 ms (`docs/performance.md` says what other
+/// Default [`MatchParams::recovery_budget`]. Raised from 1,000,000 when the
+/// retries' matches and contrast cut got cheaper per visit charged: 9 more of
+/// the 2800 real-photograph scenes are found, none lost. On the 40
+/// real-photograph bench frames the frame that costs most at 1,500,000 takes
+/// fewer instructions (28.7 M) than the one that cost most at 1,000,000 before
+/// (29.9 M), though not less time (5.5 against 4.8 ms on one x86-64 core).
+/// Set 1,000,000 for the tighter bound (`docs/performance.md` says what other
 /// budgets find and cost).
-pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_000_000;
+pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_500_000;
 
 /// What matching costs a blob that the area gate drops, in pixel visits: the
 /// gate and the grid's count, measured at 3-20 ns a blob on x86-64 (a re-cut
