@@ -130,7 +130,8 @@ impl MatchParams {
 /// the 2800 real-photograph scenes are found, none lost. On the 40
 /// real-photograph bench frames the frame that costs most at 1,500,000 takes
 /// fewer instructions (28.7 M) than the one that cost most at 1,000,000 before
-/// (29.9 M), though not less time (5.5 against 4.8 ms on one x86-64 core).
+/// (29.9 M), though not less time: 5.45 ms, where that one took 4.81 ms in the
+/// bench before (one x86-64 core).
 /// Set 1,000,000 for the tighter bound (`docs/performance.md` says what other
 /// budgets find and cost).
 pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_500_000;
@@ -250,14 +251,23 @@ const MIN_CELL_PX: f64 = 4.0;
 /// Most grid cells per candidate. The grid is cleared and summed cell by cell
 /// on every match: gate-wide cells over the whole frame made a retry's match of
 /// a few hundred blobs clear and copy 57,600 cells (4 px markers), over a tenth
-/// of the instructions of a clutter frame's retries. Wider cells only put more
-/// candidates in each cell a query visits, and the nearest is found the same.
+/// of the instructions of a clutter frame's retries. Wider cells put more
+/// candidates in each cell a query visits; the nearest is found the same.
 const CELLS_PER_CANDIDATE: f64 = 4.0;
+
+/// Cells are widened for want of candidates to at most this many times the
+/// gate-wide side, so that a query visits at most this squared times the
+/// area it would: candidates in a cluster, with a few far away, would
+/// otherwise widen the cells to the whole span and put the cluster in one
+/// cell that every query scans. A grid so keeps at least 1/MAX_WIDEN² of the
+/// gate-wide cells over the span.
+const MAX_WIDEN: f64 = 4.0;
 
 impl Grid {
     fn build(&mut self, blobs: &[Blob], cands: &[u32], width: u32, height: u32, radius: f64) {
         let (w, h) = (f64::from(width), f64::from(height));
-        // The candidates' centroids, clamped to the frame as `cell_of` clamps.
+        // The candidates' centroids, clamped to the frame (a NaN one to 0,
+        // as `index` puts it in the first cell).
         let (mut lo, mut hi) = ([w, h], [0.0f64, 0.0f64]);
         for b in cands.iter().filter_map(|&c| blobs.get(c as usize)) {
             let [x, y] = b.centroid;
@@ -271,23 +281,32 @@ impl Grid {
             hi = [0.0, 0.0];
         }
         let (span_x, span_y) = (hi[0] - lo[0], hi[1] - lo[1]);
-        // Cells at least 4 px wide and at least the gate, so a query visits at
-        // most 3×3 cells; wider when the span would hold far more cells than
-        // candidates, or more than the grid's bound.
-        let most = (cands.len() as f64 * CELLS_PER_CANDIDATE).clamp(1.0, MAX_GRID_CELLS);
-        let mut cell = radius.max(MIN_CELL_PX);
-        if (span_x / cell + 1.0) * (span_y / cell + 1.0) > most {
-            // (s_x/c + 1)(s_y/c + 1) <= most holds for c at or above the
-            // positive root of (most − 1)c² − (s_x + s_y)c − s_x·s_y = 0
-            // (none needed when `most` is 1: one cell as wide as the span).
-            let a = most - 1.0;
-            let b = span_x + span_y;
-            cell = if a > 0.0 {
+        // The cell count at side `c` is at most (s_x/c + 1)(s_y/c + 1), which
+        // is at most `most` for `c` at or above the positive root of
+        // (most − 1)c² − (s_x + s_y)c − s_x·s_y = 0 (for `most` 1, any side
+        // past the span).
+        let fits = |c: f64, most: f64| (span_x / c + 1.0) * (span_y / c + 1.0) <= most;
+        let side_for = |most: f64| {
+            let (a, b) = (most - 1.0, span_x + span_y);
+            if a > 0.0 {
                 let root = (b + (b * b + 4.0 * a * span_x * span_y).sqrt()) / (2.0 * a);
-                cell.max(root * (1.0 + f64::EPSILON) + f64::EPSILON)
+                root * (1.0 + f64::EPSILON) + f64::EPSILON
             } else {
-                cell.max(b + 1.0)
-            };
+                b + 1.0
+            }
+        };
+        // Cells at least 4 px wide and at least the gate, so a query visits at
+        // most 3×3 cells; wider where the span would hold far more cells than
+        // candidates (up to MAX_WIDEN times), and wide enough for the grid's
+        // bound whatever the frame.
+        let base = radius.max(MIN_CELL_PX);
+        let mut cell = base;
+        let few = (cands.len() as f64 * CELLS_PER_CANDIDATE).clamp(1.0, MAX_GRID_CELLS);
+        if !fits(cell, few) {
+            cell = side_for(few).min(base * MAX_WIDEN).max(base);
+        }
+        if !fits(cell, MAX_GRID_CELLS) {
+            cell = cell.max(side_for(MAX_GRID_CELLS));
         }
         self.cell = cell;
         self.origin = lo;
@@ -707,8 +726,16 @@ mod tests {
             let cands: Vec<u32> = (0..blobs.len() as u32).collect();
             let mut grid = Grid::default();
             grid.build(&blobs, &cands, w, h, radius);
-            prop_assert!(grid.cols as f64 * grid.rows as f64 <= (cands.len() as f64 * CELLS_PER_CANDIDATE).max(1.0)
-                || grid.cell <= radius.max(MIN_CELL_PX));
+            // Widened only for want of candidates, and by at most MAX_WIDEN:
+            // the cells then number at most CELLS_PER_CANDIDATE a candidate.
+            let base = radius.max(MIN_CELL_PX);
+            let cells = grid.cols as f64 * grid.rows as f64;
+            prop_assert!(grid.cell >= base && grid.cell <= base * MAX_WIDEN);
+            prop_assert!(
+                grid.cell == base
+                    || grid.cell == base * MAX_WIDEN
+                    || cells <= (cands.len() as f64 * CELLS_PER_CANDIDATE).max(1.0)
+            );
             let used = [0u32, 3];
             for &(u, v) in &queries {
                 let p = Point2::new(u * fw, v * fh);
@@ -717,6 +744,59 @@ mod tests {
                         grid.nearest(&blobs, p, radius, gamut, &used),
                         brute(&blobs, &cands, p, radius, gamut, &used)
                     );
+                }
+            }
+        }
+    }
+
+    /// Degenerate candidates and gates: NaN, infinite and off-frame
+    /// centroids, a one-pixel frame, a gate wider than the frame, the largest
+    /// frame. The grid answers as the brute force does, never panics, and
+    /// stays within what `Matcher::reserve` reserved (no allocation).
+    #[test]
+    fn degenerate_grids_stay_within_the_reservation() {
+        let odd = [
+            [f64::NAN, 3.0],
+            [f64::INFINITY, f64::NEG_INFINITY],
+            [-50.0, 1e9],
+            [0.0, 0.0],
+            [5.5, 2.25],
+        ];
+        for (w, h) in [(1u32, 1u32), (640, 480), (16384, 16384)] {
+            for radius in [1e-3, 3.0, 1e7] {
+                for n in [0usize, 1, 5, 5000] {
+                    let blobs: Vec<Blob> = (0..n)
+                        .map(|i| match odd.get(i) {
+                            Some(&c) => blob(c, 0),
+                            // A cluster in one corner beside the odd ones.
+                            None => blob([(i % 70) as f64, (i / 70) as f64], 0),
+                        })
+                        .collect();
+                    let cands: Vec<u32> = (0..n as u32).collect();
+                    let mut m = Matcher::default();
+                    m.reserve(n, w, h);
+                    let caps = (m.grid.start.capacity(), m.grid.cursor.capacity());
+                    m.grid.build(&blobs, &cands, w, h, radius);
+                    let label = format!("{w}x{h}, radius {radius}, {n} candidates");
+                    assert!(
+                        m.grid.cols * m.grid.rows <= MAX_GRID_CELLS as usize,
+                        "{label}"
+                    );
+                    assert_eq!(
+                        (m.grid.start.capacity(), m.grid.cursor.capacity()),
+                        caps,
+                        "{label}: the grid grew past its reservation"
+                    );
+                    for p in [
+                        [0.0, 0.0],
+                        [5.0, 2.0],
+                        [f64::from(w), f64::from(h)],
+                        [-9.0, 40.0],
+                    ] {
+                        let p = Point2::new(p[0], p[1]);
+                        let want = brute(&blobs, &cands, p, radius, 0, &[]);
+                        assert_eq!(m.grid.nearest(&blobs, p, radius, 0, &[]), want, "{label}");
+                    }
                 }
             }
         }

@@ -61,7 +61,8 @@ const STATS_STEP: usize = 2;
 /// pixel they read, and a cut a pixel it reads: measured at 4.3-5.0 and
 /// 4.3-6.5 ns on the blurred real-photograph frames, on a core that ran the
 /// other retries 1.45 times slower than the one their costs were fitted on
-/// (3.0-3.4 and 3.0-4.5 ns there).
+/// (3.0-3.4 and 3.0-4.5 ns there). The cut has since been fused into one
+/// pass that costs fewer instructions a pixel; the charges stay as fitted.
 const STATS_VISITS_PER_PX: u64 = 2;
 /// See [`STATS_VISITS_PER_PX`].
 const CUT_VISITS_PER_PX: u64 = 2;
