@@ -335,15 +335,23 @@ struct Span {
     len: usize,
 }
 
+/// The bytes of `at` where the frame is packed RGB (`Rgb8`) and holds them,
+/// to be read in place; `None` for any other format, whose pixels are
+/// converted.
+fn packed_rgb<'f>(frame: &crate::frame::Frame<'f>, at: Span) -> Option<&'f [u8]> {
+    let start = at.x0 as usize * 3;
+    (frame.format() == crate::frame::PixelFormat::Rgb8)
+        .then(|| frame.row(at.y).get(start..start + 3 * at.len))
+        .flatten()
+}
+
 /// The scores of every other pixel of `at` (its first, third, ...) into
 /// `scores`: a packed RGB row read in place, a pair of pixels at a time; any
 /// other format a pixel at a time (a YUV pixel is converted on its own anyway).
 fn scores_of(frame: &crate::frame::Frame<'_>, at: Span, score: Score, scores: &mut Vec<i32>) {
     scores.clear();
-    let start = at.x0 as usize * 3;
-    let bytes = frame.row(at.y).get(start..start + 3 * at.len);
-    match bytes {
-        Some(bytes) if frame.format() == crate::frame::PixelFormat::Rgb8 => {
+    match packed_rgb(frame, at) {
+        Some(bytes) => {
             let (pairs, last) = bytes.as_chunks::<6>();
             scores.extend(pairs.iter().map(|&[r, g, b, ..]| score.of([r, g, b])));
             if let [r, g, b] = *last {
@@ -483,10 +491,9 @@ fn cut_runs(
             let len = (x1 - x0) as usize;
             read += len as u64;
             let thr = t.get(first..b).unwrap_or(&[]);
-            let start = x0 as usize * 3;
-            match frame.row(y).get(start..start + 3 * len) {
+            match packed_rgb(frame, Span { y, x0, len }) {
                 // A packed RGB row is read in place ...
-                Some(bytes) if frame.format() == crate::frame::PixelFormat::Rgb8 => {
+                Some(bytes) => {
                     let blocks = bytes.chunks(3 * bs).map(|c| c.as_chunks::<3>().0);
                     push_runs(blocks, x0, score, thr, &mut out.runs);
                 }
