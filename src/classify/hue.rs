@@ -56,7 +56,7 @@ impl Classifier {
         }
         let cand = &*cand;
         let (lo, hi) = (window.0, window.1.min(HUE_CODES));
-        cut_by_code(&cand.runs, &cand.h, win, out, |c| (lo..=hi).contains(&c));
+        cut_by_code(&cand.runs, &cand.h, win, out, lo..=hi);
     }
 }
 

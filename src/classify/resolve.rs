@@ -167,7 +167,7 @@ impl Classifier {
             cand.s_win = Some(*win);
         }
         let cand = &*cand;
-        cut_by_code(&cand.runs, &cand.s, win, out, |s| s >= s_min);
+        cut_by_code(&cand.runs, &cand.s, win, out, s_min..=u8::MAX);
     }
 }
 
@@ -220,17 +220,30 @@ fn cut_runs(runs: &Runs, win: &Window, out: &mut Runs) {
 }
 
 /// `runs` inside `win` cut to the pixels whose code (one a pixel of the clipped
-/// runs, in order, in `codes`) passes `keep`, into `out`.
+/// runs, in order, in `codes`) lies in `keep`, into `out`.
+///
+/// Each run's codes are tested sixteen at a time into a bit mask and the runs
+/// read from the mask's rising and falling edges: a test and a branch a pixel
+/// cost about 17 instructions a pixel on the re-cuts of cluttered frames (a
+/// fifth of the costliest bench frames' instructions).
 pub(super) fn cut_by_code(
     runs: &Runs,
     codes: &[u8],
     win: &Window,
     out: &mut Runs,
-    keep: impl Fn(u8) -> bool,
+    keep: core::ops::RangeInclusive<u8>,
 ) {
+    let (lo, hi) = (*keep.start(), *keep.end());
     let last = win.y1.min(runs.rows() as u32);
     for _ in 0..win.y0.min(last) {
         out.row_end.push(0);
+    }
+    if lo > hi {
+        // Nothing is kept: the window's rows stay empty.
+        for _ in win.y0..last {
+            out.row_end.push(0);
+        }
+        return;
     }
     let mut k = 0usize;
     for y in win.y0..last {
@@ -241,23 +254,39 @@ pub(super) fn cut_by_code(
             k += len;
             // `codes` was read from the same clipped runs, one a pixel; a run
             // without its codes has no pixel that passes.
-            let Some(these) = codes.get(at..k) else {
+            if codes.len() < k {
                 debug_assert!(false, "codes {at}..{k} of {}", codes.len());
                 continue;
-            };
-            let mut open: Option<u32> = None;
-            for (i, &c) in these.iter().enumerate() {
-                let x = run.x0 + i as u32;
-                match (keep(c), open) {
-                    (true, None) => open = Some(x),
-                    (false, Some(start)) => {
-                        out.runs.push(Run { x0: start, x1: x });
-                        open = None;
-                    }
-                    _ => {}
-                }
             }
-            if let Some(start) = open {
+            // Bit 0 of `prev`: the pixel before the group passes (then a run is
+            // open, from `start`).
+            let (mut prev, mut start) = (0u32, run.x0);
+            let mut g = 0usize;
+            while g < len {
+                let n = (len - g).min(CODE_GROUP);
+                let m = code_mask(codes, at + g, lo, hi) & ((1u32 << n) - 1);
+                let shifted = m << 1 | prev;
+                let rise = m & !shifted;
+                // Pixel i fails and pixel i − 1 passes: a run ends before i.
+                let fall = !m & shifted & ((1u32 << n) - 1);
+                let mut edges = rise | fall;
+                let x = run.x0 + g as u32;
+                while edges != 0 {
+                    let i = edges.trailing_zeros();
+                    edges &= edges - 1;
+                    if rise >> i & 1 == 1 {
+                        start = x + i;
+                    } else {
+                        out.runs.push(Run {
+                            x0: start,
+                            x1: x + i,
+                        });
+                    }
+                }
+                prev = m >> (n - 1) & 1;
+                g += n;
+            }
+            if prev == 1 {
                 out.runs.push(Run {
                     x0: start,
                     x1: run.x1,
@@ -265,5 +294,116 @@ pub(super) fn cut_by_code(
             }
         }
         out.row_end.push(out.runs.len() as u32);
+    }
+}
+
+/// Pixels [`code_mask`] tests at once.
+const CODE_GROUP: usize = simd::RANGE_LANES;
+
+/// Bit i set when `codes[at + i]` lies in `lo..=hi` (`lo ≤ hi`), for i in
+/// 0..16; codes past the slice's end count as failing.
+#[inline(always)]
+fn code_mask(codes: &[u8], at: usize, lo: u8, hi: u8) -> u32 {
+    if let Some(c) = codes.get(at..at + CODE_GROUP) {
+        return simd::range_mask16(c, lo, hi);
+    }
+    // The last codes of the slice: the lanes past its end fail.
+    let mut group = [0u8; CODE_GROUP];
+    let tail = codes.get(at..).unwrap_or(&[]);
+    for (lane, &c) in group.iter_mut().zip(tail) {
+        *lane = c;
+    }
+    let n = tail.len().min(CODE_GROUP);
+    simd::range_mask16(&group, lo, hi) & ((1u32 << n) - 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The cut as one test a pixel, the form `cut_by_code` had before it read
+    /// masks: the reference its runs must equal.
+    fn cut_pixelwise(runs: &Runs, codes: &[u8], win: &Window, lo: u8, hi: u8) -> Runs {
+        let mut out = Runs::default();
+        let last = win.y1.min(runs.rows() as u32);
+        out.row_end.extend((0..win.y0.min(last)).map(|_| 0));
+        let mut k = 0usize;
+        for y in win.y0..last {
+            for run in runs.row(y as usize) {
+                let Some(run) = win.clip(run) else { continue };
+                let mut open = None;
+                for x in run.x0..run.x1 {
+                    let keep = codes.get(k).is_some_and(|&c| lo <= c && c <= hi);
+                    k += 1;
+                    match (keep, open) {
+                        (true, None) => open = Some(x),
+                        (false, Some(x0)) => {
+                            out.runs.push(Run { x0, x1: x });
+                            open = None;
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some(x0) = open {
+                    out.runs.push(Run { x0, x1: run.x1 });
+                }
+            }
+            out.row_end.push(out.runs.len() as u32);
+        }
+        out
+    }
+
+    /// Rows of sorted, disjoint runs over `width` columns from cut points: each
+    /// row's points, sorted and paired, are its runs.
+    fn runs_from(rows: &[Vec<u32>], width: u32) -> Runs {
+        let mut runs = Runs::default();
+        for row in rows {
+            let mut xs: Vec<u32> = row.iter().map(|&x| x % (width + 1)).collect();
+            xs.sort_unstable();
+            xs.dedup();
+            for pair in xs.chunks_exact(2) {
+                runs.runs.push(Run {
+                    x0: pair[0],
+                    x1: pair[1],
+                });
+            }
+            runs.row_end.push(runs.runs.len() as u32);
+        }
+        runs
+    }
+
+    proptest! {
+        /// The masked cut gives exactly the per-pixel cut's runs, for runs of
+        /// any length (across several 16-code groups, and the slice's last
+        /// codes), windows that clip them, and code ranges that are empty,
+        /// whole or of one code.
+        #[test]
+        fn masked_cut_equals_the_pixelwise_cut(
+            rows in proptest::collection::vec(proptest::collection::vec(0u32..200, 0..12), 1..8),
+            win in (0u32..10, 0u32..10, 0u32..120, 0u32..210),
+            range in (0u8..=255, 0u8..=255),
+            seed in 0u64..1000,
+        ) {
+            const WIDTH: u32 = 200;
+            let runs = runs_from(&rows, WIDTH);
+            let (y0, dy, x0, x1) = win;
+            let win = Window { y0, y1: y0 + dy, x0, x1 };
+            // One code a clipped pixel, as `fill_codes` leaves them (so the
+            // last run's codes end the slice), in a narrow band around the
+            // range's low end, so that runs are cut often.
+            let mut n = 0usize;
+            win.for_each_run(&runs, |_, r| n += (r.x1 - r.x0) as usize);
+            let codes: Vec<u8> = crate::simd::test_bytes(n, seed)
+                .iter()
+                .map(|&b| range.0.wrapping_add(b % 8).wrapping_sub(2))
+                .collect();
+            let (lo, hi) = range;
+            let mut out = Runs::default();
+            cut_by_code(&runs, &codes, &win, &mut out, lo..=hi);
+            let want = cut_pixelwise(&runs, &codes, &win, lo, hi);
+            prop_assert_eq!(&out.runs, &want.runs);
+            prop_assert_eq!(&out.row_end, &want.row_end);
+        }
     }
 }

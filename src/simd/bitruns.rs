@@ -153,3 +153,35 @@ fn flatten(mask: u64, base: u32, out: &mut [u32], n: &mut usize) {
     }
     *n += count;
 }
+
+/// Codes [`range_mask16`] tests at once.
+pub(crate) const RANGE_LANES: usize = 16;
+
+/// Bit i set when `codes[i]` lies in `lo..=hi` (`lo ≤ hi`), for i below 16
+/// and the slice's length. On x86-64 one unsigned compare of the codes less
+/// `lo` against `hi − lo` and a byte mask, in SSE2, which every x86-64 CPU
+/// has: the portable loop's sixteen compares were kept apart by the compiler,
+/// 65 instructions a call.
+#[inline(always)]
+pub(crate) fn range_mask16(codes: &[u8], lo: u8, hi: u8) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(group) = codes.get(..RANGE_LANES) {
+        use core::arch::x86_64::*;
+        // SAFETY: `group` is exactly 16 readable bytes and the load is
+        // unaligned; SSE2, which the other calls need, is part of the x86-64
+        // baseline.
+        return unsafe {
+            let x = _mm_loadu_si128(group.as_ptr().cast());
+            let y = _mm_sub_epi8(x, _mm_set1_epi8(lo as i8));
+            let span = _mm_set1_epi8(hi.wrapping_sub(lo) as i8);
+            // y ≤ span, unsigned, exactly when min(y, span) = y.
+            let inside = _mm_cmpeq_epi8(_mm_min_epu8(y, span), y);
+            _mm_movemask_epi8(inside) as u32 & 0xFFFF
+        };
+    }
+    let mut m = 0u32;
+    for (i, &c) in codes.iter().take(RANGE_LANES).enumerate() {
+        m |= u32::from(lo <= c && c <= hi) << i;
+    }
+    m
+}

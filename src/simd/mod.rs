@@ -44,7 +44,7 @@ mod scalar;
 #[cfg(test)]
 mod tests;
 
-pub(crate) use bitruns::{busy_words, row_runs, BitOps, FLATTEN_SPARE};
+pub(crate) use bitruns::{busy_words, range_mask16, row_runs, BitOps, FLATTEN_SPARE, RANGE_LANES};
 #[cfg(test)]
 pub(crate) use codes::{hue_code, HUE_OUTSIDE};
 pub(crate) use codes::{push_hue_codes, FULL_TURN, HUE_CODES};
