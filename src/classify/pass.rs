@@ -51,12 +51,19 @@ impl BlockOut {
     }
 }
 
-/// The value histogram counts every this many rows of the frame. It only ranks
-/// the frame's values (the equalisation of Sec. 3.1.1): on the 40 real-photograph
-/// bench frames the equalised level of every value from every other row's
-/// histogram is within one level of the whole frame's, while counting the other
-/// rows cost 1.1 M of the 5.7 M instructions a found 1280×720 frame took.
+/// The value histogram counts every this many rows of the frame, and every
+/// [`HIST_COL_STEP`]-th pixel of those rows (the even ones). It only ranks the
+/// frame's values (the equalisation of Sec. 3.1.1): on the 40 real-photograph
+/// bench frames the equalised level of every value from a quarter of the
+/// pixels so taken is within one level of the whole frame's (every fourth row
+/// and every other pixel: up to 6 levels off). Counting every pixel of every
+/// other row took 1.2 M of the 4.8 M instructions of a found 1280×720 bench
+/// frame (`p1_04_00_grass`); a quarter of the pixels take 0.7 M.
 pub(crate) const HIST_ROW_STEP: u32 = 2;
+
+/// See [`HIST_ROW_STEP`]; a row's pixels are counted from its first (the
+/// window's first column).
+pub(crate) const HIST_COL_STEP: usize = 2;
 
 /// One thread's share of the pass: its histogram and its row scratch.
 #[derive(Debug, Clone)]
@@ -205,15 +212,17 @@ impl Band {
         {
             // Histogram with four interleaved counters, so repeated values do not
             // serialise on one counter.
+            // Every HIST_COL_STEP-th pixel: chunks start at even pixels.
             if count {
-                let mut quads_v = mxc.chunks_exact(4 * BPP);
+                let mut quads_v = mxc.chunks_exact(4 * HIST_COL_STEP * BPP);
                 for qv in &mut quads_v {
                     self.sub[0][usize::from(qv[0])] += 1;
-                    self.sub[1][usize::from(qv[BPP])] += 1;
-                    self.sub[2][usize::from(qv[2 * BPP])] += 1;
-                    self.sub[3][usize::from(qv[3 * BPP])] += 1;
+                    self.sub[1][usize::from(qv[HIST_COL_STEP * BPP])] += 1;
+                    self.sub[2][usize::from(qv[2 * HIST_COL_STEP * BPP])] += 1;
+                    self.sub[3][usize::from(qv[3 * HIST_COL_STEP * BPP])] += 1;
                 }
-                for &v in quads_v.remainder().iter().step_by(BPP) {
+                let rest = quads_v.remainder().iter().step_by(HIST_COL_STEP * BPP);
+                for &v in rest {
                     self.sub[0][usize::from(v)] += 1;
                 }
             }
@@ -259,13 +268,15 @@ impl Band {
         }
         // Eight interleaved counters: neighbouring pixels often share a value,
         // and increments of one counter would wait on each other.
-        let mut groups = self.vrow.chunks_exact(SUBS);
+        // Every HIST_COL_STEP-th value from the row's first.
+        let mut groups = self.vrow.chunks_exact(SUBS * HIST_COL_STEP);
         for q in &mut groups {
-            for (sub, &v) in self.sub.iter_mut().zip(q) {
+            let taken = q.iter().step_by(HIST_COL_STEP);
+            for (sub, &v) in self.sub.iter_mut().zip(taken) {
                 sub[usize::from(v)] += 1;
             }
         }
-        for &v in groups.remainder() {
+        for &v in groups.remainder().iter().step_by(HIST_COL_STEP) {
             self.sub[0][usize::from(v)] += 1;
         }
         true

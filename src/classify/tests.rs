@@ -77,12 +77,17 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
         cl.set_kernel(kernel);
         let scan = cl.scan(&frame, 1);
         let hist = *scan.hist();
-        // The histogram counts every HIST_ROW_STEP-th row.
+        // The histogram counts every HIST_COL_STEP-th pixel of every
+        // HIST_ROW_STEP-th row.
         let mut want_hist = [0u32; 256];
         let rows = buf
             .chunks_exact(w as usize * 3)
             .step_by(super::pass::HIST_ROW_STEP as usize);
-        for p in rows.flat_map(|r| r.chunks_exact(3)) {
+        let pixels = |r: &'_ [u8]| -> Vec<[u8; 3]> {
+            let px = r.chunks_exact(3).step_by(super::pass::HIST_COL_STEP);
+            px.map(|p| [p[0], p[1], p[2]]).collect()
+        };
+        for p in rows.flat_map(pixels) {
             want_hist[usize::from(p[0].max(p[1]).max(p[2]))] += 1;
         }
         assert_eq!(hist, want_hist);
