@@ -292,6 +292,10 @@ impl Detector {
                 window_hit: false,
             },
         };
+        // Every value interval `value_ranges` gives starts at the floor's lowest
+        // or above, so the pass may drop darker pixels at once.
+        let lowest = det.setup.config.value_floor_range.0;
+        det.classifier.set_value_floor(lowest);
         det.reserve();
         Ok(det)
     }

@@ -133,6 +133,8 @@ struct Prefilter<'t> {
     s_lo_256: u16,
     /// 0xFF where r, g, b may be the largest channel.
     allow: [u8; 3],
+    /// Least value a pixel may have ([`Classifier::set_value_floor`]).
+    v_min: u8,
     kernel: Kernel,
     /// The exact hue and saturation tests, one a gamut.
     tests: &'t [ChromaTest],
@@ -159,6 +161,9 @@ pub(crate) struct Classifier {
     chroma: Vec<ChromaF>,
     /// The last pass's value histogram.
     hist: [u32; 256],
+    /// The least value any gamut's value interval may start at (see
+    /// [`Classifier::set_value_floor`]).
+    value_floor: u8,
     /// One a thread.
     bands: Vec<Band>,
     /// One a block of rows; the first `n_blocks` hold the last pass's notes.
@@ -188,6 +193,7 @@ impl Classifier {
             tests: tests.to_vec(),
             cands: tests.iter().map(|_| GamutCand::default()).collect(),
             hist: [0; 256],
+            value_floor: 0,
             bands: Vec::new(),
             blocks: Vec::new(),
             n_blocks: 0,
@@ -258,6 +264,16 @@ impl Classifier {
             }
         }
         out
+    }
+
+    /// Pixels of value (largest channel) below `v` pass no gamut whatever the
+    /// frame's histogram: the pass drops them with the prefilter, so that their
+    /// chunks are neither tested nor noted. The detector sets the lowest its
+    /// value floor may be held at (`value_floor_range.0`); every value interval
+    /// `resolve` is given must then start at `v` or above, or the pixels below
+    /// `v` in it are lost. 0 (the default) drops none.
+    pub(crate) fn set_value_floor(&mut self, v: u8) {
+        self.value_floor = v;
     }
 
     /// Uses `kernel` for the pass (tests compare kernels).

@@ -121,6 +121,7 @@ impl Band {
             } else {
                 [allow_b, allow_g, allow_r]
             },
+            v_min: pre.v_min,
         };
         let mut yuv_row = core::mem::take(&mut self.yuv_row);
         let rows_of_chunks = out.chunks.chunks_mut(cpr.max(1));
@@ -161,6 +162,7 @@ impl Band {
         chunks.fill(ChunkOut::EMPTY);
         let n_bytes = row.len();
         let s_lo_256 = thr.s_lo_256;
+        let v_min = thr.v_min;
         let [allow_r, allow_g, allow_b] = pre.allow;
         self.win_max.resize(n_bytes, 0);
         self.flag.resize(n_bytes, 0);
@@ -200,7 +202,8 @@ impl Band {
                 let sector = (if r == hi { allow_r } else { 0 })
                     | (if x1 == hi { allow_g } else { 0 })
                     | (if b == hi { allow_b } else { 0 });
-                *f = hi.max(1) & pass & sector & first;
+                let bright = if hi >= v_min { 0xFF } else { 0 };
+                *f = hi.max(1) & pass & sector & first & bright;
             }
         }
         for (c, ((mxc, fc), out)) in self
@@ -360,6 +363,7 @@ impl Classifier {
         let pre = Prefilter {
             s_lo_256,
             allow: [allow(0), allow(1), allow(2)],
+            v_min: self.value_floor,
             kernel: self.kernel,
             tests: &self.tests,
             ranked,

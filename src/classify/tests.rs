@@ -70,11 +70,15 @@ fn check_against_reference(buf: &[u8], w: u32, h: u32, presets: &[Preset]) {
 
 fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) {
     let frame = Frame::rgb8(buf, w, h, w as usize * 3).unwrap();
-    for &preset in presets {
+    // Value floors at or below the interval's start (64) drop no pixel the
+    // interval keeps: the runs must equal the reference with each.
+    let floors = [0u8, 64, 40];
+    for (&preset, floor) in presets.iter().zip(floors.iter().cycle()) {
         let g = Gamut::preset(preset);
         let t = g.chroma_test();
         let mut cl = Classifier::new(&[t]);
         cl.set_kernel(kernel);
+        cl.set_value_floor(*floor);
         let scan = cl.scan(&frame, 1);
         let hist = *scan.hist();
         // The histogram counts every HIST_COL_STEP-th pixel of every
@@ -126,7 +130,7 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
                     }
                     assert_eq!(
                         got, want,
-                        "{kernel:?} {preset:?} {win:?} s_min {s_min} row {y}"
+                        "{kernel:?} {preset:?} floor {floor} {win:?} s_min {s_min} row {y}"
                     );
                 }
             }

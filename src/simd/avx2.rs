@@ -379,6 +379,7 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
     let params = exact_params(tests);
     let g16: [Gamut16; G] = core::array::from_fn(|g| gamut16(&params[g % MAX_GAMUTS]));
     let s_lo = _mm256_set1_epi16(t.s_lo_256 as i16);
+    let v_min = _mm256_set1_epi8(t.v_min as i8);
     let allow = t.allow.map(|a| _mm256_set1_epi8(a as i8));
     let zero = _mm256_setzero_si256();
     let mut done = 0;
@@ -432,7 +433,11 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
             ),
             _mm256_and_si256(_mm256_cmpeq_epi8(x2, hi), allow[2]),
         );
-        let flagged = _mm256_movemask_epi8(_mm256_and_si256(sat_ok, sector)) as u32;
+        // hi ≥ v_min, unsigned: the pixels no value interval can take (dark
+        // noise, whose hue is arbitrary) go no further.
+        let bright = _mm256_cmpeq_epi8(_mm256_max_epu8(hi, v_min), hi);
+        let flags = _mm256_and_si256(_mm256_and_si256(sat_ok, sector), bright);
+        let flagged = _mm256_movemask_epi8(flags) as u32;
         // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
         unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
         if flagged != 0 {
@@ -456,7 +461,6 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
                     pixels16(hi16(r8), hi16(x1), hi16(b8), hi16(hi), hi16(lo)),
                 )
             };
-            let flags = _mm256_and_si256(sat_ok, sector);
             let mut union = zero;
             // Each gamut's bits go into a register, 16 a gamut: written one by
             // one into an array and read back whole, they made the read wait

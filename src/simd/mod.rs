@@ -117,6 +117,9 @@ pub(crate) struct Thresholds {
     pub s_lo_256: u16,
     /// 0xFF where byte k of a pixel may be its largest channel, else 0.
     pub allow: [u8; 3],
+    /// Least value (largest channel) a pixel may have: no gamut's value
+    /// interval starts below it this frame (0: any value).
+    pub v_min: u8,
 }
 
 /// Proof that the CPU reported the features a kernel is compiled for: only this

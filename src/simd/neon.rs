@@ -79,6 +79,7 @@ pub(super) fn rows<const BPP: usize, const R: usize>(
     let params = exact_params(tests);
     let params = params.get(..tests.len()).unwrap_or(&[]);
     let allow = t.allow.map(|a| vdupq_n_u8(a));
+    let v_min = vdupq_n_u8(t.v_min);
     let weights: [u8; 16] = [1, 2, 4, 8, 16, 32, 64, 128, 1, 2, 4, 8, 16, 32, 64, 128];
     // SAFETY: `weights` is 16 readable bytes.
     let weights = unsafe { vld1q_u8(weights.as_ptr()) };
@@ -124,7 +125,9 @@ pub(super) fn rows<const BPP: usize, const R: usize>(
             ),
             vandq_u8(vceqq_u8(x2, hi), allow[2]),
         );
-        let fb = vandq_u8(vandq_u8(sat_ok, sector), weights);
+        // hi ≥ v_min: the pixels no value interval can take go no further.
+        let bright = vcgeq_u8(hi, v_min);
+        let fb = vandq_u8(vandq_u8(vandq_u8(sat_ok, sector), bright), weights);
         let flagged =
             u16::from(vaddv_u8(vget_low_u8(fb))) | (u16::from(vaddv_u8(vget_high_u8(fb))) << 8);
         // SAFETY: `vo` is exactly 16 writable bytes.

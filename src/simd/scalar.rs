@@ -5,8 +5,8 @@ use super::Thresholds;
 use crate::gamut::{ChromaTest, MAX_GAMUTS};
 
 /// The scalar reference: the value of one pixel (colour bytes `x0, x1, x2`) and
-/// whether it passes the prefilter: saturation at least the floor, and its largest
-/// channel one the gamut's hue range may have.
+/// whether it passes the prefilter: value at least `v_min`, saturation at least
+/// the floor, and its largest channel one the gamut's hue range may have.
 #[inline(always)]
 pub(crate) fn pixel(x0: u8, x1: u8, x2: u8, t: &Thresholds) -> (u8, bool) {
     let hi = x0.max(x1).max(x2);
@@ -15,7 +15,7 @@ pub(crate) fn pixel(x0: u8, x1: u8, x2: u8, t: &Thresholds) -> (u8, bool) {
     let sector = (x0 == hi && t.allow[0] != 0)
         || (x1 == hi && t.allow[1] != 0)
         || (x2 == hi && t.allow[2] != 0);
-    (hi, sat && sector)
+    (hi, sat && sector && hi >= t.v_min)
 }
 
 /// `⌈2^32 / v⌉` for v in 1..=255 (0 for 0): `(n · RECIPROCAL[v]) >> 32` is

@@ -107,10 +107,17 @@ fn check<const BPP: usize, const R: usize>() {
             .enumerate()
         {
             let row = bytes(n * BPP, k as u64 + 1);
-            for s_lo_256 in [0u16, 1, 50, 102, 200, 255, 256] {
+            // Each saturation floor with another value floor (0: none), so that
+            // every floor meets every sector set without multiplying the cases.
+            let v_mins = [0u8, 24, 255, 1, 128, 80, 0];
+            for (s_lo_256, v_min) in [0u16, 1, 50, 102, 200, 255, 256].into_iter().zip(v_mins) {
                 for a in 0..8u8 {
                     let allow = [0, 1, 2].map(|b| if a >> b & 1 == 1 { 0xFF } else { 0 });
-                    let t = Thresholds { s_lo_256, allow };
+                    let t = Thresholds {
+                        s_lo_256,
+                        allow,
+                        v_min,
+                    };
                     // The first g gamuts, and each gamut alone (so that every
                     // one-gamut form meets every prefilter).
                     let sets = (0..=tests.len())
@@ -120,7 +127,7 @@ fn check<const BPP: usize, const R: usize>() {
                         assert_eq!(
                             run::<BPP, R>(kernel, &row, &t, ts),
                             reference::<BPP, R>(&row, &t, ts),
-                            "{kernel:?} n={n} s={s_lo_256} a={a} gamuts={ts:?}"
+                            "{kernel:?} n={n} s={s_lo_256} v={v_min} a={a} gamuts={ts:?}"
                         );
                     }
                 }
@@ -215,7 +222,11 @@ fn kernels_exact_stage_on_every_colour() {
 }
 
 fn every_colour(tests: &[ChromaTest], allow: [u8; 3]) {
-    let t = Thresholds { s_lo_256: 0, allow };
+    let t = Thresholds {
+        s_lo_256: 0,
+        allow,
+        v_min: 0,
+    };
     let mut row = Vec::with_capacity(3 * 65536);
     for kernel in Kernel::available() {
         if kernel == Kernel::Portable {
@@ -337,6 +348,7 @@ fn portable_and_mismatched_sizes_are_refused() {
     let t = Thresholds {
         s_lo_256: 0,
         allow: [0xFF; 3],
+        v_min: 0,
     };
     let row = [0u8; 48];
     let mut e = [ChunkOut::EMPTY; 1];
