@@ -230,6 +230,8 @@ impl Match {
 #[derive(Debug, Default)]
 struct Grid {
     cell: f64,
+    /// `1 / cell`: a query's four cell indices multiply rather than divide.
+    inv_cell: f64,
     /// Pixel position of the first cell's corner: the grid spans the
     /// candidates' centroids only.
     origin: [f64; 2],
@@ -309,6 +311,7 @@ impl Grid {
             cell = cell.max(side_for(MAX_GRID_CELLS));
         }
         self.cell = cell;
+        self.inv_cell = 1.0 / cell;
         self.origin = lo;
         self.cols = ((span_x / cell) as usize).saturating_add(1);
         self.rows = ((span_y / cell) as usize).saturating_add(1);
@@ -352,11 +355,15 @@ impl Grid {
     /// The cell column (or row, `axis` 1) holding coordinate `v`, clamped to
     /// the grid. A float-to-integer cast truncates and saturates (a negative or
     /// NaN value gives 0), so no `floor` is needed: that is a library call on
-    /// baseline x86-64, and `nearest` makes four per query.
+    /// baseline x86-64, and `nearest` makes four per query. The cast is to
+    /// `u32`, which x86-64 converts in a few instructions (to `usize`, a
+    /// dozen: the range past 2^63 is handled apart), and by the inverse of the
+    /// side: any monotonic index does, since blobs and queries are filed by
+    /// the same one and ties go to the lower blob index.
     fn index(&self, v: f64, axis: usize) -> usize {
         let last = if axis == 0 { self.cols } else { self.rows }.saturating_sub(1);
         let o = self.origin.get(axis).copied().unwrap_or(0.0);
-        (((v - o) / self.cell) as usize).min(last)
+        (((v - o) * self.inv_cell) as u32 as usize).min(last)
     }
 
     fn cell_of(&self, p: [f64; 2]) -> usize {
