@@ -55,7 +55,7 @@ pub(crate) struct Refiner {
     /// Summed-area table of (band projection, band count).
     sum: Vec<(f64, f64)>,
     /// The window's colours.
-    rgb: Vec<[f64; 3]>,
+    rgb: Vec<[u8; 3]>,
     /// Distance along rows, scratch of the distance transform.
     row_dist: Vec<u8>,
 }
@@ -187,11 +187,7 @@ impl Refiner {
         self.rgb.clear();
         for yy in 0..win.h as u32 {
             frame.for_rgb_pieces(win.y0 + yy, win.x0, win.w, |piece| {
-                self.rgb.extend(
-                    piece
-                        .iter()
-                        .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]),
-                );
+                self.rgb.extend_from_slice(piece);
             });
         }
         debug_assert_eq!(self.rgb.len(), self.dist.len());
@@ -202,22 +198,39 @@ impl Refiner {
     /// band's mean to 0: the direction `u` and the band's mean colour. `None` when
     /// the band or the blob is too small or the discriminant is undefined.
     fn discriminant(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        let (mut n, mut sum, mut sq) = (0.0f64, Vector3::zeros(), Matrix3::zeros());
-        let (mut nm, mut msum) = (0.0f64, Vector3::zeros());
-        for (&d, p) in self.dist.iter().zip(&self.rgb) {
-            let v = Vector3::from(*p);
+        // The sums in integers: a window holds at most 193² pixels, so every
+        // sum of channel products is below 2^32 and the same as summing in f64
+        // (exact below 2^53), at a fraction of the instructions; the second
+        // moments are symmetric, so six of the nine are summed.
+        let (mut n, mut sum, mut sq) = (0u64, [0u64; 3], [0u64; 6]);
+        let (mut nm, mut msum) = (0u64, [0u64; 3]);
+        for (&d, &[r, g, b]) in self.dist.iter().zip(&self.rgb) {
+            let (r, g, b) = (u64::from(r), u64::from(g), u64::from(b));
             if d == 0 {
-                nm += 1.0;
-                msum += v;
+                nm += 1;
+                msum = [msum[0] + r, msum[1] + g, msum[2] + b];
             } else if u32::from(d) > INNER && u32::from(d) <= OUTER {
-                n += 1.0;
-                sum += v;
-                sq += v * v.transpose();
+                n += 1;
+                sum = [sum[0] + r, sum[1] + g, sum[2] + b];
+                sq = [
+                    sq[0] + r * r,
+                    sq[1] + r * g,
+                    sq[2] + r * b,
+                    sq[3] + g * g,
+                    sq[4] + g * b,
+                    sq[5] + b * b,
+                ];
             }
         }
-        if n < 8.0 || nm < 1.0 {
+        if n < 8 || nm < 1 {
             return None;
         }
+        let f = |v: u64| v as f64;
+        let (n, nm) = (f(n), f(nm));
+        let sum = Vector3::new(f(sum[0]), f(sum[1]), f(sum[2]));
+        let msum = Vector3::new(f(msum[0]), f(msum[1]), f(msum[2]));
+        let [rr, rg, rb, gg, gb, bb] = sq.map(f);
+        let sq = Matrix3::new(rr, rg, rb, rg, gg, gb, rb, gb, bb);
         let bg = sum / n;
         let cov = sq / n - bg * bg.transpose() + Matrix3::identity() * NOISE_VARIANCE;
         let contrast = msum / nm - bg;
@@ -253,7 +266,8 @@ impl Refiner {
             let cells = sums.iter_mut().zip(above.iter()).skip(1);
             for ((&d, p), (slot, up)) in dist_row.iter().zip(rgb_row).zip(cells) {
                 let d = u32::from(d);
-                let q = u.dot(&(Vector3::from(*p) - bg));
+                let v = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                let q = u.dot(&(v - bg));
                 self.proj.push(q);
                 if d > INNER && d <= OUTER {
                     self.band.push(q);
@@ -352,6 +366,72 @@ impl Window {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The discriminant from integer sums is the one summed in f64, bit for
+    /// bit, on windows of the largest size with colours up to 255 (where the
+    /// sums are largest) and on random ones.
+    #[test]
+    fn integer_sums_give_the_f64_discriminant() {
+        fn reference(dist: &[u8], rgb: &[[u8; 3]]) -> Option<(Vector3<f64>, Vector3<f64>)> {
+            let (mut n, mut sum, mut sq) = (0.0f64, Vector3::zeros(), Matrix3::zeros());
+            let (mut nm, mut msum) = (0.0f64, Vector3::zeros());
+            for (&d, p) in dist.iter().zip(rgb) {
+                let v = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                if d == 0 {
+                    nm += 1.0;
+                    msum += v;
+                } else if u32::from(d) > INNER && u32::from(d) <= OUTER {
+                    n += 1.0;
+                    sum += v;
+                    sq += v * v.transpose();
+                }
+            }
+            if n < 8.0 || nm < 1.0 {
+                return None;
+            }
+            let bg = sum / n;
+            let cov = sq / n - bg * bg.transpose() + Matrix3::identity() * NOISE_VARIANCE;
+            let contrast = msum / nm - bg;
+            let u = cov.try_inverse()? * contrast;
+            let scale = u.dot(&contrast);
+            (scale.is_finite() && scale > 0.0).then(|| (u / scale, bg))
+        }
+        let side = (MAX_WINDOW + 1) as usize;
+        let mut s = 7u64;
+        let mut defined = 0;
+        for case in 0..12 {
+            let n = if case < 2 {
+                side * side
+            } else {
+                50 + 97 * case
+            };
+            let mut r = Refiner::default();
+            for i in 0..n {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let x = (s >> 33) as u32;
+                r.dist.push((x % (OUTER + 2)) as u8);
+                r.rgb.push(if case == 0 {
+                    // Saturated colours: the largest sums.
+                    [255, 255 * (i as u8 & 1), 255]
+                } else {
+                    [(x >> 8) as u8, (x >> 16) as u8, (x >> 3) as u8]
+                });
+            }
+            let want = reference(&r.dist, &r.rgb);
+            defined += usize::from(want.is_some());
+            let got = r.discriminant();
+            assert_eq!(
+                got.map(|(u, bg)| (u.data.0, bg.data.0)),
+                want.map(|(u, bg)| (u.data.0, bg.data.0)),
+                "case {case}"
+            );
+        }
+        // Not a comparison of two `None`s: the random windows have a defined
+        // discriminant.
+        assert!(defined >= 10, "{defined} of 12 defined");
+    }
 
     /// The two-pass transform equals the brute-force capped Chebyshev distance.
     #[test]
