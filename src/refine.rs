@@ -56,48 +56,68 @@ pub(crate) struct Refiner {
     sum: Vec<(f64, f64)>,
     /// The window's colours.
     rgb: Vec<[u8; 3]>,
-    /// Distance along rows, scratch of the distance transform.
-    row_dist: Vec<u8>,
 }
 
 /// Chebyshev (chessboard) distance to the zero pixels of a `w × h` grid, capped at
-/// the grid's starting values (`OUTER + 1` away from the mask): first the distance
-/// along each row, then for each pixel the least `max(|dy|, row distance)` over the
-/// rows within the cap, which is the Chebyshev distance by definition. `row` is
-/// scratch.
-fn chebyshev_distance(d: &mut [u8], row: &mut Vec<u8>, w: usize, h: usize) {
-    let far = (OUTER + 1) as u8;
-    row.clear();
-    row.resize(w * h, far);
-    for (src, dst) in d.chunks_exact(w).zip(row.chunks_exact_mut(w)) {
-        let mut run = far;
-        for (&s, o) in src.iter().zip(dst.iter_mut()) {
-            run = if s == 0 {
-                0
-            } else {
-                run.saturating_add(1).min(far)
-            };
-            *o = run;
+/// the grid's starting values (`OUTER + 1` away from the mask), by the two
+/// passes of the 3×3 chamfer with unit steps, which is exact for this metric:
+/// down the rows, each pixel the least of itself and one more than its left,
+/// upper-left, upper and upper-right neighbours; then up the rows with the
+/// mirrored neighbours. A row's neighbours in the row before are taken for the
+/// whole row first (element by element, which the compiler vectorises), then
+/// the neighbour along the row in order.
+fn chebyshev_distance(d: &mut [u8], w: usize, h: usize) {
+    let Some(grid) = d.get_mut(..w * h).filter(|_| w > 0) else {
+        return;
+    };
+    // One step of a pass: `cur` from the row before it, `prev` (empty for
+    // none).
+    let step = |prev: &[u8], cur: &mut [u8], forward: bool| {
+        if prev.len() == cur.len() {
+            // One more than each of the three neighbours above (or below)
+            // each pixel: the middle one, then the left and right ones.
+            for (&m, c) in prev.iter().zip(cur.iter_mut()) {
+                *c = (*c).min(m.saturating_add(1));
+            }
+            for (&l, c) in prev.iter().zip(cur.iter_mut().skip(1)) {
+                *c = (*c).min(l.saturating_add(1));
+            }
+            if let Some(right) = prev.get(1..) {
+                for (&r, c) in right.iter().zip(cur.iter_mut()) {
+                    *c = (*c).min(r.saturating_add(1));
+                }
+            }
         }
-        let mut run = far;
-        for (&s, o) in src.iter().zip(dst.iter_mut()).rev() {
-            run = if s == 0 {
-                0
-            } else {
-                run.saturating_add(1).min(far)
-            };
-            *o = (*o).min(run);
+        let mut before = u8::MAX;
+        if forward {
+            for c in cur.iter_mut() {
+                *c = (*c).min(before.saturating_add(1));
+                before = *c;
+            }
+        } else {
+            for c in cur.iter_mut().rev() {
+                *c = (*c).min(before.saturating_add(1));
+                before = *c;
+            }
+        }
+    };
+    // The first row has no row before it: only the neighbour along the row.
+    if let Some(first) = grid.get_mut(..w) {
+        step(&[], first, true);
+    }
+    for y in 1..h {
+        let (done, rest) = grid.split_at_mut(y * w);
+        if let (Some(prev), Some(cur)) = (done.get((y - 1) * w..), rest.get_mut(..w)) {
+            step(prev, cur, true);
         }
     }
-    let reach = OUTER as usize;
-    for (y, out) in d.chunks_exact_mut(w).enumerate() {
-        out.fill(far);
-        let (lo, hi) = (y.saturating_sub(reach), (y + reach + 1).min(h));
-        for (yy, src) in row.chunks_exact(w).enumerate().take(hi).skip(lo) {
-            let dy = y.abs_diff(yy) as u8;
-            for (o, &r) in out.iter_mut().zip(src) {
-                *o = (*o).min(r.max(dy));
-            }
+    if let Some(last) = grid.get_mut((h - 1) * w..) {
+        step(&[], last, false);
+    }
+    for y in (0..h.saturating_sub(1)).rev() {
+        let (head, tail) = grid.split_at_mut((y + 1) * w);
+        if let (Some(cur), Some(next)) = (head.get_mut(y * w..), tail.get(..w)) {
+            step(next, cur, false);
         }
     }
 }
@@ -111,7 +131,6 @@ impl Refiner {
         self.band.reserve(n);
         self.proj.reserve(n);
         self.rgb.reserve(n);
-        self.row_dist.reserve(n);
         self.sum.reserve((side + 1) * (side + 1));
     }
 
@@ -178,7 +197,7 @@ impl Refiner {
                 }
             }
         }
-        chebyshev_distance(&mut self.dist, &mut self.row_dist, w, h);
+        chebyshev_distance(&mut self.dist, w, h);
     }
 
     /// Reads the window's colours once, row by row, into `rgb` (one entry per
@@ -436,10 +455,11 @@ mod tests {
     /// The two-pass transform equals the brute-force capped Chebyshev distance.
     #[test]
     fn chebyshev_matches_brute_force() {
-        let (w, h) = (23usize, 17usize);
         let far = (OUTER + 1) as u8;
         let mut s = 99u64;
-        for _ in 0..20 {
+        // Windows of one row or column, the smallest refined and wide ones.
+        let sizes = [(23usize, 17usize), (1, 9), (9, 1), (3, 3), (64, 5), (1, 1)];
+        for (w, h) in (0..20).map(|i| sizes[i % sizes.len()]) {
             let mut d = vec![far; w * h];
             let mut zeros = Vec::new();
             for (i, cell) in d.iter_mut().enumerate() {
@@ -461,7 +481,7 @@ mod tests {
                         .map_or(far, |m| m.min(usize::from(far)) as u8)
                 })
                 .collect();
-            chebyshev_distance(&mut d, &mut Vec::new(), w, h);
+            chebyshev_distance(&mut d, w, h);
             assert_eq!(d, want);
         }
     }
