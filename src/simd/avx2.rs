@@ -417,22 +417,29 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
         let hi = _mm256_max_epu8(_mm256_max_epu8(x0, x1), x2);
         let lo = _mm256_min_epu8(_mm256_min_epu8(x0, x1), x2);
         let d = _mm256_sub_epi8(hi, lo);
-        // d·256 ≥ s_lo·hi in unsigned 16-bit lanes (both sides ≤ 65280).
-        let lhs_lo = _mm256_slli_epi16::<8>(_mm256_unpacklo_epi8(d, zero));
+        // d·256 ≥ s_lo·hi in unsigned 16-bit lanes (both sides ≤ 65280); d·256
+        // is d unpacked into the high byte.
+        let lhs_lo = _mm256_unpacklo_epi8(zero, d);
         let rhs_lo = _mm256_mullo_epi16(_mm256_unpacklo_epi8(hi, zero), s_lo);
-        let lhs_hi = _mm256_slli_epi16::<8>(_mm256_unpackhi_epi8(d, zero));
+        let lhs_hi = _mm256_unpackhi_epi8(zero, d);
         let rhs_hi = _mm256_mullo_epi16(_mm256_unpackhi_epi8(hi, zero), s_lo);
         let sat_ok = _mm256_packs_epi16(
             _mm256_cmpeq_epi16(_mm256_max_epu16(lhs_lo, rhs_lo), lhs_lo),
             _mm256_cmpeq_epi16(_mm256_max_epu16(lhs_hi, rhs_hi), lhs_hi),
         );
-        let sector = _mm256_or_si256(
+        let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
+        let sector = if FORM != NO_RED {
+            // Only red may be the largest channel (see `rows`).
+            _mm256_cmpeq_epi8(r8, hi)
+        } else {
             _mm256_or_si256(
-                _mm256_and_si256(_mm256_cmpeq_epi8(x0, hi), allow[0]),
-                _mm256_and_si256(_mm256_cmpeq_epi8(x1, hi), allow[1]),
-            ),
-            _mm256_and_si256(_mm256_cmpeq_epi8(x2, hi), allow[2]),
-        );
+                _mm256_or_si256(
+                    _mm256_and_si256(_mm256_cmpeq_epi8(x0, hi), allow[0]),
+                    _mm256_and_si256(_mm256_cmpeq_epi8(x1, hi), allow[1]),
+                ),
+                _mm256_and_si256(_mm256_cmpeq_epi8(x2, hi), allow[2]),
+            )
+        };
         // hi ≥ v_min, unsigned: the pixels no value interval can take (dark
         // noise, whose hue is arbitrary) go no further.
         let bright = _mm256_cmpeq_epi8(_mm256_max_epu8(hi, v_min), hi);
@@ -447,7 +454,6 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
             // the results back to bytes restores the pixel order). On clutter
             // whether part of a block holds a flagged pixel is a coin toss, and
             // skipping parts cost more in mispredicted branches than it saved.
-            let (r8, b8) = if R == 0 { (x0, x2) } else { (x2, x0) };
             let lo16 = |x| _mm256_unpacklo_epi8(x, zero);
             let hi16 = |x| _mm256_unpackhi_epi8(x, zero);
             let (px_lo, px_hi) = if FORM != NO_RED {
