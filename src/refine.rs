@@ -67,7 +67,7 @@ pub(crate) struct Refiner {
 /// whole row first (element by element, which the compiler vectorises), then
 /// the neighbour along the row in order.
 fn chebyshev_distance(d: &mut [u8], w: usize, h: usize) {
-    let Some(grid) = d.get_mut(..w * h).filter(|_| w > 0) else {
+    let Some(grid) = d.get_mut(..w * h).filter(|_| w > 0 && h > 0) else {
         return;
     };
     // One step of a pass: `cur` from the row before it, `prev` (empty for
@@ -106,7 +106,9 @@ fn chebyshev_distance(d: &mut [u8], w: usize, h: usize) {
         step(&[], first, true);
     }
     for y in 1..h {
-        let (done, rest) = grid.split_at_mut(y * w);
+        let Some((done, rest)) = grid.split_at_mut_checked(y * w) else {
+            break;
+        };
         if let (Some(prev), Some(cur)) = (done.get((y - 1) * w..), rest.get_mut(..w)) {
             step(prev, cur, true);
         }
@@ -115,7 +117,9 @@ fn chebyshev_distance(d: &mut [u8], w: usize, h: usize) {
         step(&[], last, false);
     }
     for y in (0..h.saturating_sub(1)).rev() {
-        let (head, tail) = grid.split_at_mut((y + 1) * w);
+        let Some((head, tail)) = grid.split_at_mut_checked((y + 1) * w) else {
+            continue;
+        };
         if let (Some(cur), Some(next)) = (head.get_mut(y * w..), tail.get(..w)) {
             step(next, cur, false);
         }
