@@ -128,10 +128,10 @@ impl MatchParams {
 /// Default [`MatchParams::recovery_budget`]. Raised from 1,000,000 when the
 /// retries' matches and contrast cut got cheaper per visit charged: 9 more of
 /// the 2800 real-photograph scenes are found, none lost. On the 40
-/// real-photograph bench frames the frame that costs most at 1,500,000 takes
+/// real-photograph bench frames the frame that costs most at 1,500,000 took
 /// fewer instructions (28.7 M) than the one that cost most at 1,000,000 before
 /// (29.9 M), though not less time: 5.45 ms, where that one took 4.81 ms in the
-/// bench before (one x86-64 core).
+/// bench before (one x86-64 core); since ac4f17c it takes 26.1 M.
 /// Set 1,000,000 for the tighter bound (`docs/performance.md` says what other
 /// budgets find and cost).
 pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_500_000;
