@@ -67,62 +67,55 @@ pub(crate) struct Refiner {
 /// whole row first (element by element, which the compiler vectorises), then
 /// the neighbour along the row in order.
 fn chebyshev_distance(d: &mut [u8], w: usize, h: usize) {
-    let Some(grid) = d.get_mut(..w * h).filter(|_| w > 0 && h > 0) else {
+    let Some(grid) = d.get_mut(..w * h).filter(|_| w > 0) else {
         return;
     };
-    // One step of a pass: `cur` from the row before it, `prev` (empty for
-    // none).
-    let step = |prev: &[u8], cur: &mut [u8], forward: bool| {
-        if prev.len() == cur.len() {
-            // One more than each of the three neighbours above (or below)
-            // each pixel: the middle one, then the left and right ones.
-            for (&m, c) in prev.iter().zip(cur.iter_mut()) {
-                *c = (*c).min(m.saturating_add(1));
-            }
-            for (&l, c) in prev.iter().zip(cur.iter_mut().skip(1)) {
-                *c = (*c).min(l.saturating_add(1));
-            }
-            if let Some(right) = prev.get(1..) {
-                for (&r, c) in right.iter().zip(cur.iter_mut()) {
-                    *c = (*c).min(r.saturating_add(1));
-                }
-            }
-        }
-        let mut before = u8::MAX;
-        if forward {
-            for c in cur.iter_mut() {
-                *c = (*c).min(before.saturating_add(1));
-                before = *c;
-            }
-        } else {
-            for c in cur.iter_mut().rev() {
-                *c = (*c).min(before.saturating_add(1));
-                before = *c;
-            }
-        }
-    };
-    // The first row has no row before it: only the neighbour along the row.
-    if let Some(first) = grid.get_mut(..w) {
-        step(&[], first, true);
-    }
-    for y in 1..h {
+    // Down the rows: from the row above (none for the first), then left to right.
+    for y in 0..h {
         let Some((done, rest)) = grid.split_at_mut_checked(y * w) else {
             break;
         };
-        if let (Some(prev), Some(cur)) = (done.get((y - 1) * w..), rest.get_mut(..w)) {
-            step(prev, cur, true);
+        let Some(cur) = rest.get_mut(..w) else { break };
+        if let Some(above) = y.checked_sub(1).and_then(|p| done.get(p * w..)) {
+            from_row(above, cur);
         }
+        along_row(cur.iter_mut());
     }
-    if let Some(last) = grid.get_mut((h - 1) * w..) {
-        step(&[], last, false);
-    }
-    for y in (0..h.saturating_sub(1)).rev() {
-        let Some((head, tail)) = grid.split_at_mut_checked((y + 1) * w) else {
+    // Up the rows: from the row below (none for the last), then right to left.
+    for y in (0..h).rev() {
+        let Some((head, below)) = grid.split_at_mut_checked((y + 1) * w) else {
             continue;
         };
-        if let (Some(cur), Some(next)) = (head.get_mut(y * w..), tail.get(..w)) {
-            step(next, cur, false);
+        let Some(cur) = head.get_mut(y * w..) else {
+            continue;
+        };
+        if let Some(below) = below.get(..w) {
+            from_row(below, cur);
         }
+        along_row(cur.iter_mut().rev());
+    }
+}
+
+/// One more than each of the three neighbours of each pixel of `cur` in the
+/// row `next` to it, where less: the middle one, then the left and right ones.
+fn from_row(next: &[u8], cur: &mut [u8]) {
+    for (&m, c) in next.iter().zip(cur.iter_mut()) {
+        *c = (*c).min(m.saturating_add(1));
+    }
+    for (&l, c) in next.iter().zip(cur.iter_mut().skip(1)) {
+        *c = (*c).min(l.saturating_add(1));
+    }
+    for (&r, c) in next.iter().skip(1).zip(cur.iter_mut()) {
+        *c = (*c).min(r.saturating_add(1));
+    }
+}
+
+/// One more than the pixel before, in the order `cells` gives, where less.
+fn along_row<'a>(cells: impl Iterator<Item = &'a mut u8>) {
+    let mut before = u8::MAX;
+    for c in cells {
+        *c = (*c).min(before.saturating_add(1));
+        before = *c;
     }
 }
 
