@@ -264,11 +264,13 @@ pub(super) fn cut_by_code(
             let mut g = 0usize;
             while g < len {
                 let n = (len - g).min(CODE_GROUP);
-                let m = code_mask(codes, at + g, lo, hi) & ((1u32 << n) - 1);
+                // The group's pixels of this run.
+                let live = (1u32 << n) - 1;
+                let m = code_mask(codes, at + g, lo, hi) & live;
                 let shifted = m << 1 | prev;
                 let rise = m & !shifted;
                 // Pixel i fails and pixel i − 1 passes: a run ends before i.
-                let fall = !m & shifted & ((1u32 << n) - 1);
+                let fall = !m & shifted & live;
                 let mut edges = rise | fall;
                 let x = run.x0 + g as u32;
                 while edges != 0 {
