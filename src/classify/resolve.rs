@@ -35,6 +35,11 @@ impl Classified<'_> {
         self.frame
     }
 
+    /// The vector kernel the pass ran with, for the stages after it.
+    pub(crate) fn kernel(&self) -> crate::simd::Kernel {
+        self.cl.kernel
+    }
+
     /// Number of gamuts.
     pub(crate) fn gamuts(&self) -> usize {
         self.cl.cands.len()

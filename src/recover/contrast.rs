@@ -29,6 +29,7 @@ use crate::detection::Detection;
 use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
 use crate::runs::{Run, Runs, Window};
+use crate::simd::{self, Kernel};
 
 use super::{label_cut, Budget, Relax};
 
@@ -81,6 +82,12 @@ pub(crate) struct Scratch {
     /// A row of the window's pixels, and their scores.
     row: Vec<[u8; 3]>,
     scores: Vec<i32>,
+    /// The threshold of each pixel of a row of blocks, its spans of blocks
+    /// that can be met (first block and one past the last), and a span's
+    /// pixels that meet theirs, 64 a word.
+    thr_px: Vec<i32>,
+    spans: Vec<(usize, usize)>,
+    words: Vec<u64>,
     /// The highest and lowest score of each sampled column over the sampled
     /// rows of a row of blocks so far.
     col_hi: Vec<i32>,
@@ -101,10 +108,18 @@ impl Scratch {
         ] {
             v.reserve(MAX_BLOCKS);
         }
-        for v in [&mut self.scores, &mut self.col_hi, &mut self.col_lo] {
+        for v in [
+            &mut self.scores,
+            &mut self.col_hi,
+            &mut self.col_lo,
+            &mut self.thr_px,
+        ] {
             v.reserve(width as usize);
         }
         self.row.reserve(width as usize);
+        self.words.reserve((width as usize).div_ceil(64));
+        // Spans are at least a block apart.
+        self.spans.reserve(MAX_BLOCKS.min(width as usize) / 2 + 1);
     }
 }
 
@@ -168,6 +183,9 @@ struct Score {
     /// Weights of 2r − g − b and of g − b.
     a: i32,
     b: i32,
+    /// The same score as weights of r, g and b: `2a`, `b − a` and `−(a + b)`,
+    /// at most 350 in size.
+    w: [i16; 3],
 }
 
 impl Score {
@@ -186,10 +204,11 @@ impl Score {
         // cos (r − (g + b)/2) + sin √3/2 (g − b), times SCORE_SCALE: at most
         // 128 and 222 in size.
         let half = f64::from(SCORE_SCALE) / 2.0;
-        Self {
-            a: (cos * half).round() as i32,
-            b: (sin * 3f64.sqrt() * half).round() as i32,
-        }
+        let a = (cos * half).round() as i32;
+        let b = (sin * 3f64.sqrt() * half).round() as i32;
+        // |a| ≤ 128 and |b| ≤ 222, so each weight fits i16.
+        let w = [2 * a, b - a, -(a + b)].map(|v| v as i16);
+        Self { a, b, w }
     }
 
     /// At most 128 · 510 + 222 · 255 in size: well within i32.
@@ -247,7 +266,14 @@ pub(super) fn cut(
             if !budget.take(paid.saturating_mul(CUT_VISITS_PER_PX)) {
                 return None;
             }
-            let read = cut_runs(classified.frame(), &grid, score, s, out);
+            let read = cut_runs(
+                classified.frame(),
+                classified.kernel(),
+                &grid,
+                score,
+                s,
+                out,
+            );
             debug_assert_eq!(read, paid, "the cut read what it paid for");
         }
         if let Some(Ok(d)) = label_cut(
@@ -394,13 +420,23 @@ fn spread(
 ) {
     let nx = grid.nx.max(1);
     tmp.clear();
-    tmp.resize(v.len(), 0);
+    tmp.extend_from_slice(v);
+    // Along a row, one offset at a time each way, element by element (which
+    // the compiler vectorises; a fold over each block's reach was not).
     for (src, dst) in v.chunks(nx).zip(tmp.chunks_mut(nx)) {
-        for (i, d) in dst.iter_mut().enumerate() {
-            let lo = i.saturating_sub(reach);
-            let hi = (i + reach + 1).min(src.len());
-            if let Some((&first, rest)) = src.get(lo..hi).and_then(<[i32]>::split_first) {
-                *d = rest.iter().fold(first, |a, &b| pick(a, b));
+        for d in 1..=reach.min(src.len().saturating_sub(1)) {
+            let n = src.len() - d;
+            let (Some(from_right), Some(left)) = (src.get(d..), dst.get_mut(..n)) else {
+                continue;
+            };
+            for (a, &b) in left.iter_mut().zip(from_right) {
+                *a = pick(*a, b);
+            }
+            let (Some(from_left), Some(right)) = (src.get(..n), dst.get_mut(d..)) else {
+                continue;
+            };
+            for (a, &b) in right.iter_mut().zip(from_left) {
+                *a = pick(*a, b);
             }
         }
     }
@@ -460,6 +496,7 @@ fn cut_pixels(grid: &Grid, thr: &[i32]) -> u64 {
 /// blocks whose threshold can be met are read; the pixels read are returned.
 fn cut_runs(
     frame: &crate::frame::Frame<'_>,
+    kernel: Kernel,
     grid: &Grid,
     score: Score,
     s: &mut Scratch,
@@ -471,74 +508,90 @@ fn cut_runs(
         out.row_end.push(0);
     }
     let bs = grid.bs as usize;
+    let w = (grid.win.x1 - grid.win.x0) as usize;
     let mut read = 0u64;
+    let mut band: Option<usize> = None;
     for y in grid.win.y0..grid.win.y1 {
-        let row0 = ((y - grid.win.y0) as usize / bs) * grid.nx;
+        let by = (y - grid.win.y0) as usize / bs;
+        let row0 = by * grid.nx;
         let t = s.thr.get(row0..row0 + grid.nx).unwrap_or(&[]);
-        // Each span of consecutive blocks with a threshold that can be met.
-        let mut b = 0usize;
-        while b < t.len() {
-            if t.get(b).is_none_or(|&v| v == NEVER) {
-                b += 1;
-                continue;
+        if band != Some(by) {
+            // Each pixel's threshold, and the spans of consecutive blocks
+            // with a threshold that can be met, once a row of blocks.
+            s.thr_px.clear();
+            s.thr_px.resize(w, NEVER);
+            for (px, &th) in s.thr_px.chunks_mut(bs).zip(t) {
+                px.fill(th);
             }
-            let first = b;
-            while t.get(b).is_some_and(|&v| v != NEVER) {
-                b += 1;
-            }
-            let x0 = grid.win.x0 + (first * bs) as u32;
-            let x1 = (grid.win.x0 + (b * bs) as u32).min(grid.win.x1);
-            let len = (x1 - x0) as usize;
-            read += len as u64;
-            let thr = t.get(first..b).unwrap_or(&[]);
-            match packed_rgb(frame, Span { y, x0, len }) {
-                // A packed RGB row is read in place ...
-                Some(bytes) => {
-                    let blocks = bytes.chunks(3 * bs).map(|c| c.as_chunks::<3>().0);
-                    push_runs(blocks, x0, score, thr, &mut out.runs);
+            s.spans.clear();
+            let mut open = None;
+            for (i, &th) in t.iter().enumerate() {
+                match (th != NEVER, open) {
+                    (true, None) => open = Some(i),
+                    (false, Some(first)) => {
+                        s.spans.push((first, i));
+                        open = None;
+                    }
+                    _ => {}
                 }
+            }
+            if let Some(first) = open {
+                s.spans.push((first, t.len()));
+            }
+            band = Some(by);
+        }
+        for &(first, b) in &s.spans {
+            let (at, end) = (first * bs, (b * bs).min(w));
+            let x0 = grid.win.x0 + at as u32;
+            let len = end - at;
+            read += len as u64;
+            let thr = s.thr_px.get(at..end).unwrap_or(&[]);
+            s.words.clear();
+            s.words.resize(len.div_ceil(64), 0);
+            let n = match packed_rgb(frame, Span { y, x0, len }) {
+                // A packed RGB row is read in place ...
+                Some(bytes) => simd::score_masks(kernel, bytes, score.w, thr, &mut s.words),
                 // ... any other format converted into `row` first.
                 _ => {
                     s.row.clear();
                     s.row.resize(len, [0; 3]);
                     frame.rgb_span(y, x0, &mut s.row);
-                    push_runs(s.row.chunks(bs), x0, score, thr, &mut out.runs);
+                    simd::score_masks(kernel, s.row.as_flattened(), score.w, thr, &mut s.words)
                 }
-            }
+            };
+            debug_assert_eq!(n, len, "every pixel of the span is tested");
+            push_runs(&s.words, x0, len as u32, &mut out.runs);
         }
         out.row_end.push(out.runs.len() as u32);
     }
     read
 }
 
-/// The runs of one span's pixels (given block by block, from pixel `x0` on)
-/// whose score meets their block's threshold `thr`, into `runs`: from each
-/// passing pixel to the next failing one, or to the span's end. Scoring,
-/// testing and the run ends in one pass, so that no score or flag is stored;
-/// the branch is taken only where a run starts or ends.
-fn push_runs<'p>(
-    blocks: impl Iterator<Item = &'p [[u8; 3]]>,
-    x0: u32,
-    score: Score,
-    thr: &[i32],
-    runs: &mut Vec<Run>,
-) {
-    let mut x = x0;
+/// The runs of a span of `len` pixels from `x0` whose bits are set in `words`
+/// (bit i of word k: pixel `x0 + 64k + i`; none set past `len`), into `runs`:
+/// each change between set and clear bits starts or ends a run, so the loop
+/// visits the runs' ends only, not the pixels.
+fn push_runs(words: &[u64], x0: u32, len: u32, runs: &mut Vec<Run>) {
     let mut open: Option<u32> = None;
-    for (block, &th) in blocks.zip(thr) {
-        for &p in block {
-            let on = score.of(p) >= th;
-            if on != open.is_some() {
-                match open.take() {
-                    Some(from) => runs.push(Run { x0: from, x1: x }),
-                    None => open = Some(x),
-                }
+    let mut carry = 0u64;
+    for (k, &word) in words.iter().enumerate() {
+        let base = x0 + 64 * k as u32;
+        let mut edges = word ^ (word << 1 | carry);
+        while edges != 0 {
+            let x = base + edges.trailing_zeros();
+            edges &= edges - 1;
+            match open.take() {
+                Some(from) => runs.push(Run { x0: from, x1: x }),
+                None => open = Some(x),
             }
-            x += 1;
         }
+        carry = word >> 63;
     }
     if let Some(from) = open {
-        runs.push(Run { x0: from, x1: x });
+        runs.push(Run {
+            x0: from,
+            x1: x0 + len,
+        });
     }
 }
 
@@ -684,7 +737,7 @@ mod tests {
         thresholds(&mut s, KEEP_FRACTIONS[0]);
         let mut out = Runs::default();
         let paid = cut_pixels(&grid, &s.thr);
-        let read = cut_runs(&frame, &grid, score, &mut s, &mut out);
+        let read = cut_runs(&frame, Kernel::best(), &grid, score, &mut s, &mut out);
         assert!(read > 0 && read < (w * h) as u64, "{read} pixels read");
         assert_eq!(read, paid, "the cut reads what it is charged for");
         // The middle row holds two runs, one on each marker, parted at the gap.
@@ -706,5 +759,136 @@ mod tests {
             data[(30 * w + 52) * 3 + 2],
         );
         assert!(gap.0 > 20.0 && gap.0 < 340.0, "gap hue {gap:?}");
+    }
+
+    /// The cut of each pixel on its own: set where its block's threshold can be
+    /// met and its score meets it, consecutive set pixels of a row one run.
+    fn cut_by_pixel(frame: &Frame<'_>, grid: &Grid, score: Score, thr: &[i32]) -> Runs {
+        let mut out = Runs::default();
+        out.row_end.extend((0..grid.win.y0).map(|_| 0));
+        let bs = grid.bs as usize;
+        for y in grid.win.y0..grid.win.y1 {
+            let mut open = None;
+            for x in grid.win.x0..grid.win.x1 {
+                let (bx, by) = (
+                    (x - grid.win.x0) as usize / bs,
+                    (y - grid.win.y0) as usize / bs,
+                );
+                let t = thr[by * grid.nx + bx];
+                let on = t != NEVER && score.of(frame.rgb_at(x, y).unwrap()) >= t;
+                match (on, open) {
+                    (true, None) => open = Some(x),
+                    (false, Some(from)) => {
+                        out.runs.push(Run { x0: from, x1: x });
+                        open = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(from) = open {
+                out.runs.push(Run {
+                    x0: from,
+                    x1: grid.win.x1,
+                });
+            }
+            out.row_end.push(out.runs.len() as u32);
+        }
+        out
+    }
+
+    /// The masked cut, with every kernel and on packed RGB (read in place) as
+    /// on BGRA (converted first), gives the runs of the per-pixel cut: random
+    /// colours against thresholds drawn from their scores' range, a quarter of
+    /// the blocks never cut, in windows whose spans start, end and break at
+    /// every offset from a 64-pixel word's edge.
+    #[test]
+    fn the_masked_cut_cuts_as_each_pixel_does() {
+        let (w, h) = (203usize, 37usize);
+        let rgb = crate::simd::test_bytes(w * h * 3, 11);
+        let bgra: Vec<u8> = rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[2], p[1], p[0], 0])
+            .collect();
+        let frames = [
+            Frame::rgb8(&rgb, w as u32, h as u32, w * 3).unwrap(),
+            Frame::new(
+                &bgra,
+                w as u32,
+                h as u32,
+                w * 4,
+                crate::frame::PixelFormat::Bgra8,
+            )
+            .unwrap(),
+        ];
+        let draws = crate::simd::test_bytes(1 << 14, 12);
+        let mut cases = 0;
+        for (case, (win, side)) in [
+            ((0, 0, 203, 37), 15.0),
+            ((5, 3, 200, 36), 6.0),
+            ((1, 0, 131, 37), 150.0),
+            ((63, 2, 66, 30), 4.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let win = Window {
+                x0: win.0,
+                y0: win.1,
+                x1: win.2,
+                y1: win.3,
+            };
+            let grid = Grid::new(win, side).unwrap();
+            for hue in [(340.0, 20.0), (200.0, 260.0), (40.0, 80.0)] {
+                let score = Score::new(hue);
+                let thr: Vec<i32> = (0..grid.blocks())
+                    .map(|i| {
+                        let d = draws[(i * 7 + case * 131) % draws.len()];
+                        if d.is_multiple_of(4) {
+                            NEVER
+                        } else {
+                            (i32::from(d) - 128) * 300
+                        }
+                    })
+                    .collect();
+                for frame in &frames {
+                    let want = cut_by_pixel(frame, &grid, score, &thr);
+                    assert!(want.runs.len() > 10, "{win:?}: too few runs to compare");
+                    for kernel in Kernel::available() {
+                        let mut s = Scratch::default();
+                        s.reserve(w as u32);
+                        s.thr = thr.clone();
+                        let mut out = Runs::default();
+                        let read = cut_runs(frame, kernel, &grid, score, &mut s, &mut out);
+                        assert_eq!(read, cut_pixels(&grid, &thr));
+                        assert_eq!(out.runs, want.runs, "{kernel:?} {win:?} {hue:?}");
+                        assert_eq!(out.row_end, want.row_end, "{kernel:?} {win:?} {hue:?}");
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert!(cases >= 24);
+    }
+
+    /// The weights of r, g and b give the same score as the opponent form.
+    #[test]
+    fn the_weights_score_as_the_opponent_form() {
+        for hue in [
+            (340.0, 20.0),
+            (200.0, 260.0),
+            (40.0, 80.0),
+            (100.0, 170.0),
+            (290.0, 330.0),
+        ] {
+            let score = Score::new(hue);
+            for v in (0..1u32 << 24).step_by(4099) {
+                let c = [(v >> 16) as u8, (v >> 8) as u8, v as u8];
+                assert_eq!(
+                    crate::simd::linear_score(score.w, c),
+                    score.of(c),
+                    "{hue:?} {c:?}"
+                );
+            }
+        }
     }
 }

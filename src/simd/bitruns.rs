@@ -1,6 +1,7 @@
 //! A row's chunk bits → its runs: which 64-pixel words hold a passing pixel, and
 //! the first and one-past-last pixel of every run in them, without a branch a run.
 
+#[cfg(target_arch = "x86_64")]
 use super::Probed;
 
 /// How [`row_runs`] counts and finds bits, chosen once from what the CPU reports.

@@ -23,6 +23,8 @@
 //! out (`vpmulhuw`, registers only) inside the AVX2 kernel. `codes` holds the
 //! hue codes of the hue windows' re-cut: a loop compiled for AVX2 likewise, and
 //! two float-to-integer conversions whose operands are shown to be in range.
+//! `score` holds the local-contrast cut's test of a linear colour score against
+//! a threshold of each pixel, in AVX2 and NEON likewise.
 
 #![allow(unsafe_code)]
 // Bounds: indices are chunk and lane numbers below the row's pixel count, which the
@@ -41,6 +43,7 @@ mod codes;
 #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
 mod neon;
 mod scalar;
+mod score;
 #[cfg(test)]
 mod tests;
 
@@ -51,6 +54,9 @@ pub(crate) use codes::{push_hue_codes, FULL_TURN, HUE_CODES};
 #[cfg(test)]
 pub(crate) use scalar::RECIPROCAL;
 pub(crate) use scalar::{exact_pixel, pixel, saturation_255};
+#[cfg(test)]
+pub(crate) use score::score as linear_score;
+pub(crate) use score::score_masks;
 
 /// Pixels a chunk's masks cover.
 pub(crate) const CHUNK: usize = 16;
@@ -91,7 +97,9 @@ impl ChunkOut {
         }
     }
 
-    /// Gamut g's bits from bits `16g..16g + 16` of `bits`.
+    /// Gamut g's bits from bits `16g..16g + 16` of `bits` (the AVX2 kernel's
+    /// form of them).
+    #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     pub(crate) fn unpack(bits: u64) -> ChunkBits {
         [
@@ -127,6 +135,8 @@ pub(crate) struct Thresholds {
 /// called without asking again (the question is asked once, when the detector is
 /// made, not once a row).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+// Only x86-64's kernels are chosen at run time; NEON is always there on aarch64.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) struct Probed(());
 
 /// Which implementation classifies rows.
