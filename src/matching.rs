@@ -239,9 +239,20 @@ struct Grid {
     rows: usize,
     /// Prefix offsets of each cell's entries in `items` (`cols·rows + 1` long).
     start: Vec<u32>,
-    items: Vec<u32>,
+    /// The candidates, cell by cell, each with the centroid and gamut a query
+    /// reads: a query then reads consecutive entries, not a blob each (found
+    /// through its index, checked against the blobs' count).
+    items: Vec<Item>,
     /// Fill cursor per cell (scratch).
     cursor: Vec<u32>,
+}
+
+/// A candidate as the grid files it.
+#[derive(Debug, Clone, Copy)]
+struct Item {
+    centroid: [f64; 2],
+    blob: u32,
+    gamut: u8,
 }
 
 /// The grid never has more cells than this, whatever the gate: bounds its memory.
@@ -334,7 +345,14 @@ impl Grid {
             *s = total;
         }
         self.items.clear();
-        self.items.resize(cands.len(), 0);
+        self.items.resize(
+            cands.len(),
+            Item {
+                centroid: [0.0; 2],
+                blob: 0,
+                gamut: 0,
+            },
+        );
         // Fill with a moving cursor per cell (the prefix array shifted by one);
         // the total past the last cell is no cell's cursor.
         self.cursor.clone_from(&self.start);
@@ -344,7 +362,11 @@ impl Grid {
                 let k = self.cell_of(b.centroid);
                 if let Some(cur) = self.cursor.get_mut(k) {
                     if let Some(slot) = self.items.get_mut(*cur as usize) {
-                        *slot = c;
+                        *slot = Item {
+                            centroid: b.centroid,
+                            blob: c,
+                            gamut: b.gamut,
+                        };
                     }
                     *cur += 1;
                 }
@@ -360,10 +382,15 @@ impl Grid {
     /// dozen: the range past 2^63 is handled apart), and by the inverse of the
     /// side: any monotonic index does, since blobs and queries are filed by
     /// the same one and ties go to the lower blob index.
+    #[inline(always)]
     fn index(&self, v: f64, axis: usize) -> usize {
-        let last = if axis == 0 { self.cols } else { self.rows }.saturating_sub(1);
-        let o = self.origin.get(axis).copied().unwrap_or(0.0);
-        (((v - o) * self.inv_cell) as u32 as usize).min(last)
+        let (o, last) = if axis == 0 {
+            (self.origin[0], self.cols)
+        } else {
+            (self.origin[1], self.rows)
+        };
+        // `cols` and `rows` are at least 1 and at most 2^20 (MAX_GRID_CELLS).
+        (((v - o) * self.inv_cell) as u32).min(last.saturating_sub(1) as u32) as usize
     }
 
     fn cell_of(&self, p: [f64; 2]) -> usize {
@@ -371,14 +398,7 @@ impl Grid {
     }
 
     /// Nearest candidate within `radius` of `p` that is not in `used`.
-    fn nearest(
-        &self,
-        blobs: &[Blob],
-        p: Point2<f64>,
-        radius: f64,
-        gamut: u8,
-        used: &[u32],
-    ) -> Option<(u32, f64)> {
+    fn nearest(&self, p: Point2<f64>, radius: f64, gamut: u8, used: &[u32]) -> Option<(u32, f64)> {
         if !(p.x.is_finite() && p.y.is_finite()) {
             return None;
         }
@@ -403,13 +423,9 @@ impl Grid {
                 debug_assert!(false, "items {s}..{e} of {}", self.items.len());
                 return None;
             };
-            for &i in items {
-                // `build` files only candidates that are blobs.
-                let Some(b) = blobs.get(i as usize) else {
-                    debug_assert!(false, "grid item {i} of {} blobs", blobs.len());
-                    continue;
-                };
-                let (dx, dy) = (b.centroid[0] - p.x, b.centroid[1] - p.y);
+            for it in items {
+                let i = it.blob;
+                let (dx, dy) = (it.centroid[0] - p.x, it.centroid[1] - p.y);
                 let d2 = dx * dx + dy * dy;
                 // Ties go to the lower blob index, so the result does not depend
                 // on the order cells are visited in.
@@ -417,7 +433,7 @@ impl Grid {
                     None => true,
                     Some((bi, bd)) => d2 < bd || (d2 == bd && i < bi),
                 };
-                if d2 <= r2 && better && b.gamut == gamut && !used.contains(&i) {
+                if d2 <= r2 && better && it.gamut == gamut && !used.contains(&i) {
                     best = Some((i, d2));
                 }
             }
@@ -634,7 +650,7 @@ impl Matcher {
                 debug_assert!(false, "marker {child} or {n_used} used blobs out of range");
                 return None;
             };
-            match self.grid.nearest(blobs, p, radius, gamut, used_now) {
+            match self.grid.nearest(p, radius, gamut, used_now) {
                 Some((i, d)) => {
                     let b = blobs.get(i as usize)?;
                     *pos.get_mut(child)? = Point2::new(b.centroid[0], b.centroid[1]);
@@ -748,7 +764,7 @@ mod tests {
                 let p = Point2::new(u * fw, v * fh);
                 for gamut in 0..2 {
                     prop_assert_eq!(
-                        grid.nearest(&blobs, p, radius, gamut, &used),
+                        grid.nearest(p, radius, gamut, &used),
                         brute(&blobs, &cands, p, radius, gamut, &used)
                     );
                 }
@@ -802,7 +818,7 @@ mod tests {
                     ] {
                         let p = Point2::new(p[0], p[1]);
                         let want = brute(&blobs, &cands, p, radius, 0, &[]);
-                        assert_eq!(m.grid.nearest(&blobs, p, radius, 0, &[]), want, "{label}");
+                        assert_eq!(m.grid.nearest(p, radius, 0, &[]), want, "{label}");
                     }
                 }
             }
