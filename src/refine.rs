@@ -47,8 +47,17 @@ const MAX_WEIGHT: f64 = 1.25;
 /// Reusable scratch for [`Refiner::refine`].
 #[derive(Debug, Default)]
 pub(crate) struct Refiner {
-    /// Chebyshev distance to the mask, capped at `OUTER + 1`, per window pixel.
+    /// Each window pixel's ring about the mask: 0 in it, `INNER` within
+    /// `INNER` of it (Chebyshev distance), `OUTER` within `OUTER`, `OUTER + 1`
+    /// beyond. Compared with `INNER` and `OUTER` as the distance itself would be.
     dist: Vec<u8>,
+    /// A row of bits per window row: the mask, then the pixels within `INNER`
+    /// and within `OUTER` of it.
+    mask: Vec<Bits>,
+    near: Vec<Bits>,
+    reach: Vec<Bits>,
+    /// The rows grown along themselves (scratch of [`dilate`]).
+    along: Vec<Bits>,
     band: Vec<f64>,
     /// Projection of each window pixel.
     proj: Vec<f64>,
@@ -58,65 +67,54 @@ pub(crate) struct Refiner {
     rgb: Vec<[u8; 3]>,
 }
 
-/// Chebyshev (chessboard) distance to the zero pixels of a `w × h` grid, capped at
-/// the grid's starting values (`OUTER + 1` away from the mask), by the two
-/// passes of the 3×3 chamfer with unit steps, which is exact for this metric:
-/// down the rows, each pixel the least of itself and one more than its left,
-/// upper-left, upper and upper-right neighbours; then up the rows with the
-/// mirrored neighbours. A row's neighbours in the row before are taken for the
-/// whole row first (element by element, which the compiler vectorises), then
-/// the neighbour along the row in order.
-fn chebyshev_distance(d: &mut [u8], w: usize, h: usize) {
-    let Some(grid) = d.get_mut(..w * h).filter(|_| w > 0) else {
-        return;
-    };
-    // Down the rows: from the row above (none for the first), then left to right.
-    for y in 0..h {
-        let Some((done, rest)) = grid.split_at_mut_checked(y * w) else {
-            break;
-        };
-        let Some(cur) = rest.get_mut(..w) else { break };
-        if let Some(above) = y.checked_sub(1).and_then(|p| done.get(p * w..)) {
-            from_row(above, cur);
-        }
-        along_row(cur.iter_mut());
+/// Words of a window row's bits: a window is at most `MAX_WINDOW + 1` pixels
+/// wide, and its bits grown by `OUTER` either way stay within the words.
+const ROW_WORDS: usize = ((MAX_WINDOW + 1 + OUTER) as usize).div_ceil(64);
+
+/// One window row as bits, pixel x at bit `x % 64` of word `x / 64`.
+type Bits = [u64; ROW_WORDS];
+
+/// `row` with each set bit's neighbours either side set too.
+fn grow(row: &Bits) -> Bits {
+    let mut out = *row;
+    for (i, o) in out.iter_mut().enumerate() {
+        let w = row.get(i).copied().unwrap_or(0);
+        let before = i
+            .checked_sub(1)
+            .and_then(|j| row.get(j))
+            .copied()
+            .unwrap_or(0);
+        let after = row.get(i + 1).copied().unwrap_or(0);
+        *o = w | w << 1 | before >> 63 | w >> 1 | after << 63;
     }
-    // Up the rows: from the row below (none for the last), then right to left.
-    for y in (0..h).rev() {
-        let Some((head, below)) = grid.split_at_mut_checked((y + 1) * w) else {
-            continue;
-        };
-        let Some(cur) = head.get_mut(y * w..) else {
-            continue;
-        };
-        if let Some(below) = below.get(..w) {
-            from_row(below, cur);
-        }
-        along_row(cur.iter_mut().rev());
-    }
+    out
 }
 
-/// One more than each of the three neighbours of each pixel of `cur` in the
-/// row `next` to it, where less: the middle one, then the left and right ones.
-fn from_row(next: &[u8], cur: &mut [u8]) {
-    for (&m, c) in next.iter().zip(cur.iter_mut()) {
-        *c = (*c).min(m.saturating_add(1));
-    }
-    for (&l, c) in next.iter().zip(cur.iter_mut().skip(1)) {
-        *c = (*c).min(l.saturating_add(1));
-    }
-    for (&r, c) in next.iter().skip(1).zip(cur.iter_mut()) {
-        *c = (*c).min(r.saturating_add(1));
-    }
+/// The bits within Chebyshev distance `k` of a set bit of `rows`, into `out`:
+/// each row grown `k` pixels along it (into `along`), then each row the union
+/// of the grown rows within `k` of it (the square of side `2k + 1` is a row of
+/// it swept along a column). Rows past the window's hold no bit of the mask.
+fn dilate(rows: &[Bits], k: usize, along: &mut Vec<Bits>, out: &mut Vec<Bits>) {
+    along.clear();
+    along.extend(rows.iter().map(|r| (0..k).fold(*r, |acc, _| grow(&acc))));
+    out.clear();
+    out.extend((0..along.len()).map(|y| {
+        let near = along.get(y.saturating_sub(k)..(y + k + 1).min(along.len()));
+        near.unwrap_or(&[])
+            .iter()
+            .fold([0; ROW_WORDS], |mut acc, r| {
+                for (a, &b) in acc.iter_mut().zip(r) {
+                    *a |= b;
+                }
+                acc
+            })
+    }));
 }
 
-/// One more than the pixel before, in the order `cells` gives, where less.
-fn along_row<'a>(cells: impl Iterator<Item = &'a mut u8>) {
-    let mut before = u8::MAX;
-    for c in cells {
-        *c = (*c).min(before.saturating_add(1));
-        before = *c;
-    }
+/// Bit x of `row`.
+#[cfg(test)]
+fn bit(row: &Bits, x: usize) -> u8 {
+    row.get(x / 64).map_or(0, |w| (w >> (x % 64) & 1) as u8)
 }
 
 impl Refiner {
@@ -125,6 +123,14 @@ impl Refiner {
         let side = (MAX_WINDOW + 1) as usize;
         let n = side * side;
         self.dist.reserve(n);
+        for v in [
+            &mut self.mask,
+            &mut self.near,
+            &mut self.reach,
+            &mut self.along,
+        ] {
+            v.reserve(side);
+        }
         self.band.reserve(n);
         self.proj.reserve(n);
         self.rgb.reserve(n);
@@ -166,35 +172,60 @@ impl Refiner {
         }
     }
 
-    /// Fills `dist` with each window pixel's Chebyshev distance to the blob's mask:
-    /// the gamut's runs inside the blob's box (another blob inside a marker's box
-    /// is too small to matter here).
+    /// Fills `dist` with each window pixel's ring about the blob's mask (the
+    /// gamut's runs inside the blob's box: another blob inside a marker's box
+    /// is too small to matter here), and `mask`, `near` and `reach` with the
+    /// rings' bits. The rings come from the mask's bits grown by whole words;
+    /// the two passes of a 3×3 chamfer, a pixel at a time, took about 38
+    /// instructions a pixel.
     fn mask_distances(&mut self, runs: &Runs, blob: &Blob, win: &Window) {
         let [bx0, by0, bx1, by1] = blob.bbox;
         let (x0, y0, w, h) = (win.x0, win.y0, win.w, win.h);
-        let far = (OUTER + 1) as u8;
-        self.dist.clear();
-        self.dist.resize(w * h, far);
+        self.mask.clear();
+        self.mask.resize(h, [0; ROW_WORDS]);
         // The box lies inside the window, which is the box grown and clipped to
         // the frame the box is in.
         debug_assert!(
             x0 <= bx0 && y0 <= by0 && ((bx1 - x0) as usize) < w && ((by1 - y0) as usize) < h
         );
-        let box_rows = self.dist.chunks_exact_mut(w).skip((by0 - y0) as usize);
-        for (y, dist_row) in (by0..=by1).zip(box_rows) {
+        let box_rows = self.mask.iter_mut().skip((by0 - y0) as usize);
+        for (y, bits) in (by0..=by1).zip(box_rows) {
             for r in runs.row(y as usize) {
                 let (a, b) = (r.x0.max(bx0), r.x1.min(bx1 + 1));
-                if a < b {
-                    // x0 <= bx0 <= a < b <= bx1 + 1 <= x0 + w.
-                    let Some(d) = dist_row.get_mut((a - x0) as usize..(b - x0) as usize) else {
-                        debug_assert!(false, "run {a}..{b} outside the window");
-                        continue;
-                    };
-                    d.fill(0);
+                // x0 <= bx0 <= a < b <= bx1 + 1 <= x0 + w.
+                for x in (a.saturating_sub(x0) as usize)..(b.saturating_sub(x0) as usize).min(w) {
+                    if let Some(word) = bits.get_mut(x / 64) {
+                        *word |= 1 << (x % 64);
+                    }
                 }
             }
         }
-        chebyshev_distance(&mut self.dist, w, h);
+        self.rings(w);
+    }
+
+    /// `near`, `reach` and `dist` from the mask's bits, for a window `w` wide.
+    fn rings(&mut self, w: usize) {
+        dilate(&self.mask, INNER as usize, &mut self.along, &mut self.near);
+        dilate(&self.mask, OUTER as usize, &mut self.along, &mut self.reach);
+        // The ring's value from the bits (the mask lies within `near`, and
+        // `near` within `reach`).
+        let far = OUTER + 1;
+        let (to_reach, to_near, to_mask) =
+            ((far - OUTER) as u8, (OUTER - INNER) as u8, INNER as u8);
+        self.dist.clear();
+        self.dist.resize(w * self.mask.len(), 0);
+        let rows = self.mask.iter().zip(&self.near).zip(&self.reach);
+        for (out, ((m, n), r)) in self.dist.chunks_exact_mut(w.max(1)).zip(rows) {
+            let words = m.iter().zip(n).zip(r);
+            for (px, ((&m, &n), &r)) in out.chunks_mut(64).zip(words) {
+                let (mut m, mut n, mut r) = (m, n, r);
+                for d in px {
+                    let b = |word: u64| (word & 1) as u8;
+                    *d = far as u8 - b(r) * to_reach - b(n) * to_near - b(m) * to_mask;
+                    (m, n, r) = (m >> 1, n >> 1, r >> 1);
+                }
+            }
+        }
     }
 
     /// Reads the window's colours once, row by row, into `rgb` (one entry per
@@ -304,8 +335,10 @@ impl Refiner {
         let (w, h) = (win.w, win.h);
         let table_row = |y: usize| self.sum.get(y * (w + 1)..(y + 1) * (w + 1));
         let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
-        let pixel_rows = self.dist.chunks_exact(w).zip(self.proj.chunks_exact(w));
-        for (yy, (dist_row, proj_row)) in pixel_rows.enumerate() {
+        // The pixels within INNER of the mask, read from their bits: most of a
+        // window lies beyond them.
+        let pixel_rows = self.near.iter().zip(self.proj.chunks_exact(w));
+        for (yy, (near_row, proj_row)) in pixel_rows.enumerate() {
             // The box of rows within LOCAL of `yy`: table rows `ya` and `yb`,
             // both at most `h`, of the `h + 1` rows.
             let (ya, yb) = (yy.saturating_sub(LOCAL), (yy + LOCAL + 1).min(h));
@@ -313,30 +346,37 @@ impl Refiner {
                 debug_assert!(false, "rows {ya}, {yb} of a {w}×{h} window's table");
                 continue;
             };
-            for (xx, (&d, &q)) in dist_row.iter().zip(proj_row).enumerate() {
-                if u32::from(d) > INNER {
-                    continue;
+            for (i, &word) in near_row.iter().enumerate() {
+                let mut bits = word;
+                while bits != 0 {
+                    let xx = 64 * i + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    // Bits past the window's last column are the mask grown
+                    // past it.
+                    let Some(&q) = proj_row.get(xx) else {
+                        break;
+                    };
+                    // Columns `xa` and `xb` are at most `w`, of the `w + 1`.
+                    let (xa, xb) = (xx.saturating_sub(LOCAL), (xx + LOCAL + 1).min(w));
+                    let (Some(br), Some(bl), Some(tr), Some(tl)) =
+                        (bottom.get(xb), bottom.get(xa), top.get(xb), top.get(xa))
+                    else {
+                        debug_assert!(false, "columns {xa}, {xb} of a {w}×{h} window's table");
+                        continue;
+                    };
+                    let (bs, bn) = (br.0 - bl.0 - tr.0 + tl.0, br.1 - bl.1 - tr.1 + tl.1);
+                    let level = if bn >= 3.0 { bs / bn } else { median };
+                    // Coverage c from q = c·1 + (1 − c)·level (the marker projects to 1).
+                    let span = 1.0 - level;
+                    let wgt = if span > 0.1 {
+                        ((q - level) / span).clamp(0.0, MAX_WEIGHT)
+                    } else {
+                        0.0
+                    };
+                    sw += wgt;
+                    sx += wgt * f64::from(win.x0 + xx as u32);
+                    sy += wgt * f64::from(win.y0 + yy as u32);
                 }
-                // Columns `xa` and `xb` are at most `w`, of the `w + 1`.
-                let (xa, xb) = (xx.saturating_sub(LOCAL), (xx + LOCAL + 1).min(w));
-                let (Some(br), Some(bl), Some(tr), Some(tl)) =
-                    (bottom.get(xb), bottom.get(xa), top.get(xb), top.get(xa))
-                else {
-                    debug_assert!(false, "columns {xa}, {xb} of a {w}×{h} window's table");
-                    continue;
-                };
-                let (bs, bn) = (br.0 - bl.0 - tr.0 + tl.0, br.1 - bl.1 - tr.1 + tl.1);
-                let level = if bn >= 3.0 { bs / bn } else { median };
-                // Coverage c from q = c·1 + (1 − c)·level (the marker projects to 1).
-                let span = 1.0 - level;
-                let wgt = if span > 0.1 {
-                    ((q - level) / span).clamp(0.0, MAX_WEIGHT)
-                } else {
-                    0.0
-                };
-                sw += wgt;
-                sx += wgt * f64::from(win.x0 + xx as u32);
-                sy += wgt * f64::from(win.y0 + yy as u32);
             }
         }
         (sw, sx, sy)
@@ -449,37 +489,66 @@ mod tests {
         assert!(defined >= 10, "{defined} of 12 defined");
     }
 
-    /// The two-pass transform equals the brute-force capped Chebyshev distance.
+    /// The rings from grown bits are those of the brute-force Chebyshev
+    /// distance (0 on the mask, INNER within INNER, OUTER within OUTER, OUTER + 1
+    /// beyond), and `near` holds the pixels within INNER, on windows from one
+    /// pixel to the widest refined, in one word and across words.
     #[test]
-    fn chebyshev_matches_brute_force() {
-        let far = (OUTER + 1) as u8;
+    fn rings_match_the_brute_force_distance() {
         let mut s = 99u64;
-        // Windows of one row or column, the smallest refined and wide ones.
-        let sizes = [(23usize, 17usize), (1, 9), (9, 1), (3, 3), (64, 5), (1, 1)];
-        for (w, h) in (0..20).map(|i| sizes[i % sizes.len()]) {
-            let mut d = vec![far; w * h];
+        let widest = (MAX_WINDOW + 1) as usize;
+        let sizes = [
+            (23usize, 17usize),
+            (1, 9),
+            (9, 1),
+            (3, 3),
+            (64, 5),
+            (65, 7),
+            (130, 4),
+            (widest, 6),
+            (1, 1),
+        ];
+        let mut r = Refiner::default();
+        for (w, h) in (0..27).map(|i| sizes[i % sizes.len()]) {
             let mut zeros = Vec::new();
-            for (i, cell) in d.iter_mut().enumerate() {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                if (s >> 59) == 0 {
-                    *cell = 0;
-                    zeros.push((i % w, i / w));
+            r.mask.clear();
+            r.mask.resize(h, [0; ROW_WORDS]);
+            for y in 0..h {
+                for x in 0..w {
+                    s = s
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    // Sparse, with the first and last columns set now and then.
+                    if (s >> 59) == 0 || (x == w - 1 && (s >> 40) & 7 == 0) {
+                        r.mask[y][x / 64] |= 1 << (x % 64);
+                        zeros.push((x, y));
+                    }
                 }
             }
-            let want: Vec<u8> = (0..w * h)
-                .map(|i| {
-                    let (x, y) = (i % w, i / w);
-                    zeros
-                        .iter()
-                        .map(|&(zx, zy)| x.abs_diff(zx).max(y.abs_diff(zy)))
-                        .min()
-                        .map_or(far, |m| m.min(usize::from(far)) as u8)
-                })
-                .collect();
-            chebyshev_distance(&mut d, w, h);
-            assert_eq!(d, want);
+            r.rings(w);
+            let ring = |d: usize| match d {
+                0 => 0,
+                d if d <= INNER as usize => INNER as u8,
+                d if d <= OUTER as usize => OUTER as u8,
+                _ => (OUTER + 1) as u8,
+            };
+            let dist = |x: usize, y: usize| {
+                zeros
+                    .iter()
+                    .map(|&(zx, zy)| x.abs_diff(zx).max(y.abs_diff(zy)))
+                    .min()
+                    .unwrap_or(usize::MAX)
+            };
+            let want: Vec<u8> = (0..w * h).map(|i| ring(dist(i % w, i / w))).collect();
+            assert_eq!(r.dist, want, "{w}x{h}");
+            for i in 0..w * h {
+                let (x, y) = (i % w, i / w);
+                assert_eq!(
+                    bit(&r.near[y], x) == 1,
+                    dist(x, y) <= INNER as usize,
+                    "{w}x{h} ({x}, {y})"
+                );
+            }
         }
     }
 }
