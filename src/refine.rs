@@ -14,8 +14,10 @@
 //! weighs the colour directions in which the local background varies least, so a
 //! marker on the boundary of two fields still sees a flat background level.
 
-// Bounds: Window sides are at most `MAX_WINDOW` + 2·`OUTER`, so window index arithmetic
-// stays below 2^16; distances are u8 values at most `OUTER` + 1.
+// Bounds: Window sides are at most `MAX_WINDOW` + 1, so window index arithmetic
+// stays below 2^16. Ring values are u8 values at most `OUTER` + 1, made by
+// subtracting from it: the mask lies within the pixels within `INNER` of it,
+// and those within the pixels within `OUTER`, so the result is never below 0.
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use nalgebra::{Matrix3, Vector3};

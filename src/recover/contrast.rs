@@ -664,33 +664,46 @@ mod tests {
         assert!(Grid::new(win(0, 100), 10.0).is_none());
     }
 
+    /// Max and min over the square reach equal the brute-force extremes, on
+    /// grids one, two and seven blocks wide, with reaches up to past the grid.
     #[test]
     fn spread_is_the_extreme_over_the_square_reach() {
-        let grid = Grid {
-            win: Window {
-                x0: 0,
-                y0: 0,
-                x1: 7,
-                y1: 5,
-            },
-            bs: 1,
-            nx: 7,
-            ny: 5,
-        };
-        let v0: Vec<i32> = (0..35).map(|i| (i * 37 % 23) - 11).collect();
-        for reach in 0..4usize {
-            let mut v = v0.clone();
-            let mut tmp = Vec::new();
-            spread(&mut v, &mut tmp, &grid, reach, i32::max);
-            for j in 0..5usize {
-                for i in 0..7usize {
-                    let mut want = i32::MIN;
-                    for jj in j.saturating_sub(reach)..(j + reach + 1).min(5) {
-                        for ii in i.saturating_sub(reach)..(i + reach + 1).min(7) {
-                            want = want.max(v0[jj * 7 + ii]);
+        for (nx, ny) in [(7usize, 5usize), (1, 4), (2, 3), (9, 1)] {
+            let grid = Grid {
+                win: Window {
+                    x0: 0,
+                    y0: 0,
+                    x1: nx as u32,
+                    y1: ny as u32,
+                },
+                bs: 1,
+                nx,
+                ny,
+            };
+            let v0: Vec<i32> = (0..(nx * ny) as i32).map(|i| (i * 37 % 23) - 11).collect();
+            for reach in 0..9usize {
+                for (pick, first) in [
+                    (i32::max as fn(i32, i32) -> i32, i32::MIN),
+                    (i32::min, i32::MAX),
+                ] {
+                    let mut v = v0.clone();
+                    let mut tmp = Vec::new();
+                    spread(&mut v, &mut tmp, &grid, reach, pick);
+                    for j in 0..ny {
+                        for i in 0..nx {
+                            let mut want = first;
+                            for jj in j.saturating_sub(reach)..(j + reach + 1).min(ny) {
+                                for ii in i.saturating_sub(reach)..(i + reach + 1).min(nx) {
+                                    want = pick(want, v0[jj * nx + ii]);
+                                }
+                            }
+                            assert_eq!(
+                                v[j * nx + i],
+                                want,
+                                "{nx}x{ny} reach {reach} at ({i}, {j})"
+                            );
                         }
                     }
-                    assert_eq!(v[j * 7 + i], want, "reach {reach} at ({i}, {j})");
                 }
             }
         }
@@ -799,8 +812,10 @@ mod tests {
     /// The masked cut, with every kernel and on packed RGB (read in place) as
     /// on BGRA (converted first), gives the runs of the per-pixel cut: random
     /// colours against thresholds drawn from their scores' range, a quarter of
-    /// the blocks never cut, in windows whose spans start, end and break at
-    /// every offset from a 64-pixel word's edge.
+    /// the blocks never cut, with blocks of 2, 4, 8 and 76 pixels, so that
+    /// spans (whose words count from their first pixel) end at many offsets
+    /// within a word, on a word's edge, and past one word.
+    /// Where the CPU has a vector kernel, it is among those compared.
     #[test]
     fn the_masked_cut_cuts_as_each_pixel_does() {
         let (w, h) = (203usize, 37usize);
@@ -821,6 +836,10 @@ mod tests {
             .unwrap(),
         ];
         let draws = crate::simd::test_bytes(1 << 14, 12);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert!(Kernel::available().len() > 1, "the AVX2 kernel is compared");
+        }
         let mut cases = 0;
         for (case, (win, side)) in [
             ((0, 0, 203, 37), 15.0),

@@ -14,6 +14,10 @@
 use super::Kernel;
 
 /// Pixels one vector step tests.
+#[cfg(any(
+    target_arch = "x86_64",
+    all(target_arch = "aarch64", target_feature = "neon")
+))]
 const LANES: usize = 16;
 
 /// A pixel's score: `w[0]·r + w[1]·g + w[2]·b`, exact in i32 (each term is at
@@ -45,8 +49,8 @@ pub(crate) fn score_masks(
     let done = match kernel {
         #[cfg(target_arch = "x86_64")]
         Kernel::Avx2(super::Probed(())) => {
-            // SAFETY: `Probed` is made only by `Kernel::best` after the CPU
-            // reported AVX2, the only feature the function is compiled for.
+            // SAFETY: `Kernel::Avx2` is made only by `Kernel::best`, after the
+            // CPU reported AVX2, the only feature the function is compiled for.
             unsafe { avx2::masks(bytes, w, thr, words) }
         }
         #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
@@ -93,14 +97,17 @@ fn steps(
         s += 1;
     }
     let n = px_rest.len() / 3;
-    if n > 0 && t_rest.len() == n {
-        let mut p = [0u8; 3 * LANES];
-        let mut t = [i32::MAX; LANES];
-        p[..3 * n].copy_from_slice(px_rest);
-        t[..n].copy_from_slice(t_rest);
-        // A padded pixel scores 0, below i32::MAX: it fails.
-        put(s, step(&p, &t));
+    if n == 0 || t_rest.len() != n {
+        // Nothing left, or (never, as `score_masks` cuts both to one count)
+        // rests that differ: the caller tests what is left a pixel at a time.
+        return s * LANES;
     }
+    let mut p = [0u8; 3 * LANES];
+    let mut t = [i32::MAX; LANES];
+    p[..3 * n].copy_from_slice(px_rest);
+    t[..n].copy_from_slice(t_rest);
+    // A padded pixel scores 0, below i32::MAX: it fails.
+    put(s, step(&p, &t));
     s * LANES + n
 }
 
@@ -133,10 +140,12 @@ mod avx2 {
     }
 
     /// 8 thresholds from `t[at..at + 8]`.
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
     fn load8(t: &[i32], at: usize) -> __m256i {
         let s = &t[at..at + 8];
-        // SAFETY: `s` is exactly 8 readable i32s; the load is unaligned.
+        // SAFETY: `s` is exactly 8 readable i32s; the load is unaligned (and
+        // the function is compiled for AVX2, which its callers' CPU has).
         unsafe { _mm256_loadu_si256(s.as_ptr().cast()) }
     }
 
@@ -268,11 +277,21 @@ mod tests {
     use super::*;
 
     /// Every kernel's masks equal the scalar test's, on random colours with
-    /// thresholds near their scores (ties among them), for the weights of the
-    /// gamuts' middle hues at their extremes, on spans of every length up to
-    /// 200 pixels and words too few for some.
+    /// thresholds near their scores (ties among them), for weights of every
+    /// sign up to and past the largest a gamut's score has (2a ≤ 256,
+    /// |b − a| and |a + b| ≤ 350), on spans of every length up to 200 pixels
+    /// and words too few for some. Where the CPU has a vector kernel, it is
+    /// among those tested.
     #[test]
     fn kernels_mask_as_the_scalar_test() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert!(Kernel::available()
+                .iter()
+                .any(|k| matches!(k, Kernel::Avx2(_))));
+        }
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        assert!(Kernel::available().contains(&Kernel::Neon));
         let bytes = crate::simd::test_bytes(3 * 4096, 7);
         let jitter = crate::simd::test_bytes(4096, 8);
         for w in [
