@@ -21,7 +21,8 @@ const fn gathers<const BPP: usize>() -> [[[u8; 16]; BPP]; 3] {
     }
     t
 }
-const G3: [[[u8; 16]; 3]; 3] = gathers::<3>();
+/// Also the contrast cut's kernel's (`score`), for its packed RGB pixels.
+pub(super) const G3: [[[u8; 16]; 3]; 3] = gathers::<3>();
 const G4: [[[u8; 16]; 4]; 3] = gathers::<4>();
 
 /// How far ahead of the block being classified the AVX2 loop prefetches.
@@ -29,7 +30,7 @@ const PREFETCH_BYTES: usize = 768;
 
 /// 16 bytes from `b[at..at + 16]`.
 #[inline(always)]
-fn load16(b: &[u8], at: usize) -> __m128i {
+pub(super) fn load16(b: &[u8], at: usize) -> __m128i {
     let s = &b[at..at + 16];
     // SAFETY: `s` is exactly 16 readable bytes; the load is unaligned.
     unsafe { _mm_loadu_si128(s.as_ptr().cast()) }

@@ -113,31 +113,9 @@ fn steps(
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
+    use super::super::avx2::{load16, G3};
     use super::steps;
     use core::arch::x86_64::*;
-
-    /// Shuffles that gather channel c of 16 packed RGB pixels from register s.
-    const G: [[[u8; 16]; 3]; 3] = {
-        let mut t = [[[0u8; 16]; 3]; 3];
-        let mut c = 0;
-        while c < 3 {
-            let mut s = 0;
-            while s < 3 {
-                t[c][s] = super::super::gather(3, c, s);
-                s += 1;
-            }
-            c += 1;
-        }
-        t
-    };
-
-    /// 16 bytes from `b[at..at + 16]`.
-    #[inline(always)]
-    fn load16(b: &[u8], at: usize) -> __m128i {
-        let s = &b[at..at + 16];
-        // SAFETY: `s` is exactly 16 readable bytes; the load is unaligned.
-        unsafe { _mm_loadu_si128(s.as_ptr().cast()) }
-    }
 
     /// 8 thresholds from `t[at..at + 8]`.
     #[inline]
@@ -194,7 +172,7 @@ mod avx2 {
     /// The masks of all of `bytes` (see [`steps`](super::steps)).
     #[target_feature(enable = "avx2")]
     pub(super) fn masks(bytes: &[u8], w: [i16; 3], thr: &[i32], words: &mut [u64]) -> usize {
-        let tabs = G.map(|c| c.map(|m| load16(&m, 0)));
+        let tabs = G3.map(|c| c.map(|m| load16(&m, 0)));
         // (r, g) pairs times (w_r, w_g), and (b, 0) pairs times (w_b, 0).
         let w_rg = _mm256_set1_epi32(i32::from(w[1] as u16) << 16 | i32::from(w[0] as u16));
         let w_b = _mm256_set1_epi32(i32::from(w[2] as u16));
