@@ -47,6 +47,9 @@
 //! blur_merged = true   # find markers merged by motion blur as one group
 //! contrast_cut = true  # cut again by local contrast where blur mixed markers with the ground
 //! recovery_budget = 1500000  # pixel visits a failed first match and its retries may cost
+//! pose_error_deg = 0.75  # the pose's attitude error: the pattern is looked for within
+//! pose_error_m = 4.5     #   these errors' reach of the predicted one, 0 ..= 45 deg, >= 0 m
+//! whole_frame = false    # the first match searches the whole frame ("paper": true)
 //!
 //! [detector]       # optional
 //! threads = 1      # threads for the pixel pass; results are identical for any value
@@ -209,6 +212,9 @@ struct RawMatching {
     blur_merged: Option<bool>,
     contrast_cut: Option<bool>,
     recovery_budget: Option<u64>,
+    pose_error_deg: Option<f64>,
+    pose_error_m: Option<f64>,
+    whole_frame: Option<bool>,
 }
 
 /// A validation error as a config error prefixed by its section; a config error
@@ -421,6 +427,9 @@ fn matching(m: Option<&RawMatching>, markers: usize, paper: bool) -> MatchParams
         blur_merged: m.blur_merged.unwrap_or(d.blur_merged),
         contrast_cut: m.contrast_cut.unwrap_or(d.contrast_cut),
         recovery_budget: m.recovery_budget.unwrap_or(d.recovery_budget),
+        pose_error_deg: m.pose_error_deg.unwrap_or(d.pose_error_deg),
+        pose_error_m: m.pose_error_m.unwrap_or(d.pose_error_m),
+        whole_frame: m.whole_frame.unwrap_or(d.whole_frame),
     }
 }
 

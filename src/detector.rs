@@ -337,7 +337,11 @@ impl Detector {
     /// Returns `Ok(Err(reason))` when the pattern is not found (see [`Outcome`]).
     /// The paper's steps run in order: the prediction from the pose (Eq. 4-5),
     /// the classification of the pixels and their blobs (Section 3.1.1, Eq. 1-3),
-    /// the match (Eq. 6) with its fit, and the direction (Eq. 7-8). When no
+    /// the match (Eq. 6) with its fit, and the direction (Eq. 7-8). The pattern
+    /// is looked for within the pose error's reach of the predicted one
+    /// ([`MatchParams::pose_error_deg`], [`MatchParams::pose_error_m`]; the
+    /// whole frame under [`MatchParams::whole_frame`]); the value histogram
+    /// still ranks the whole frame. When no
     /// pattern matches, the recovery step re-cuts the classified pixels at
     /// stricter saturation floors and narrower hue windows (which separates markers
     /// that blur has bridged or that merged with ground of their hue), first where
@@ -376,7 +380,10 @@ impl Detector {
 
         // Section 3.1.1: one pass over the pixels, then each gamut's equalised
         // value interval from the histogram.
-        let scan = self.classifier.scan(frame, setup.config.threads);
+        let searched = searched(setup, &pred, frame);
+        let scan = self
+            .classifier
+            .scan_reach(frame, setup.config.threads, searched);
         let v_ranges = value_ranges(&setup.gamuts, scan.hist(), setup.config.value_floor_range);
         self.tracking.v_ranges = v_ranges;
         if v_ranges.iter().all(Option::is_none) {
@@ -396,24 +403,16 @@ impl Detector {
         let first = locate(setup, stages, classified.frame(), cands, &pred);
         let outcome = match first {
             Ok(d) => Ok(d),
-            Err(miss) => {
-                let whole = crate::runs::Window {
-                    y0: 0,
-                    y1: frame.height(),
-                    x0: 0,
-                    x1: frame.width(),
-                };
-                recover::recover(
-                    setup,
-                    stages,
-                    &mut classified,
-                    &pred,
-                    miss,
-                    false,
-                    whole,
-                    budget,
-                )
-            }
+            Err(miss) => recover::recover(
+                setup,
+                stages,
+                &mut classified,
+                &pred,
+                miss,
+                false,
+                searched,
+                budget,
+            ),
         };
         self.tracking.last = outcome
             .ok()
@@ -425,6 +424,22 @@ impl Detector {
     /// (rather than by searching the whole frame).
     pub fn window_hit(&self) -> bool {
         self.tracking.window_hit
+    }
+}
+
+/// The part of `frame` the first match searches and the pass classifies: the
+/// pose error's reach of the predicted pattern, where the retries look too, or
+/// the whole frame under [`MatchParams::whole_frame`] (the paper's method).
+pub(crate) fn searched(setup: &Setup, pred: &Prediction, frame: &Frame) -> crate::runs::Window {
+    if setup.config.matching.whole_frame {
+        crate::runs::Window {
+            y0: 0,
+            y1: frame.height(),
+            x0: 0,
+            x1: frame.width(),
+        }
+    } else {
+        recover::window(setup, pred)
     }
 }
 

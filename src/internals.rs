@@ -42,7 +42,10 @@ impl Detector {
         let k = setup.config.intrinsics;
         let pred = Prediction::new(&setup.config.pattern, &k, pose, &mut self.stages.scratch)?;
         check_size(frame, &k)?;
-        let scan = self.classifier.scan(frame, setup.config.threads);
+        let searched = crate::detector::searched(setup, &pred, frame);
+        let scan = self
+            .classifier
+            .scan_reach(frame, setup.config.threads, searched);
         let v_ranges = crate::detector::value_ranges(
             &setup.gamuts,
             scan.hist(),

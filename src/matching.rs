@@ -67,6 +67,24 @@ pub struct MatchParams {
     /// time (a frame full of marker-coloured ground otherwise pays for every retry
     /// over a large part of the frame). `u64::MAX` lets every retry run.
     pub recovery_budget: u64,
+    /// Attitude error of the navigation pose the detector allows for, degrees:
+    /// the pattern is looked for only within the reach of the predicted one
+    /// that this and [`MatchParams::pose_error_m`] give (with two marker sides
+    /// for the markers' extent and blur), by the first match (unless
+    /// [`MatchParams::whole_frame`]) and by every retry. The pixels outside are
+    /// read for the value histogram alone. Default 0.75, one and a half times
+    /// the 0.5° the crate's evaluation gives its poses; in `[0, 45]`.
+    pub pose_error_deg: f64,
+    /// Position error of the navigation pose allowed for likewise, metres.
+    /// Default 4.5 (1.5 × the evaluation's 3 m); finite and `>= 0`.
+    pub pose_error_m: f64,
+    /// Whether the first match searches the whole frame's blobs, as the
+    /// paper's method does, rather than those within the pose error's reach
+    /// (the retries stay within that reach either way). Off by default: a
+    /// pattern beyond the reach is one the pose says cannot be there, and on
+    /// the 40 real-photograph bench frames classifying the reach alone takes
+    /// 29 % fewer instructions at the median frame.
+    pub whole_frame: bool,
 }
 
 impl Default for MatchParams {
@@ -82,6 +100,9 @@ impl Default for MatchParams {
             blur_merged: true,
             contrast_cut: true,
             recovery_budget: DEFAULT_RECOVERY_BUDGET,
+            pose_error_deg: 0.75,
+            pose_error_m: 4.5,
+            whole_frame: false,
         }
     }
 }
@@ -120,6 +141,7 @@ impl MatchParams {
             blur_merged: false,
             contrast_cut: false,
             recovery_budget: 0,
+            whole_frame: true,
             ..d
         }
     }
@@ -192,6 +214,12 @@ impl MatchParams {
         }
         if !(self.max_ambiguity > 0.0 && self.max_ambiguity <= 1.0) {
             return bad("max_ambiguity", self.max_ambiguity, "in (0, 1]");
+        }
+        if !(0.0..=45.0).contains(&self.pose_error_deg) {
+            return bad("pose_error_deg", self.pose_error_deg, "in [0, 45]");
+        }
+        if !(self.pose_error_m.is_finite() && self.pose_error_m >= 0.0) {
+            return bad("pose_error_m", self.pose_error_m, "finite and >= 0");
         }
         Ok(())
     }

@@ -38,7 +38,9 @@ impl Detector {
     /// first searches a window around where the pattern should now be (the last
     /// detection moved by the change in the predicted RCM pixel between the two
     /// poses), using the last full frame's equalised value threshold. When the
-    /// window gives no detection, the whole frame is searched as by `detect`.
+    /// window gives no detection, the frame is searched as by `detect` (within
+    /// the pose error's reach of the predicted pattern, see
+    /// [`crate::MatchParams::pose_error_deg`]).
     ///
     /// # Errors
     /// As [`Detector::detect`].

@@ -139,6 +139,40 @@ fn pose_error_of_half_a_degree_and_three_metres_is_tolerated() {
     assert!(err(d.rcm_px, truth.rcm_px) <= SEEN_TOLERANCE_PX);
 }
 
+/// A pose 5° off (several times the 0.75° the default reach allows for) puts
+/// the pattern beyond the pose error's reach: by default it is not looked for
+/// there, so not found (rather than found somewhere the pose rules out); the
+/// first match over the whole frame (`whole_frame`, as the paper's method
+/// searches) finds it, and so does a reach widened to the larger error.
+#[test]
+fn a_pattern_beyond_the_pose_errors_reach_is_looked_for_only_when_asked() {
+    let spec = scene(10.0, [640.0, 360.0], 20.0, 20.0, 12);
+    let truth_pose = spec.pose;
+    let axis = Unit::new_normalize(Vector3::new(0.6, 0.8, 0.0));
+    let dr = Rotation3::from_axis_angle(&axis, 5f64.to_radians());
+    let off = Pose::new(dr.matrix() * truth_pose.rotation(), *truth_pose.position()).unwrap();
+    let cfg = DetectorConfig::new(spec.intrinsics, grid());
+    let (d, _, det) = run(&spec, cfg.clone(), &off);
+    let predicted = det.predicted_rcm_px(&off).unwrap();
+    assert!(d.is_err(), "found {d:?} beyond the reach");
+    let mut whole = cfg.clone();
+    whole.matching.whole_frame = true;
+    let (d, truth, _) = run(&spec, whole, &off);
+    let d = d.unwrap_or_else(|r| panic!("whole frame: {r:?}"));
+    assert!(err(d.rcm_px, truth.rcm_px) <= SEEN_TOLERANCE_PX);
+    // The pose put the pattern far from where it is: more than the default
+    // reach's margin (about 60 px here) away.
+    assert!(
+        err(predicted, truth.rcm_px) > 80.0,
+        "predicted {predicted:?}"
+    );
+    let mut wide = cfg;
+    wide.matching.pose_error_deg = 6.0;
+    let (d, truth, _) = run(&spec, wide, &off);
+    let d = d.unwrap_or_else(|r| panic!("reach of 6 deg: {r:?}"));
+    assert!(err(d.rcm_px, truth.rcm_px) <= SEEN_TOLERANCE_PX);
+}
+
 /// Accuracy required of a blur-merged detection: the centre of mass of thresholded
 /// streaks shifts with the terrain and noise under their faint ends (1.2 to 1.6 px
 /// on the four scenes below; p95 2.6 px over the full evaluation's blur-merged

@@ -683,7 +683,13 @@ fn grid_of_isolated_red_dots_gives_up_at_the_blob_limit() {
             buf[i] = 255;
         }
     }
-    let (mut det, pose) = flight(w, h);
+    let (_, pose) = flight(w, h);
+    // The whole frame's blobs: within the pose error's reach alone there are
+    // fewer than the limit.
+    let k = Intrinsics::from_sensor(w, h, 50.0, 0.00345).unwrap();
+    let mut cfg = DetectorConfig::new(k, Pattern::grid3x3(2.0, 4.0).unwrap());
+    cfg.matching.whole_frame = true;
+    let mut det = Detector::new(cfg).unwrap();
     let frame = Frame::rgb8(&buf, w, h, w as usize * 3).unwrap();
     assert!(!detect_checked(&mut det, &frame, &pose));
     let limit = MatchParams::default().max_blobs;

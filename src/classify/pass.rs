@@ -65,6 +65,12 @@ pub(crate) const HIST_ROW_STEP: u32 = 2;
 /// window's first column).
 pub(crate) const HIST_COL_STEP: usize = 2;
 
+/// [`Classifier::scan_reach`] widens its window's columns to multiples of this
+/// many pixels: the AVX2 kernel's block (NEON's is half of it). Even, as the
+/// histogram's columns must be.
+pub(super) const REACH_COL_BLOCK: u32 = 2 * CHUNK as u32;
+const _: () = assert!((REACH_COL_BLOCK as usize).is_multiple_of(HIST_COL_STEP));
+
 /// One thread's share of the pass: its histogram and its row scratch.
 #[derive(Debug, Clone)]
 pub(super) struct Band {
@@ -269,10 +275,17 @@ impl Band {
         if !count {
             return true;
         }
+        let vrow = core::mem::take(&mut self.vrow);
+        self.count(&vrow);
+        self.vrow = vrow;
+        true
+    }
+
+    /// Counts every [`HIST_COL_STEP`]-th value of `values`, from its first.
+    fn count(&mut self, values: &[u8]) {
         // Eight interleaved counters: neighbouring pixels often share a value,
         // and increments of one counter would wait on each other.
-        // Every HIST_COL_STEP-th value from the row's first.
-        let mut groups = self.vrow.chunks_exact(SUBS * HIST_COL_STEP);
+        let mut groups = values.chunks_exact(SUBS * HIST_COL_STEP);
         for q in &mut groups {
             let taken = q.iter().step_by(HIST_COL_STEP);
             for (sub, &v) in self.sub.iter_mut().zip(taken) {
@@ -282,7 +295,6 @@ impl Band {
         for &v in groups.remainder().iter().step_by(HIST_COL_STEP) {
             self.sub[0][usize::from(v)] += 1;
         }
-        true
     }
 }
 
@@ -319,9 +331,91 @@ impl Classifier {
     /// The pass over the pixels of `frame`: its value histogram, and the chunks
     /// whose pixels may pass one of the gamuts, with the exact test already run
     /// on them. [`Scan::resolve`] then applies the value interval.
+    #[cfg(test)]
     pub(crate) fn scan<'p>(&'p mut self, frame: &'p Frame<'p>, threads: usize) -> Scan<'p> {
         let rows = 0..frame.height();
         self.scan_window(frame, threads, rows, 0..frame.width(), true)
+    }
+
+    /// [`Classifier::scan`] restricted to the pixels of `win` (its first column
+    /// taken down to an even one), the histogram still counted over the whole
+    /// frame exactly as `scan` counts it: the same value intervals, so each
+    /// pixel of the window is classified as the whole frame's pass classifies
+    /// it. The pixels outside are read for their values alone, on the
+    /// histogram's rows only.
+    pub(crate) fn scan_reach<'p>(
+        &'p mut self,
+        frame: &'p Frame<'p>,
+        threads: usize,
+        win: crate::runs::Window,
+    ) -> Scan<'p> {
+        let (w, h) = (frame.width(), frame.height());
+        // Columns widened to whole blocks of the vector kernels (the pixels
+        // of a row's last part-block go one at a time, at about 30
+        // instructions a pixel), which also makes the first even.
+        let block = REACH_COL_BLOCK;
+        let x1 = win.x1.div_ceil(block).saturating_mul(block).min(w);
+        let x0 = win.x0.min(x1);
+        let x0 = x0 - x0 % block;
+        let y1 = win.y1.min(h);
+        let y0 = win.y0.min(y1);
+        let scan = self.scan_window(frame, threads, y0..y1, x0..x1, true);
+        let cl = scan.cl;
+        cl.count_outside(frame, y0..y1, x0..x1);
+        Scan { cl, frame }
+    }
+
+    /// Adds to the histogram the values of the pixels outside `rows × cols`
+    /// that `scan` counts (every [`HIST_ROW_STEP`]-th row, every
+    /// [`HIST_COL_STEP`]-th column, from the frame's first).
+    fn count_outside(
+        &mut self,
+        frame: &Frame,
+        rows: core::ops::Range<u32>,
+        cols: core::ops::Range<u32>,
+    ) {
+        let (w, h) = (frame.width(), frame.height());
+        let kernel = self.kernel;
+        let Some(band) = self.bands.first_mut() else {
+            return;
+        };
+        band.reset();
+        let mut yuv_row = core::mem::take(&mut band.yuv_row);
+        let mut v = core::mem::take(&mut band.vrow);
+        for y in (0..h).step_by(HIST_ROW_STEP as usize) {
+            let spans = if rows.contains(&y) {
+                [0..cols.start, cols.end..w]
+            } else {
+                [0..w, 0..0]
+            };
+            for span in spans {
+                if span.is_empty() {
+                    continue;
+                }
+                let first = span.start as usize % HIST_COL_STEP;
+                let row = frame.row_packed_cols(y, span.clone(), &mut yuv_row);
+                let bpp = match frame.format() {
+                    PixelFormat::Rgba8 | PixelFormat::Bgra8 => 4,
+                    _ => 3,
+                };
+                v.resize(row.len() / bpp, 0);
+                let ok = if bpp == 4 {
+                    simd::values_row::<4>(kernel, row, &mut v)
+                } else {
+                    simd::values_row::<3>(kernel, row, &mut v)
+                };
+                if ok {
+                    band.count(v.get(first..).unwrap_or(&[]));
+                }
+            }
+        }
+        band.yuv_row = yuv_row;
+        band.vrow = v;
+        for sub in &band.sub {
+            for (hv, &c) in self.hist.iter_mut().zip(sub.iter()) {
+                *hv += c;
+            }
+        }
     }
 
     /// [`Classifier::scan`] restricted to a window of rows and columns (the

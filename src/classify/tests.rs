@@ -392,3 +392,87 @@ fn runs_equal_pixel_reference_on_windows_wide_rows_and_gamuts() {
         }
     }
 }
+
+/// The pass over a reach (`scan_reach`) counts the histogram `scan` counts
+/// over the whole frame, whatever the window: odd first columns, windows at
+/// the frame's edges, empty, a column or a row wide, or past the frame; for
+/// every kernel, thread count and pixel format, YUV (converted row by row)
+/// included. Its candidates are the whole frame's inside the window (its
+/// columns widened to whole blocks) and none outside.
+#[test]
+fn a_reach_is_the_whole_frame_within_it() {
+    use super::pass::REACH_COL_BLOCK;
+    let (w, h) = (203u32, 41u32);
+    let tests = [
+        Gamut::preset(Preset::Red).chroma_test(),
+        Gamut::preset(Preset::Green).chroma_test(),
+    ];
+    let rgb = mixed(w, h, 3);
+    let bgra: Vec<u8> = rgb
+        .chunks_exact(3)
+        .flat_map(|p| [p[2], p[1], p[0], 9])
+        .collect();
+    // YUYV: a luma a pixel, chroma a pixel pair, from the noise bytes.
+    let yuyv_w = w - 1;
+    let yuyv = bytes((yuyv_w * h * 2) as usize, 8);
+    let frames = [
+        Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap(),
+        Frame::new(&bgra, w, h, w as usize * 4, PixelFormat::Bgra8).unwrap(),
+        Frame::yuyv(&yuyv, yuyv_w as usize * 2, yuyv_w, h).unwrap(),
+    ];
+    let vr = [Some((30u8, 255u8)), Some((0, 200))];
+    let windows = [
+        (0, 0, 0, 0),
+        (3, 29, 5, 150),
+        (0, 41, 17, 18),
+        (10, 11, 0, 203),
+        (0, 41, 0, 203),
+        (40, 41, 190, 203),
+        (1, 40, 33, 97),
+        (100, 200, 300, 400),
+    ];
+    for f in &frames {
+        let (fw, fh) = (f.width(), f.height());
+        for (kernel, threads) in Kernel::available()
+            .into_iter()
+            .flat_map(|k| [1usize, 3].map(|t| (k, t)))
+        {
+            let mut cl = Classifier::new(&tests);
+            cl.reserve(fw, fh, threads);
+            cl.set_kernel(kernel);
+            let scan = cl.scan(f, threads);
+            let hist = *scan.hist();
+            let mut whole = scan.resolve(&vr);
+            let all = Window::whole(fw, fh);
+            let masks: Vec<Vec<Vec<bool>>> = (0..2)
+                .map(|g| {
+                    let mut runs = Runs::default();
+                    whole.cut(g, 0, &all, &mut runs);
+                    (0..fh).map(|y| row_mask(&runs, y, fw)).collect()
+                })
+                .collect();
+            for (y0, y1, x0, x1) in windows {
+                let win = Window { y0, y1, x0, x1 };
+                let scan = cl.scan_reach(f, threads, win);
+                let what = format!("{kernel:?} threads {threads} {:?} {win:?}", f.format());
+                assert_eq!(scan.hist(), &hist, "{what}: the histogram");
+                let mut reach = scan.resolve(&vr);
+                let cx1 = x1.div_ceil(REACH_COL_BLOCK) * REACH_COL_BLOCK;
+                let cx0 = x0 - x0 % REACH_COL_BLOCK;
+                for (g, mask) in masks.iter().enumerate() {
+                    let mut runs = Runs::default();
+                    reach.cut(g, 0, &all, &mut runs);
+                    for y in 0..fh {
+                        let want: Vec<bool> = (0..fw)
+                            .map(|x| {
+                                let inside = (y0..y1).contains(&y) && (cx0..cx1).contains(&x);
+                                inside && mask[y as usize][x as usize]
+                            })
+                            .collect();
+                        assert_eq!(row_mask(&runs, y, fw), want, "{what}: gamut {g} row {y}");
+                    }
+                }
+            }
+        }
+    }
+}

@@ -145,6 +145,45 @@ fn the_method_key_selects_the_papers_rules() {
 }
 
 #[test]
+fn the_pose_error_keys() {
+    let c = FileConfig::parse(&format!(
+        "{GOOD}\n[matching]\npose_error_deg = 2.5\npose_error_m = 10.0\nwhole_frame = true\n"
+    ))
+    .unwrap();
+    let m = c.detector.matching;
+    assert_eq!(
+        (m.pose_error_deg, m.pose_error_m, m.whole_frame),
+        (2.5, 10.0, true)
+    );
+    crate::Detector::new(c.detector).unwrap();
+    let d = FileConfig::parse(GOOD).unwrap().detector.matching;
+    assert_eq!(
+        (d.pose_error_deg, d.pose_error_m, d.whole_frame),
+        (0.75, 4.5, false)
+    );
+    // The paper's method searches the whole frame.
+    let paper = FileConfig::parse(&format!("{GOOD}\n[detector]\nmethod = \"paper\"\n")).unwrap();
+    assert!(paper.detector.matching.whole_frame);
+    for (key, bad) in [
+        ("pose_error_deg", "-0.1"),
+        ("pose_error_deg", "45.5"),
+        ("pose_error_deg", "nan"),
+        ("pose_error_m", "-1.0"),
+        ("pose_error_m", "inf"),
+    ] {
+        let c = FileConfig::parse(&format!("{GOOD}\n[matching]\n{key} = {bad}\n"));
+        let m = match c {
+            Err(e) => e.to_string(),
+            Ok(c) => crate::Detector::new(c.detector)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default(),
+        };
+        assert!(m.contains(key), "{key} = {bad}: {m}");
+    }
+}
+
+#[test]
 fn the_value_floor_range_key() {
     let c = FileConfig::parse(&format!(
         "{GOOD}\n[detector]\nvalue_floor_range = [10, 200]\n"

@@ -34,13 +34,6 @@ use crate::runs::Window;
 
 pub(crate) use contrast::Scratch as ContrastScratch;
 
-/// Attitude error of the pose from navigation that the recovery allows for,
-/// degrees: one and a half times the 0.5° the crate's evaluation gives its poses.
-/// The first match searches the whole frame; the retries only look this far
-/// from the predicted pattern, which keeps a frame without the pattern cheap.
-const POSE_ERROR_DEG: f64 = 0.75;
-/// Position error allowed for likewise, metres (1.5 × the evaluation's 3 m).
-const POSE_ERROR_M: f64 = 4.5;
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;
 
@@ -316,7 +309,7 @@ const REFINE_VISITS_PER_PX: u64 = 1;
 /// stays the reason when no retry finds the pattern, unless the retries stopped
 /// at their work `budget` ([`NotFound::RecoveryBudget`]; one budget serves a whole
 /// `detect` or `track` call). Every retry looks in the window where the pose's
-/// error lets the pattern be (see [`POSE_ERROR_DEG`]), or in part of it.
+/// error lets the pattern be (see [`MatchParams::pose_error_deg`]), or in part of it.
 /// `every_floor`: try every stricter floor (see [`recut::Floors`]). `scanned`:
 /// the part of the frame the pass classified (tracking's window, or the whole
 /// frame), beyond which the contrast cut reads no pixel.
@@ -415,8 +408,10 @@ pub(crate) fn recover(
             contrast::cut(setup, stages, classified, pred, win.within(&scanned), b)
                 .or_else(|| b.take_kept(true))
         })
-        // The blur-merged search looks at the whole frame: a streak group must be
-        // isolated from other colour, which a window's edge would hide.
+        // The blur-merged search looks at all the pass classified (the pose
+        // error's reach, or the whole frame), not the retries' windows: a
+        // streak group must be isolated from other colour, which a window's
+        // edge close to the pattern would hide.
         .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
     match found {
         Some(d) => Ok(d),
@@ -425,12 +420,17 @@ pub(crate) fn recover(
     }
 }
 
-/// The frame's part within the pose error's reach of the predicted pattern.
-fn window(setup: &Setup, pred: &Prediction) -> Window {
+/// The frame's part within the pose error's reach of the predicted pattern
+/// ([`MatchParams::pose_error_deg`] and [`MatchParams::pose_error_m`]), where
+/// the first match (but under [`MatchParams::whole_frame`]) and the retries
+/// look: the retries only look this far from the predicted pattern, which
+/// keeps a frame without the pattern cheap.
+pub(crate) fn window(setup: &Setup, pred: &Prediction) -> Window {
     let k = setup.config.intrinsics;
+    let m = &setup.config.matching;
     let side = pred.side_px();
-    let angle_px = k.fx().max(k.fy()) * POSE_ERROR_DEG.to_radians().tan();
-    let shift_px = side * POSE_ERROR_M / setup.config.pattern.marker_size_m();
+    let angle_px = k.fx().max(k.fy()) * m.pose_error_deg.to_radians().tan();
+    let shift_px = side * m.pose_error_m / setup.config.pattern.marker_size_m();
     let margin = angle_px + shift_px + MARGIN_SIDES * side;
     pred.window(margin, k.width(), k.height())
 }

@@ -314,6 +314,47 @@ fn value_range(v: __m256i, sel: __m256i) -> [u8; 4] {
     [min_lo, min_hi, !not_max_lo, !not_max_hi]
 }
 
+/// Each pixel's value, the largest of its colour bytes, into `v` for the
+/// whole 32-pixel blocks of `row`; returns the pixels done. The channels are
+/// split by the classifying loop's shuffles, and nothing else is computed: the
+/// value histogram's pass over the pixels no gamut test needs. Callers must
+/// know that the CPU has AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) fn values<const BPP: usize>(row: &[u8], v: &mut [u8]) -> usize {
+    const BLOCK: usize = 2 * CHUNK;
+    let mut tabs = [[_mm256_setzero_si256(); 4]; 3];
+    for (c, tc) in tabs.iter_mut().enumerate() {
+        for (s, ts) in tc.iter_mut().enumerate().take(BPP) {
+            *ts = if BPP == 3 {
+                table(&G3[c][s])
+            } else {
+                table(&G4[c][s])
+            };
+        }
+    }
+    let zero = _mm256_setzero_si256();
+    let mut done = 0;
+    for (px, vo) in row.chunks_exact(BLOCK * BPP).zip(v.chunks_exact_mut(BLOCK)) {
+        let half = CHUNK * BPP;
+        let mut src = [zero; 4];
+        for (s, r) in src.iter_mut().enumerate().take(BPP) {
+            *r = pair(load16(px, 16 * s), load16(px, half + 16 * s));
+        }
+        let mut hi = zero;
+        for tc in &tabs {
+            let mut acc = zero;
+            for (r, t) in src.iter().zip(tc.iter()).take(BPP) {
+                acc = _mm256_or_si256(acc, _mm256_shuffle_epi8(*r, *t));
+            }
+            hi = _mm256_max_epu8(hi, acc);
+        }
+        // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
+        unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
+        done += BLOCK;
+    }
+    done
+}
+
 /// Whole 32-pixel blocks of `row`; returns the pixels done. Callers must know
 /// that the CPU has AVX2.
 #[target_feature(enable = "avx2")]

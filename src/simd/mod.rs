@@ -258,6 +258,30 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
     true
 }
 
+/// Each pixel's value, the largest of its three colour bytes, into `v` (one
+/// byte a pixel of the packed row `row` of `BPP`-byte pixels, `BPP` 3 or 4):
+/// what the pass's histogram counts, for pixels no gamut test needs. Returns
+/// `false`, touching nothing, on a size mismatch.
+pub(crate) fn values_row<const BPP: usize>(kernel: Kernel, row: &[u8], v: &mut [u8]) -> bool {
+    if !(BPP == 3 || BPP == 4) || v.len() != row.len() / BPP {
+        return false;
+    }
+    let done = match kernel {
+        Kernel::Portable => 0,
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Probed` is made only by `Kernel::best` after the CPU reported
+        // AVX2, the only feature the function is compiled for.
+        Kernel::Avx2(Probed(())) => unsafe { avx2::values::<BPP>(row, v) },
+        #[cfg(all(target_arch = "aarch64", target_feature = "neon"))]
+        // SAFETY: this variant exists only when the target enables NEON.
+        Kernel::Neon => unsafe { neon::values::<BPP>(row, v) },
+    };
+    for (px, vo) in row.chunks_exact(BPP).zip(v.iter_mut()).skip(done) {
+        *vo = px[0].max(px[1]).max(px[2]);
+    }
+    true
+}
+
 /// Deterministic pseudo-random bytes (SplitMix64), for tests.
 #[cfg(test)]
 pub(crate) fn test_bytes(n: usize, seed: u64) -> Vec<u8> {

@@ -66,6 +66,40 @@ fn exact4(r: int32x4_t, g: int32x4_t, b: int32x4_t, p: &ExactParams) -> uint32x4
     vmvnq_u32(vorrq_u32(bad, hue_bad))
 }
 
+/// The first three bytes of each of the 16 pixels of `px`, `BPP` bytes a
+/// pixel (3 or 4), as three registers: one structure load.
+#[inline]
+#[target_feature(enable = "neon")]
+fn channels<const BPP: usize>(px: &[u8]) -> (uint8x16_t, uint8x16_t, uint8x16_t) {
+    if BPP == 3 {
+        let px = &px[..48];
+        // SAFETY: `px` is exactly 48 readable bytes, what vld3q reads.
+        let c = unsafe { vld3q_u8(px.as_ptr()) };
+        (c.0, c.1, c.2)
+    } else {
+        let px = &px[..64];
+        // SAFETY: `px` is exactly 64 readable bytes, what vld4q reads.
+        let c = unsafe { vld4q_u8(px.as_ptr()) };
+        (c.0, c.1, c.2)
+    }
+}
+
+/// Each pixel's value, the largest of its colour bytes, into `v` for the
+/// whole 16-pixel blocks of `row`; returns the pixels done (the value
+/// histogram's pass over the pixels no gamut test needs).
+#[target_feature(enable = "neon")]
+pub(super) fn values<const BPP: usize>(row: &[u8], v: &mut [u8]) -> usize {
+    let mut done = 0;
+    for (px, vo) in row.chunks_exact(CHUNK * BPP).zip(v.chunks_exact_mut(CHUNK)) {
+        let (x0, x1, x2) = channels::<BPP>(px);
+        let hi = vmaxq_u8(vmaxq_u8(x0, x1), x2);
+        // SAFETY: `vo` is exactly 16 writable bytes.
+        unsafe { vst1q_u8(vo.as_mut_ptr(), hi) };
+        done += CHUNK;
+    }
+    done
+}
+
 /// Whole 16-pixel blocks of `row`; returns the pixels done.
 #[target_feature(enable = "neon")]
 pub(super) fn rows<const BPP: usize, const R: usize>(
@@ -95,15 +129,7 @@ pub(super) fn rows<const BPP: usize, const R: usize>(
         .zip(exact.iter_mut())
         .enumerate()
     {
-        let (x0, x1, x2) = if BPP == 3 {
-            // SAFETY: `px` is exactly 48 readable bytes, what vld3q reads.
-            let c = unsafe { vld3q_u8(px.as_ptr()) };
-            (c.0, c.1, c.2)
-        } else {
-            // SAFETY: `px` is exactly 64 readable bytes, what vld4q reads.
-            let c = unsafe { vld4q_u8(px.as_ptr()) };
-            (c.0, c.1, c.2)
-        };
+        let (x0, x1, x2) = channels::<BPP>(px);
         let hi = vmaxq_u8(vmaxq_u8(x0, x1), x2);
         let lo = vminq_u8(vminq_u8(x0, x1), x2);
         let d = vsubq_u8(hi, lo);

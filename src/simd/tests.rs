@@ -371,3 +371,38 @@ fn portable_and_mismatched_sizes_are_refused() {
         &mut [0]
     ));
 }
+
+/// Every kernel's values (the histogram's pass outside the reach) are each
+/// pixel's largest colour byte, on rows of 0-200 pixels of 3 and 4 bytes (a
+/// 4th byte never counts), whole blocks and tails alike; a size mismatch is
+/// refused.
+#[test]
+fn values_are_the_largest_colour_byte() {
+    let kernels = Kernel::available();
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    if Kernel::best() != Kernel::Portable {
+        assert!(kernels.len() > 1, "the vector kernel is among those tested");
+    }
+    for n in (0..=200usize).chain([1280]) {
+        let row3 = bytes(3 * n, n as u64);
+        let row4 = bytes(4 * n, 7 + n as u64);
+        let want3: Vec<u8> = row3
+            .chunks_exact(3)
+            .map(|p| p[0].max(p[1]).max(p[2]))
+            .collect();
+        let want4: Vec<u8> = row4
+            .chunks_exact(4)
+            .map(|p| p[0].max(p[1]).max(p[2]))
+            .collect();
+        for &k in &kernels {
+            let mut v = vec![0xAA; n];
+            assert!(values_row::<3>(k, &row3, &mut v));
+            assert_eq!(v, want3, "{k:?} 3 bytes, {n} px");
+            let mut v = vec![0xAA; n];
+            assert!(values_row::<4>(k, &row4, &mut v));
+            assert_eq!(v, want4, "{k:?} 4 bytes, {n} px");
+            let mut short = vec![0; n.saturating_sub(1)];
+            assert_eq!(values_row::<3>(k, &row3, &mut short), n == 0);
+        }
+    }
+}
