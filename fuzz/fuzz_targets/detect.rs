@@ -230,6 +230,17 @@ fn matching(g: &mut Gen, markers: usize) -> Result<MatchParams> {
     if g.chance(1, 4)? {
         m.recovery_budget = *g.u.choose(&[0, 1, 1_000, 700_000, u64::MAX])?;
     }
+    // The pose error's reach: none, the default, wide, the largest allowed,
+    // and values `validate` must refuse.
+    if g.chance(1, 4)? {
+        m.pose_error_deg = *g.u.choose(&[0.0, 0.75, 5.0, 45.0, 45.5, f64::NAN])?;
+    }
+    if g.chance(1, 4)? {
+        m.pose_error_m = *g.u.choose(&[0.0, 4.5, 1e3, 1e300, f64::INFINITY, -1.0])?;
+    }
+    if g.chance(1, 4)? {
+        m.whole_frame = !m.whole_frame;
+    }
     Ok(m)
 }
 

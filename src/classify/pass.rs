@@ -359,6 +359,13 @@ impl Classifier {
         let x0 = x0 - x0 % block;
         let y1 = win.y1.min(h);
         let y0 = win.y0.min(y1);
+        // An empty window (the pattern's reach wholly off the frame) stays
+        // empty: widened, it would classify a strip at the frame's edge.
+        let (x0, y0) = if win.x0 >= win.x1 || win.y0 >= win.y1 {
+            (x1, y1)
+        } else {
+            (x0, y0)
+        };
         let scan = self.scan_window(frame, threads, y0..y1, x0..x1, true);
         let cl = scan.cl;
         cl.count_outside(frame, y0..y1, x0..x1);
@@ -368,7 +375,7 @@ impl Classifier {
     /// Adds to the histogram the values of the pixels outside `rows × cols`
     /// that `scan` counts (every [`HIST_ROW_STEP`]-th row, every
     /// [`HIST_COL_STEP`]-th column, from the frame's first).
-    fn count_outside(
+    pub(super) fn count_outside(
         &mut self,
         frame: &Frame,
         rows: core::ops::Range<u32>,
@@ -392,6 +399,8 @@ impl Classifier {
                 if span.is_empty() {
                     continue;
                 }
+                // Spans start at 0 or at the window's end, a whole block:
+                // even, so this is 0 for every span `scan_reach` makes.
                 let first = span.start as usize % HIST_COL_STEP;
                 let row = frame.row_packed_cols(y, span.clone(), &mut yuv_row);
                 let bpp = match frame.format() {

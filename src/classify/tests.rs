@@ -476,3 +476,40 @@ fn a_reach_is_the_whole_frame_within_it() {
         }
     }
 }
+
+/// `count_outside` counts the frame's even pixels of its even rows outside any
+/// rectangle, odd first columns included (which `scan_reach` never passes it:
+/// its windows start on whole blocks), against a count pixel by pixel.
+#[test]
+fn the_outside_count_takes_the_frames_own_columns() {
+    let (w, h) = (203u32, 41u32);
+    let rgb = mixed(w, h, 5);
+    let f = Frame::rgb8(&rgb, w, h, w as usize * 3).unwrap();
+    let tests = [Gamut::preset(Preset::Red).chroma_test()];
+    for kernel in Kernel::available() {
+        // Windows ending on odd columns: the spans after them start odd.
+        for (rows, cols) in [
+            (3..29, 5..151),
+            (0..41, 16..17),
+            (10..11, 1..201),
+            (0..0, 0..0),
+        ] {
+            let mut cl = Classifier::new(&tests);
+            cl.set_kernel(kernel);
+            // An empty window: the bands made, the histogram cleared.
+            let _ = cl.scan_window(&f, 1, 0..0, 0..0, true);
+            cl.count_outside(&f, rows.clone(), cols.clone());
+            let mut want = [0u32; 256];
+            for y in (0..h).step_by(2) {
+                for x in (0..w).step_by(2) {
+                    if rows.contains(&y) && cols.contains(&x) {
+                        continue;
+                    }
+                    let [r, g, b] = f.rgb_at(x, y).unwrap();
+                    want[usize::from(r.max(g).max(b))] += 1;
+                }
+            }
+            assert_eq!(cl.hist, want, "{kernel:?} rows {rows:?} cols {cols:?}");
+        }
+    }
+}

@@ -14,6 +14,7 @@ use crate::detector::{label, Setup, Stages};
 use crate::direction;
 use crate::pattern::MAX_MARKERS;
 use crate::predict::Prediction;
+use crate::runs::Window;
 
 /// Largest distance between a blur-merged group's unweighted and
 /// colour-weighted centres, in marker sides, for its RCM to be reported. On
@@ -24,7 +25,8 @@ use crate::predict::Prediction;
 /// frames.
 const MAX_CENTRE_DISAGREEMENT_SIDES: f64 = 2.5 / 15.0;
 
-/// The pattern as one blur-merged group in the pass's candidate runs, when the
+/// The pattern as one blur-merged group in the pass's candidate runs (those
+/// within `scanned`, the part of the frame the pass classified), when the
 /// first match failed for `miss` (too few blobs, or no match).
 pub(super) fn merged(
     setup: &Setup,
@@ -32,6 +34,7 @@ pub(super) fn merged(
     classified: &Classified<'_>,
     pred: &Prediction,
     miss: NotFound,
+    scanned: Window,
     budget: &mut Budget,
 ) -> Option<Detection> {
     let config = &setup.config;
@@ -44,7 +47,7 @@ pub(super) fn merged(
     {
         return None;
     }
-    // Labelling the whole frame's candidates visits their runs; the streak
+    // Labelling the pass's candidates visits their runs; the streak
     // search then visits blobs.
     let frame_runs = classified.candidates(0).map_or(0, |r| r.len() as u64);
     if !budget.take(label_cost(frame_runs)) {
@@ -63,14 +66,7 @@ pub(super) fn merged(
     if !budget.take(visits) {
         return None;
     }
-    let fit = streaks::find(
-        &stages.blobs,
-        0,
-        pred.pixels(),
-        side_px,
-        (k.width(), k.height()),
-        visits,
-    )?;
+    let fit = streaks::find(&stages.blobs, 0, pred.pixels(), side_px, scanned, visits)?;
     // The binary centre of mass shifts with the threshold under the streaks'
     // faint ends; weigh the group's pixels by colour strength instead, as for a
     // marker (the group stands in for one blob).

@@ -311,8 +311,9 @@ const REFINE_VISITS_PER_PX: u64 = 1;
 /// `detect` or `track` call). Every retry looks in the window where the pose's
 /// error lets the pattern be (see [`MatchParams::pose_error_deg`]), or in part of it.
 /// `every_floor`: try every stricter floor (see [`recut::Floors`]). `scanned`:
-/// the part of the frame the pass classified (tracking's window, or the whole
-/// frame), beyond which the contrast cut reads no pixel.
+/// the part of the frame the pass classified (tracking's window; for `detect`
+/// the pose error's reach, or the whole frame), beyond which the contrast cut
+/// reads no pixel and at whose edge the blur-merged search takes no group.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn recover(
     setup: &Setup,
@@ -412,7 +413,7 @@ pub(crate) fn recover(
         // error's reach, or the whole frame), not the retries' windows: a
         // streak group must be isolated from other colour, which a window's
         // edge close to the pattern would hide.
-        .or_else(|| blur::merged(setup, stages, classified, pred, miss, b));
+        .or_else(|| blur::merged(setup, stages, classified, pred, miss, scanned, b));
     match found {
         Some(d) => Ok(d),
         None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),

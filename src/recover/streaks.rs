@@ -20,6 +20,7 @@
 use nalgebra::Point2;
 
 use crate::blobs::Blob;
+use crate::runs::Window;
 
 /// Smallest blob that seeds a search, in marker areas.
 const MIN_SEED_SIDES2: f64 = 0.5;
@@ -224,16 +225,17 @@ pub(crate) fn visits(blobs: &[Blob], gamut: u8, side_px: f64) -> u64 {
 
 /// Looks for the pattern (predicted marker pixels `predicted`, RCM first, all of
 /// one gamut `gamut`; marker side `side_px`) as one blur-merged group of `blobs`
-/// in a `width × height` frame. `None` when no group qualifies or two separate
-/// ones do. A group that touches the frame's edge is not taken: part of it may lie
-/// outside, and its centre of mass with it. The search makes at most
+/// classified within `bounds` (the part of the frame the pass classified: the
+/// pose error's reach, or the whole frame). `None` when no group qualifies or
+/// two separate ones do. A group that touches the edge of `bounds` is not
+/// taken: part of it may lie outside, and its centre of mass with it. The search makes at most
 /// `max_visits` blob visits ([`visits`] is what it makes without that limit).
 pub(crate) fn find(
     blobs: &[Blob],
     gamut: u8,
     predicted: &[Point2<f64>],
     side_px: f64,
-    (width, height): (u32, u32),
+    bounds: Window,
     max_visits: u64,
 ) -> Option<StreakFit> {
     let n = predicted.len();
@@ -307,7 +309,11 @@ pub(crate) fn find(
             continue;
         }
         let [x0, y0, x1, y1] = g.bbox;
-        if x0 == 0 || y0 == 0 || x1.saturating_add(1) >= width || y1.saturating_add(1) >= height {
+        if x0 <= bounds.x0
+            || y0 <= bounds.y0
+            || x1.saturating_add(1) >= bounds.x1
+            || y1.saturating_add(1) >= bounds.y1
+        {
             continue;
         }
         // The blur's direction, from the blobs' own elongation.
@@ -416,7 +422,7 @@ mod tests {
         let blobs = merged_rows(truth, 30.0, 15.0, 32.0);
         // The prediction is off by 40 px (pose error); the shape is right.
         let pred = grid([440.0, 280.0], 30.0);
-        let f = find(&blobs, 0, &pred, 15.0, (1280, 720), u64::MAX).expect("found");
+        let f = find(&blobs, 0, &pred, 15.0, Window::whole(1280, 720), u64::MAX).expect("found");
         assert!((f.rcm_px[0] - truth[0]).abs() < 1e-9 && (f.rcm_px[1] - truth[1]).abs() < 1e-9);
         assert!(f.blur_deg < 1e-6 || f.blur_deg > 180.0 - 1e-6, "{f:?}");
     }
@@ -431,7 +437,7 @@ mod tests {
                 0,
                 &pred,
                 15.0,
-                (1280, 720),
+                Window::whole(1280, 720),
                 u64::MAX
             ),
             None
@@ -439,7 +445,10 @@ mod tests {
         // Merged rows touching a larger red area just below them.
         let mut blobs = merged_rows([400.0, 300.0], 30.0, 15.0, 32.0);
         blobs.push(rect(400.0, 380.0, 200.0, 30.0));
-        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720), u64::MAX), None);
+        assert_eq!(
+            find(&blobs, 0, &pred, 15.0, Window::whole(1280, 720), u64::MAX),
+            None
+        );
     }
 
     #[test]
@@ -447,6 +456,9 @@ mod tests {
         let pred = grid([400.0, 300.0], 30.0);
         let mut blobs = merged_rows([300.0, 300.0], 30.0, 15.0, 32.0);
         blobs.extend(merged_rows([700.0, 300.0], 30.0, 15.0, 32.0));
-        assert_eq!(find(&blobs, 0, &pred, 15.0, (1280, 720), u64::MAX), None);
+        assert_eq!(
+            find(&blobs, 0, &pred, 15.0, Window::whole(1280, 720), u64::MAX),
+            None
+        );
     }
 }
