@@ -432,12 +432,7 @@ impl Detector {
 /// the whole frame under [`MatchParams::whole_frame`] (the paper's method).
 pub(crate) fn searched(setup: &Setup, pred: &Prediction, frame: &Frame) -> crate::runs::Window {
     if setup.config.matching.whole_frame {
-        crate::runs::Window {
-            y0: 0,
-            y1: frame.height(),
-            x0: 0,
-            x1: frame.width(),
-        }
+        crate::runs::Window::whole(frame.width(), frame.height())
     } else {
         recover::window(setup, pred)
     }

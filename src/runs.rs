@@ -77,7 +77,6 @@ pub(crate) struct Window {
 
 impl Window {
     /// The whole of a `width × height` frame.
-    #[cfg(test)]
     pub(crate) fn whole(width: u32, height: u32) -> Self {
         Self {
             y0: 0,

@@ -281,6 +281,15 @@ impl Band {
         true
     }
 
+    /// Adds this band's counts to `hist`.
+    fn add_to(&self, hist: &mut [u32; 256]) {
+        for sub in &self.sub {
+            for (h, &c) in hist.iter_mut().zip(sub.iter()) {
+                *h += c;
+            }
+        }
+    }
+
     /// Counts every [`HIST_COL_STEP`]-th value of `values`, from its first.
     fn count(&mut self, values: &[u8]) {
         // Eight interleaved counters: neighbouring pixels often share a value,
@@ -337,8 +346,8 @@ impl Classifier {
         self.scan_window(frame, threads, rows, 0..frame.width(), true)
     }
 
-    /// [`Classifier::scan`] restricted to the pixels of `win` (its first column
-    /// taken down to an even one), the histogram still counted over the whole
+    /// [`Classifier::scan`] restricted to the pixels of `win` (its columns
+    /// widened to whole [`REACH_COL_BLOCK`]s), the histogram still counted over the whole
     /// frame exactly as `scan` counts it: the same value intervals, so each
     /// pixel of the window is classified as the whole frame's pass classifies
     /// it. The pixels outside are read for their values alone, on the
@@ -389,6 +398,11 @@ impl Classifier {
         band.reset();
         let mut yuv_row = core::mem::take(&mut band.yuv_row);
         let mut v = core::mem::take(&mut band.vrow);
+        // The packed rows `row_packed_cols` gives: YUV comes converted to RGB8.
+        let bpp = match frame.format() {
+            PixelFormat::Rgba8 | PixelFormat::Bgra8 => 4,
+            _ => 3,
+        };
         for y in (0..h).step_by(HIST_ROW_STEP as usize) {
             let spans = if rows.contains(&y) {
                 [0..cols.start, cols.end..w]
@@ -403,10 +417,6 @@ impl Classifier {
                 // even, so this is 0 for every span `scan_reach` makes.
                 let first = span.start as usize % HIST_COL_STEP;
                 let row = frame.row_packed_cols(y, span.clone(), &mut yuv_row);
-                let bpp = match frame.format() {
-                    PixelFormat::Rgba8 | PixelFormat::Bgra8 => 4,
-                    _ => 3,
-                };
                 v.resize(row.len() / bpp, 0);
                 let ok = if bpp == 4 {
                     simd::values_row::<4>(kernel, row, &mut v)
@@ -420,11 +430,7 @@ impl Classifier {
         }
         band.yuv_row = yuv_row;
         band.vrow = v;
-        for sub in &band.sub {
-            for (hv, &c) in self.hist.iter_mut().zip(sub.iter()) {
-                *hv += c;
-            }
-        }
+        band.add_to(&mut self.hist);
     }
 
     /// [`Classifier::scan`] restricted to a window of rows and columns (the
@@ -547,11 +553,7 @@ impl Classifier {
         let hist = &mut self.hist;
         *hist = [0; 256];
         for band in self.bands.iter().take(n_bands) {
-            for sub in &band.sub {
-                for (h, &c) in hist.iter_mut().zip(sub.iter()) {
-                    *h += c;
-                }
-            }
+            band.add_to(hist);
         }
         Scan { cl: self, frame }
     }

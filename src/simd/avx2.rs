@@ -314,14 +314,10 @@ fn value_range(v: __m256i, sel: __m256i) -> [u8; 4] {
     [min_lo, min_hi, !not_max_lo, !not_max_hi]
 }
 
-/// Each pixel's value, the largest of its colour bytes, into `v` for the
-/// whole 32-pixel blocks of `row`; returns the pixels done. The channels are
-/// split by the classifying loop's shuffles, and nothing else is computed: the
-/// value histogram's pass over the pixels no gamut test needs. Callers must
-/// know that the CPU has AVX2.
+/// Shuffle tables for `BPP`-byte pixels: [channel][source register].
+#[inline]
 #[target_feature(enable = "avx2")]
-pub(super) fn values<const BPP: usize>(row: &[u8], v: &mut [u8]) -> usize {
-    const BLOCK: usize = 2 * CHUNK;
+fn tables<const BPP: usize>() -> [[__m256i; 4]; 3] {
     let mut tabs = [[_mm256_setzero_si256(); 4]; 3];
     for (c, tc) in tabs.iter_mut().enumerate() {
         for (s, ts) in tc.iter_mut().enumerate().take(BPP) {
@@ -332,22 +328,46 @@ pub(super) fn values<const BPP: usize>(row: &[u8], v: &mut [u8]) -> usize {
             };
         }
     }
+    tabs
+}
+
+/// The three colour channels of the 32 pixels of `px` (`BPP` bytes each), one
+/// register a channel, split by the shuffles of `tabs` ([`tables`]).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn channels<const BPP: usize>(px: &[u8], tabs: &[[__m256i; 4]; 3]) -> [__m256i; 3] {
     let zero = _mm256_setzero_si256();
+    // Register s holds bytes 16s.. of pixels 0..16 (low half) and of pixels
+    // 16..32 (high half).
+    let half = CHUNK * BPP;
+    let mut src = [zero; 4];
+    for (s, r) in src.iter_mut().enumerate().take(BPP) {
+        *r = pair(load16(px, 16 * s), load16(px, half + 16 * s));
+    }
+    let mut ch = [zero; 3];
+    for (out, tc) in ch.iter_mut().zip(tabs) {
+        let mut acc = zero;
+        for (r, t) in src.iter().zip(tc).take(BPP) {
+            acc = _mm256_or_si256(acc, _mm256_shuffle_epi8(*r, *t));
+        }
+        *out = acc;
+    }
+    ch
+}
+
+/// Each pixel's value, the largest of its colour bytes, into `v` for the
+/// whole 32-pixel blocks of `row`; returns the pixels done. The channels are
+/// split by the classifying loop's shuffles, and nothing else is computed: the
+/// value histogram's pass over the pixels no gamut test needs. Callers must
+/// know that the CPU has AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) fn values<const BPP: usize>(row: &[u8], v: &mut [u8]) -> usize {
+    const BLOCK: usize = 2 * CHUNK;
+    let tabs = tables::<BPP>();
     let mut done = 0;
     for (px, vo) in row.chunks_exact(BLOCK * BPP).zip(v.chunks_exact_mut(BLOCK)) {
-        let half = CHUNK * BPP;
-        let mut src = [zero; 4];
-        for (s, r) in src.iter_mut().enumerate().take(BPP) {
-            *r = pair(load16(px, 16 * s), load16(px, half + 16 * s));
-        }
-        let mut hi = zero;
-        for tc in &tabs {
-            let mut acc = zero;
-            for (r, t) in src.iter().zip(tc.iter()).take(BPP) {
-                acc = _mm256_or_si256(acc, _mm256_shuffle_epi8(*r, *t));
-            }
-            hi = _mm256_max_epu8(hi, acc);
-        }
+        let [x0, x1, x2] = channels::<BPP>(px, &tabs);
+        let hi = _mm256_max_epu8(_mm256_max_epu8(x0, x1), x2);
         // SAFETY: `vo` is exactly 32 writable bytes; the store is unaligned.
         unsafe { _mm256_storeu_si256(vo.as_mut_ptr().cast(), hi) };
         done += BLOCK;
@@ -407,17 +427,7 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
 ) -> usize {
     const BLOCK: usize = 2 * CHUNK;
     // Shuffle tables for this pixel size: [channel][source register].
-    let mut tabs = [[_mm256_setzero_si256(); 4]; 3];
-    let regs = BPP;
-    for (c, tc) in tabs.iter_mut().enumerate() {
-        for (s, ts) in tc.iter_mut().enumerate().take(regs) {
-            *ts = if BPP == 3 {
-                table(&G3[c][s])
-            } else {
-                table(&G4[c][s])
-            };
-        }
-    }
+    let tabs = tables::<BPP>();
     let params = exact_params(tests);
     let g16: [Gamut16; G] = core::array::from_fn(|g| gamut16(&params[g % MAX_GAMUTS]));
     let s_lo = _mm256_set1_epi16(t.s_lo_256 as i16);
@@ -440,22 +450,7 @@ fn rows_of<const BPP: usize, const R: usize, const G: usize, const FORM: u8>(
         // A prefetch is a hint: it never faults, whatever the address.
         _mm_prefetch::<_MM_HINT_T0>(ahead);
         _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(64));
-        // Register s holds bytes 16s.. of pixels 0..16 (low half) and of
-        // pixels 16..32 (high half).
-        let half = CHUNK * BPP;
-        let mut src = [zero; 4];
-        for (s, r) in src.iter_mut().enumerate().take(regs) {
-            *r = pair(load16(px, 16 * s), load16(px, half + 16 * s));
-        }
-        let mut ch = [zero; 3];
-        for (c, out) in ch.iter_mut().enumerate() {
-            let mut acc = zero;
-            for (s, r) in src.iter().enumerate().take(regs) {
-                acc = _mm256_or_si256(acc, _mm256_shuffle_epi8(*r, tabs[c][s]));
-            }
-            *out = acc;
-        }
-        let [x0, x1, x2] = ch;
+        let [x0, x1, x2] = channels::<BPP>(px, &tabs);
         let hi = _mm256_max_epu8(_mm256_max_epu8(x0, x1), x2);
         let lo = _mm256_min_epu8(_mm256_min_epu8(x0, x1), x2);
         let d = _mm256_sub_epi8(hi, lo);
