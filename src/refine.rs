@@ -76,10 +76,11 @@ const ROW_WORDS: usize = ((MAX_WINDOW + 1 + OUTER) as usize).div_ceil(64);
 /// One window row as bits, pixel x at bit `x % 64` of word `x / 64`.
 type Bits = [u64; ROW_WORDS];
 
-/// `row` with each set bit's neighbours either side set too.
-fn grow(row: &Bits) -> Bits {
+/// `row` with each set bit's neighbours either side set too, in its first
+/// `words` words (the rest hold no bit of a window that narrow).
+fn grow(row: &Bits, words: usize) -> Bits {
     let mut out = *row;
-    for (i, o) in out.iter_mut().enumerate() {
+    for (i, o) in out.iter_mut().enumerate().take(words) {
         let w = row.get(i).copied().unwrap_or(0);
         let before = i
             .checked_sub(1)
@@ -96,21 +97,35 @@ fn grow(row: &Bits) -> Bits {
 /// each row grown `k` pixels along it (into `along`), then each row the union
 /// of the grown rows within `k` of it (the square of side `2k + 1` is a row of
 /// it swept along a column). Rows past the window's hold no bit of the mask.
-fn dilate(rows: &[Bits], k: usize, along: &mut Vec<Bits>, out: &mut Vec<Bits>) {
+/// Only the first `words` words of a row are read and written: they hold the
+/// window and `k` columns past it.
+fn dilate(rows: &[Bits], k: usize, words: usize, along: &mut Vec<Bits>, out: &mut Vec<Bits>) {
     along.clear();
-    along.extend(rows.iter().map(|r| (0..k).fold(*r, |acc, _| grow(&acc))));
+    along.extend(
+        rows.iter()
+            .map(|r| (0..k).fold(*r, |acc, _| grow(&acc, words))),
+    );
     out.clear();
     out.extend((0..along.len()).map(|y| {
         let near = along.get(y.saturating_sub(k)..(y + k + 1).min(along.len()));
         near.unwrap_or(&[])
             .iter()
             .fold([0; ROW_WORDS], |mut acc, r| {
-                for (a, &b) in acc.iter_mut().zip(r) {
+                for (a, &b) in acc.iter_mut().zip(r).take(words) {
                     *a |= b;
                 }
                 acc
             })
     }));
+}
+
+/// The low eight bits of `bits` spread one to a byte, bit i to the low bit of
+/// byte i: eight pixels' bits as eight bytes, for [`Refiner::rings`].
+fn spread(bits: u64) -> u64 {
+    let x = bits & 0xff;
+    let x = (x | x << 28) & 0x0000_000f_0000_000f;
+    let x = (x | x << 14) & 0x0003_0003_0003_0003;
+    (x | x << 7) & 0x0101_0101_0101_0101
 }
 
 /// Bit x of `row`.
@@ -207,24 +222,43 @@ impl Refiner {
 
     /// `near`, `reach` and `dist` from the mask's bits, for a window `w` wide.
     fn rings(&mut self, w: usize) {
-        dilate(&self.mask, INNER as usize, &mut self.along, &mut self.near);
-        dilate(&self.mask, OUTER as usize, &mut self.along, &mut self.reach);
+        // A window and its mask grown by `OUTER` past its last column.
+        let words = (w + OUTER as usize).div_ceil(64).min(ROW_WORDS);
+        dilate(
+            &self.mask,
+            INNER as usize,
+            words,
+            &mut self.along,
+            &mut self.near,
+        );
+        // Squares grow by composing: within OUTER of the mask is within
+        // OUTER - INNER of the pixels within INNER (a window is a rectangle, so
+        // the pixel between lies in it).
+        let step = (OUTER - INNER) as usize;
+        dilate(&self.near, step, words, &mut self.along, &mut self.reach);
         // The ring's value from the bits (the mask lies within `near`, and
-        // `near` within `reach`).
+        // `near` within `reach`), eight pixels at a time: each byte of the
+        // spread bits is 0 or 1, so no byte borrows from the next.
         let far = OUTER + 1;
-        let (to_reach, to_near, to_mask) =
-            ((far - OUTER) as u8, (OUTER - INNER) as u8, INNER as u8);
+        let (to_reach, to_near, to_mask) = (
+            u64::from(far - OUTER),
+            u64::from(OUTER - INNER),
+            u64::from(INNER),
+        );
+        let ones = u64::from_le_bytes([1; 8]);
         self.dist.clear();
         self.dist.resize(w * self.mask.len(), 0);
         let rows = self.mask.iter().zip(&self.near).zip(&self.reach);
         for (out, ((m, n), r)) in self.dist.chunks_exact_mut(w.max(1)).zip(rows) {
-            let words = m.iter().zip(n).zip(r);
-            for (px, ((&m, &n), &r)) in out.chunks_mut(64).zip(words) {
-                let (mut m, mut n, mut r) = (m, n, r);
-                for d in px {
-                    let b = |word: u64| (word & 1) as u8;
-                    *d = far as u8 - b(r) * to_reach - b(n) * to_near - b(m) * to_mask;
-                    (m, n, r) = (m >> 1, n >> 1, r >> 1);
+            for (i, px) in out.chunks_mut(8).enumerate() {
+                let byte =
+                    |row: &Bits| spread(row.get(i / 8).copied().unwrap_or(0) >> (8 * (i % 8)));
+                let d = u64::from(far) * ones
+                    - byte(r) * to_reach
+                    - byte(n) * to_near
+                    - byte(m) * to_mask;
+                for (p, b) in px.iter_mut().zip(d.to_le_bytes()) {
+                    *p = b;
                 }
             }
         }
@@ -298,8 +332,16 @@ impl Refiner {
     /// any pixel is a box sum in O(1).
     fn project(&mut self, u: &Vector3<f64>, bg: &Vector3<f64>, win: &Window) {
         let (w, h) = (win.w, win.h);
-        self.band.clear();
+        // Every pixel's projection first, in a loop of its own free of the
+        // band's branch and the table (fewer instructions than one loop doing
+        // all three).
         self.proj.clear();
+        // `u · (v − bg)` summed in nalgebra's order, (x + y) + z.
+        let ([u0, u1, u2], [b0, b1, b2]) = ((*u).into(), (*bg).into());
+        self.proj.extend(self.rgb.iter().map(|&[r, g, b]| {
+            u0 * (f64::from(r) - b0) + u1 * (f64::from(g) - b1) + u2 * (f64::from(b) - b2)
+        }));
+        self.band.clear();
         self.sum.clear();
         self.sum.resize((w + 1) * (h + 1), (0.0, 0.0));
         // The table's row 0 and column 0 stay zero; entry (x + 1, y + 1) sums the
@@ -309,15 +351,12 @@ impl Refiner {
             debug_assert!(false, "summed-area table without rows");
             return;
         };
-        let pixel_rows = self.dist.chunks_exact(w).zip(self.rgb.chunks_exact(w));
-        for ((dist_row, rgb_row), sums) in pixel_rows.zip(table) {
+        let pixel_rows = self.dist.chunks_exact(w).zip(self.proj.chunks_exact(w));
+        for ((dist_row, proj_row), sums) in pixel_rows.zip(table) {
             let mut row_acc = (0.0f64, 0.0f64);
             let cells = sums.iter_mut().zip(above.iter()).skip(1);
-            for ((&d, p), (slot, up)) in dist_row.iter().zip(rgb_row).zip(cells) {
+            for ((&d, &q), (slot, up)) in dist_row.iter().zip(proj_row).zip(cells) {
                 let d = u32::from(d);
-                let v = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-                let q = u.dot(&(v - bg));
-                self.proj.push(q);
                 if d > INNER && d <= OUTER {
                     self.band.push(q);
                     row_acc.0 += q;
