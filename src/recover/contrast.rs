@@ -94,8 +94,13 @@ pub(crate) struct Scratch {
     col_lo: Vec<i32>,
 }
 
-/// The threshold of a block where nothing is cut.
+/// The threshold of a block where nothing is cut: above any score.
 const NEVER: i32 = i32::MAX;
+
+/// Pixels of blocks that cannot be met between two spans that can, up to which
+/// the cut tests both spans as one (with the AVX2 test at about an instruction
+/// a pixel, a span's own setup costs more than this many).
+const SPAN_GAP_PX: usize = 64;
 
 impl Scratch {
     /// Reserves room for [`MAX_BLOCKS`] and a row of `width` pixels.
@@ -464,8 +469,13 @@ fn thresholds(s: &mut Scratch, keep: f64) {
     s.thr.extend(s.ground.iter().zip(&s.peak).map(|(&g, &p)| {
         let c = i64::from(p) - i64::from(g);
         if c >= i64::from(MIN_CONTRAST) {
-            // Between g and p, both i32.
-            (i64::from(g) + (keep * c as f64).ceil() as i64) as i32
+            // Between g and p, both i32. The ceiling of the positive product
+            // (below 2^19, so exact through i64) without `f64::ceil`, a
+            // library call on baseline x86-64.
+            let x = keep * c as f64;
+            let t = x as i64;
+            let up = t + i64::from((t as f64) < x);
+            (i64::from(g) + up) as i32
         } else {
             NEVER
         }
@@ -509,7 +519,7 @@ fn cut_runs(
     }
     let bs = grid.bs as usize;
     let w = (grid.win.x1 - grid.win.x0) as usize;
-    let mut read = 0u64;
+    let (mut read, mut band_read) = (0u64, 0u64);
     let mut band: Option<usize> = None;
     for y in grid.win.y0..grid.win.y1 {
         let by = (y - grid.win.y0) as usize / bs;
@@ -538,13 +548,39 @@ fn cut_runs(
             if let Some(first) = open {
                 s.spans.push((first, t.len()));
             }
+            // What a row of the band reads of blocks that can be met; then
+            // spans less than [`SPAN_GAP_PX`] apart are tested as one, the
+            // blocks between (whose threshold is never met) with them: a
+            // span's setup costs more than testing that many pixels.
+            band_read = s
+                .spans
+                .iter()
+                .map(|&(first, b)| ((b * bs).min(w) - first * bs) as u64)
+                .sum();
+            let gap = SPAN_GAP_PX.div_ceil(bs).max(1);
+            let mut kept = 0usize;
+            for i in 0..s.spans.len() {
+                let Some(&(first, b)) = s.spans.get(i) else {
+                    break;
+                };
+                match kept.checked_sub(1).and_then(|k| s.spans.get_mut(k)) {
+                    Some(last) if first.saturating_sub(last.1) <= gap => last.1 = b,
+                    _ => {
+                        if let Some(slot) = s.spans.get_mut(kept) {
+                            *slot = (first, b);
+                        }
+                        kept += 1;
+                    }
+                }
+            }
+            s.spans.truncate(kept);
             band = Some(by);
         }
+        read += band_read;
         for &(first, b) in &s.spans {
             let (at, end) = (first * bs, (b * bs).min(w));
             let x0 = grid.win.x0 + at as u32;
             let len = end - at;
-            read += len as u64;
             let thr = s.thr_px.get(at..end).unwrap_or(&[]);
             s.words.clear();
             s.words.resize(len.div_ceil(64), 0);
@@ -908,6 +944,47 @@ mod tests {
                     "{hue:?} {c:?}"
                 );
             }
+        }
+    }
+
+    /// Each block's threshold is `keep` of the way from its ground to its peak,
+    /// rounded up as `f64::ceil` rounds, for every keep fraction and contrasts
+    /// from the least cut to the largest two scores can differ by, and a block
+    /// below the least contrast is never cut.
+    #[test]
+    fn thresholds_round_the_kept_share_up() {
+        // The largest score in size (see the bounds at the top).
+        let most = 128 * 510 + 222 * 255;
+        let mut contrasts: Vec<i32> = (MIN_CONTRAST..MIN_CONTRAST + 5000).collect();
+        contrasts.extend((0..4000).map(|i| MIN_CONTRAST + i * 61));
+        contrasts.push(2 * most);
+        for &keep in &KEEP_FRACTIONS {
+            let mut s = Scratch::default();
+            for &c in &contrasts {
+                // Grounds below, at and above zero.
+                for g in [-most, -7, 0, 3, most - c] {
+                    s.ground.push(g);
+                    s.peak.push(g + c);
+                }
+            }
+            s.ground.push(5);
+            s.peak.push(5 + MIN_CONTRAST - 1);
+            thresholds(&mut s, keep);
+            let want = s
+                .ground
+                .iter()
+                .zip(&s.peak)
+                .map(|(&g, &p)| {
+                    let c = i64::from(p) - i64::from(g);
+                    if c >= i64::from(MIN_CONTRAST) {
+                        (i64::from(g) + (keep * c as f64).ceil() as i64) as i32
+                    } else {
+                        NEVER
+                    }
+                })
+                .collect::<Vec<_>>();
+            assert_eq!(s.thr, want, "keep {keep}");
+            assert_eq!(s.thr.last(), Some(&NEVER));
         }
     }
 }
