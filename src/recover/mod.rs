@@ -389,13 +389,33 @@ pub(crate) fn recover(
             )
         })
         .or_else(|| {
-            let floors = floors(strictest);
-            floors_and_hues(
-                setup, stages, classified, pred, focus, floors, big, region, b,
+            // The re-cuts over the focus may spend only [`RECUT_SHARE`] of the
+            // budget, so that the contrast cut after them keeps room.
+            let mut part = b.part(RECUT_SHARE);
+            let found = floors_and_hues(
+                setup,
+                stages,
+                classified,
+                pred,
+                focus,
+                floors(strictest),
+                big,
+                region,
+                &mut part,
             )
-        })
-        .or_else(|| {
-            recut::stricter_floors(setup, stages, classified, pred, focus, floors(looser), b)
+            .or_else(|| {
+                recut::stricter_floors(
+                    setup,
+                    stages,
+                    classified,
+                    pred,
+                    focus,
+                    floors(looser),
+                    &mut part,
+                )
+            });
+            b.absorb(part);
+            found
         })
         // The relaxed match kept on the way, before the cuts for blur: they
         // look at more of the frame, and on edge frames cost more than the
@@ -515,6 +535,15 @@ fn is_region(pred: &Prediction, area_px: u32) -> bool {
 /// beside the pattern and its floors and hue windows spent 0.5-0.8 of the
 /// budget for nothing; 0.3 leaves the whole window's retries the rest.
 const LOCAL_SHARE: f64 = 0.3;
+
+/// Share of the budget the re-cuts over the focus (every floor and the hue
+/// windows, after [`local`]'s) may spend. On the blurred hue photographs whose
+/// pattern only the contrast cut finds, those re-cuts spent 0.5-0.9 of the
+/// budget for nothing before it and left it too little (it costs about 0.3 of
+/// the budget there). Traced over the real-photograph scenes, no pattern
+/// these re-cuts found had cost them more than half the budget; 0.55 leaves
+/// a margin.
+const RECUT_SHARE: f64 = 0.55;
 
 /// Markers a locating match may miss (see [`locus`]).
 const LOCUS_MISSING: usize = 6;
