@@ -58,8 +58,8 @@ pub enum NotFound {
         rcm_px: [f64; 2],
     },
     /// The first match failed and the recovery's retries stopped at their work
-    /// budget ([`crate::MatchParams::recovery_budget`]) before one found the
-    /// pattern.
+    /// budget ([`crate::MatchParams::recovery_budget`]), or some of them at the
+    /// share of it they may spend, and no retry found the pattern.
     // Non-exhaustive: what a budget stop reports may grow, as `first_miss` did.
     #[non_exhaustive]
     RecoveryBudget {

@@ -95,6 +95,10 @@ pub(crate) struct Budget {
     left: u64,
     /// A retry was refused for want of budget.
     refused: bool,
+    /// A part of this budget (see [`Budget::part`]) refused a retry: the
+    /// retries after it ran, but the search was cut short all the same, and a
+    /// frame where nothing is found says so.
+    cut_short: bool,
     /// A relaxed match (see `relaxed`) found while blobs too large for markers
     /// were about: taken when the re-cuts find no full match (before the cuts
     /// for blur, or after the contrast cut where its markers are blur
@@ -135,6 +139,7 @@ impl Budget {
             limit,
             left: limit,
             refused: false,
+            cut_short: false,
             fallback: None,
         }
     }
@@ -163,6 +168,7 @@ impl Budget {
     /// fallback.
     fn absorb(&mut self, part: Budget) {
         self.spend(part.spent());
+        self.cut_short |= part.refused || part.cut_short;
         if let Some(k) = part.fallback {
             self.keep(k.d, k.streaked);
         }
@@ -170,7 +176,8 @@ impl Budget {
 
     /// A budget of `share` of this one's limit, at most what is left, for
     /// retries that should not spend it all; what it spends is spent here
-    /// afterwards with [`Budget::spend`], and its refusal is its own.
+    /// afterwards with [`Budget::absorb`]. Its refusal is its own: the later
+    /// retries still run, and this budget is only marked cut short.
     fn part(&self, share: f64) -> Self {
         let cap = (self.limit as f64 * share.clamp(0.0, 1.0)) as u64;
         Self {
@@ -436,7 +443,9 @@ pub(crate) fn recover(
         .or_else(|| blur::merged(setup, stages, classified, pred, miss, scanned, b));
     match found {
         Some(d) => Ok(d),
-        None if budget.refused => Err(NotFound::budget_spent(budget.spent(), &miss)),
+        None if budget.refused || budget.cut_short => {
+            Err(NotFound::budget_spent(budget.spent(), &miss))
+        }
         None => Err(miss),
     }
 }
@@ -816,6 +825,26 @@ mod tests {
             "a part never holds more than is left"
         );
         assert_eq!(Budget::with_limit(10).part(f64::NAN).limit, 0);
+    }
+
+    /// A part that refused a retry leaves the whole cut short (a frame found
+    /// nowhere then says the budget stopped its retries) without refusing the
+    /// whole's later retries; a part that refused nothing leaves it whole.
+    #[test]
+    fn a_refused_part_cuts_the_search_short() {
+        let mut whole = Budget::with_limit(1000);
+        let mut part = whole.part(0.3);
+        assert!(part.take(300));
+        whole.absorb(part);
+        assert!(
+            !whole.cut_short,
+            "a part that spent its share refused nothing"
+        );
+        let mut part = whole.part(0.3);
+        assert!(!part.take(301));
+        whole.absorb(part);
+        assert!(whole.cut_short && !whole.refused);
+        assert!(whole.take(700), "the later retries keep the rest");
     }
 
     /// A detection at `rcm` that saw `seen` markers.
