@@ -530,6 +530,40 @@ mod tests {
         assert!(defined >= 10, "{defined} of 12 defined");
     }
 
+    /// Every pixel's projection is nalgebra's `u · (v − bg)` bit for bit, on
+    /// random colours, directions and backgrounds (negative, tiny and large
+    /// weights among them).
+    #[test]
+    fn projections_are_the_dot_product_bit_for_bit() {
+        let mut s = 5u64;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            s >> 11
+        };
+        for case in 0..20 {
+            let (w, h) = (3 + case % 7, 3 + case % 5);
+            let win = Window { x0: 0, y0: 0, w, h };
+            let mut r = Refiner::default();
+            for _ in 0..w * h {
+                let x = next();
+                r.rgb.push([x as u8, (x >> 8) as u8, (x >> 16) as u8]);
+                r.dist.push((x % u64::from(OUTER + 2)) as u8);
+            }
+            let mut f =
+                || (next() as f64 / (1u64 << 53) as f64 - 0.5) * 10f64.powi(case as i32 % 9 - 4);
+            let u = Vector3::new(f(), f(), f());
+            let bg = Vector3::new(f() * 1e3, f() * 1e3, f() * 1e3);
+            r.project(&u, &bg, &win);
+            assert_eq!(r.proj.len(), w * h);
+            for (p, &q) in r.rgb.iter().zip(&r.proj) {
+                let v = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                assert_eq!(q.to_bits(), u.dot(&(v - bg)).to_bits(), "case {case}");
+            }
+        }
+    }
+
     /// The rings from grown bits are those of the brute-force Chebyshev
     /// distance (0 on the mask, INNER within INNER, OUTER within OUTER, OUTER + 1
     /// beyond), and `near` holds the pixels within INNER, on windows from one

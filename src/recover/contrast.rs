@@ -98,7 +98,7 @@ pub(crate) struct Scratch {
 const NEVER: i32 = i32::MAX;
 
 /// Pixels of blocks that cannot be met between two spans that can, up to which
-/// the cut tests both spans as one (with the AVX2 test at about an instruction
+/// (or one block, where a block is wider) the cut tests both spans as one (with the AVX2 test at about an instruction
 /// a pixel, a span's own setup costs more than this many).
 const SPAN_GAP_PX: usize = 64;
 
@@ -549,7 +549,8 @@ fn cut_runs(
                 s.spans.push((first, t.len()));
             }
             // What a row of the band reads of blocks that can be met; then
-            // spans less than [`SPAN_GAP_PX`] apart are tested as one, the
+            // spans at most [`SPAN_GAP_PX`] apart (or a block, if larger)
+            // are tested as one, the
             // blocks between (whose threshold is never met) with them: a
             // span's setup costs more than testing that many pixels.
             band_read = s
@@ -557,7 +558,7 @@ fn cut_runs(
                 .iter()
                 .map(|&(first, b)| ((b * bs).min(w) - first * bs) as u64)
                 .sum();
-            let gap = SPAN_GAP_PX.div_ceil(bs).max(1);
+            let gap = (SPAN_GAP_PX / bs.max(1)).max(1);
             let mut kept = 0usize;
             for i in 0..s.spans.len() {
                 let Some(&(first, b)) = s.spans.get(i) else {

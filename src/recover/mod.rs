@@ -182,6 +182,8 @@ impl Budget {
         let cap = (self.limit as f64 * share.clamp(0.0, 1.0)) as u64;
         Self {
             fallback: self.fallback,
+            // Once a retry was refused the retries end, in a part too.
+            refused: self.refused,
             ..Self::with_limit(cap.min(self.left))
         }
     }
@@ -336,6 +338,10 @@ pub(crate) fn recover(
     // what a frame costs in all is what the budget bounds, and a frame whose
     // clutter made those dear has that much less left for the retries.
     budget.spend(first_work(classified, stages.blobs.len()));
+    // Whether a share ran out is this call's own: `track` calls this in its
+    // window and then over the whole frame with one budget, and only a
+    // refusal stops the second call's retries.
+    budget.cut_short = false;
     let win = window(setup, pred);
     if win.x0 >= win.x1 || win.y0 >= win.y1 {
         return Err(miss);
@@ -845,6 +851,10 @@ mod tests {
         whole.absorb(part);
         assert!(whole.cut_short && !whole.refused);
         assert!(whole.take(700), "the later retries keep the rest");
+        // A part of a budget that refused a retry refuses too.
+        assert!(!whole.take(1));
+        let mut part = whole.part(1.0);
+        assert!(!part.take(0), "a refused budget's part takes nothing");
     }
 
     /// A detection at `rcm` that saw `seen` markers.
