@@ -98,8 +98,9 @@ pub(crate) struct Scratch {
 const NEVER: i32 = i32::MAX;
 
 /// Pixels of blocks that cannot be met between two spans that can, up to which
-/// (or one block, where a block is wider) the cut tests both spans as one (with the AVX2 test at about an instruction
-/// a pixel, a span's own setup costs more than this many).
+/// (or one block, where a block is wider) the cut tests both spans as one:
+/// with the AVX2 test at about an instruction a pixel, a span's own setup
+/// costs more than this many.
 const SPAN_GAP_PX: usize = 64;
 
 impl Scratch {
@@ -533,48 +534,29 @@ fn cut_runs(
             for (px, &th) in s.thr_px.chunks_mut(bs).zip(t) {
                 px.fill(th);
             }
+            // What a row of the band reads of blocks that can be met. Spans
+            // at most [`SPAN_GAP_PX`] apart (or a block, if wider) are tested
+            // as one, the blocks between (whose threshold is never met) with
+            // them: a span's setup costs more than testing that many pixels.
             s.spans.clear();
+            band_read = 0;
+            let gap = (SPAN_GAP_PX / bs.max(1)).max(1);
             let mut open = None;
-            for (i, &th) in t.iter().enumerate() {
+            // A last block that can never be met closes the row's last span.
+            for (i, th) in t.iter().copied().chain([NEVER]).enumerate() {
                 match (th != NEVER, open) {
                     (true, None) => open = Some(i),
                     (false, Some(first)) => {
-                        s.spans.push((first, i));
+                        band_read += ((i * bs).min(w) - first * bs) as u64;
+                        match s.spans.last_mut() {
+                            Some(last) if first - last.1 <= gap => last.1 = i,
+                            _ => s.spans.push((first, i)),
+                        }
                         open = None;
                     }
                     _ => {}
                 }
             }
-            if let Some(first) = open {
-                s.spans.push((first, t.len()));
-            }
-            // What a row of the band reads of blocks that can be met; then
-            // spans at most [`SPAN_GAP_PX`] apart (or a block, if larger)
-            // are tested as one, the
-            // blocks between (whose threshold is never met) with them: a
-            // span's setup costs more than testing that many pixels.
-            band_read = s
-                .spans
-                .iter()
-                .map(|&(first, b)| ((b * bs).min(w) - first * bs) as u64)
-                .sum();
-            let gap = (SPAN_GAP_PX / bs.max(1)).max(1);
-            let mut kept = 0usize;
-            for i in 0..s.spans.len() {
-                let Some(&(first, b)) = s.spans.get(i) else {
-                    break;
-                };
-                match kept.checked_sub(1).and_then(|k| s.spans.get_mut(k)) {
-                    Some(last) if first.saturating_sub(last.1) <= gap => last.1 = b,
-                    _ => {
-                        if let Some(slot) = s.spans.get_mut(kept) {
-                            *slot = (first, b);
-                        }
-                        kept += 1;
-                    }
-                }
-            }
-            s.spans.truncate(kept);
             band = Some(by);
         }
         read += band_read;

@@ -188,6 +188,16 @@ impl Budget {
         }
     }
 
+    /// Runs `retries` on a part of `share` of this budget ([`Budget::part`]),
+    /// then takes back what it spent, its refusal and its fallback
+    /// ([`Budget::absorb`]).
+    fn within_part<T>(&mut self, share: f64, retries: impl FnOnce(&mut Budget) -> T) -> T {
+        let mut part = self.part(share);
+        let out = retries(&mut part);
+        self.absorb(part);
+        out
+    }
+
     /// Work spent so far.
     fn spent(&self) -> u64 {
         self.limit.saturating_sub(self.left)
@@ -404,31 +414,30 @@ pub(crate) fn recover(
         .or_else(|| {
             // The re-cuts over the focus may spend only [`RECUT_SHARE`] of the
             // budget, so that the contrast cut after them keeps room.
-            let mut part = b.part(RECUT_SHARE);
-            let found = floors_and_hues(
-                setup,
-                stages,
-                classified,
-                pred,
-                focus,
-                floors(strictest),
-                big,
-                region,
-                &mut part,
-            )
-            .or_else(|| {
-                recut::stricter_floors(
+            b.within_part(RECUT_SHARE, |part| {
+                floors_and_hues(
                     setup,
                     stages,
                     classified,
                     pred,
                     focus,
-                    floors(looser),
-                    &mut part,
+                    floors(strictest),
+                    big,
+                    region,
+                    part,
                 )
-            });
-            b.absorb(part);
-            found
+                .or_else(|| {
+                    recut::stricter_floors(
+                        setup,
+                        stages,
+                        classified,
+                        pred,
+                        focus,
+                        floors(looser),
+                        part,
+                    )
+                })
+            })
         })
         // The relaxed match kept on the way, before the cuts for blur: they
         // look at more of the frame, and on edge frames cost more than the
@@ -657,20 +666,19 @@ fn local(
     // pattern, its window off the pattern; the re-cuts there may spend only
     // [`LOCAL_SHARE`] of the budget, so that the retries over the whole window
     // keep the rest.
-    let mut part = budget.part(LOCAL_SHARE);
-    let found = floors_and_hues(
-        setup,
-        stages,
-        classified,
-        pred,
-        area,
-        floors,
-        hue::Big::Maybe,
-        region,
-        &mut part,
-    );
-    budget.absorb(part);
-    found
+    budget.within_part(LOCAL_SHARE, |part| {
+        floors_and_hues(
+            setup,
+            stages,
+            classified,
+            pred,
+            area,
+            floors,
+            hue::Big::Maybe,
+            region,
+            part,
+        )
+    })
 }
 
 /// The stricter saturation `floors` and the hue windows in `area`, the hue
