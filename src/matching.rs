@@ -603,6 +603,15 @@ impl Matcher {
         }
         let mut best: Option<(u32, Walk)> = None;
         let mut rival_cost = f64::INFINITY;
+        // One scratch for every walk of this search: most walks end at their
+        // second or third marker, and filling a walk's arrays (MAX_MARKERS
+        // entries each) afresh cost about a hundred instructions a walk, an
+        // eighth of the matcher's on a clutter frame's retries.
+        let mut scratch = Scratch {
+            blob: [None; MAX_MARKERS],
+            pos: [Point2::origin(); MAX_MARKERS],
+            used: [0; MAX_MARKERS],
+        };
         for &c in &self.cands {
             let Some(cb) = blobs.get(c as usize) else {
                 continue;
@@ -613,9 +622,24 @@ impl Matcher {
             // Prune against the rival bound too, so the rival's cost stays exact
             // whenever it could matter for the ambiguity test.
             let bound = rival_cost;
-            let Some(w) = self.walk(blobs, pred, params, radius, anchor, c, tree, &edge, bound)
-            else {
+            let Some((error_px, cost)) = self.walk(
+                blobs,
+                pred,
+                params,
+                radius,
+                anchor,
+                c,
+                tree,
+                &edge,
+                bound,
+                &mut scratch,
+            ) else {
                 continue;
+            };
+            let w = Walk {
+                blob: scratch.blob,
+                error_px,
+                cost,
             };
             match &best {
                 Some((_, b)) if w.cost >= b.cost => {
@@ -642,8 +666,13 @@ impl Matcher {
         })
     }
 
-    /// Eq. (6) from candidate `c` as marker `anchor`; `None` when more than
-    /// `max_missing` markers are missing or the cost exceeds `bound`.
+    /// Eq. (6) from candidate `c` as marker `anchor`, in `scratch` (whose
+    /// `blob` then holds the walk's blobs): its error and cost, or `None` when
+    /// more than `max_missing` markers are missing or the cost exceeds `bound`.
+    /// A walk writes every entry it reads (the anchor first, then each marker
+    /// after its parent, in the tree's order) and, when it completes, every
+    /// marker's `blob` entry (a tree spans the pattern), so what an earlier walk
+    /// left in `scratch` never shows.
     #[allow(clippy::too_many_arguments)]
     fn walk(
         &self,
@@ -656,52 +685,60 @@ impl Matcher {
         tree: &[(usize, usize)],
         edge: &[Vector2<f64>; MAX_MARKERS],
         bound: f64,
-    ) -> Option<Walk> {
+        scratch: &mut Scratch,
+    ) -> Option<(f64, f64)> {
         let cb = blobs.get(c as usize)?;
-        let mut w = Walk {
-            blob: [None; MAX_MARKERS],
-            error_px: 0.0,
-            cost: 0.0,
-        };
-        let mut pos = [Point2::origin(); MAX_MARKERS];
-        let mut used = [0u32; MAX_MARKERS];
-        *w.blob.get_mut(anchor)? = Some(c);
-        *pos.get_mut(anchor)? = Point2::new(cb.centroid[0], cb.centroid[1]);
-        used[0] = c;
+        let (mut error_px, mut cost) = (0.0, 0.0);
+        *scratch.blob.get_mut(anchor)? = Some(c);
+        *scratch.pos.get_mut(anchor)? = Point2::new(cb.centroid[0], cb.centroid[1]);
+        scratch.used[0] = c;
         let mut n_used = 1usize;
         let mut missing = 0usize;
         for &(child, parent) in tree {
-            let p = *pos.get(parent)? + *edge.get(child)?;
+            let p = *scratch.pos.get(parent)? + *edge.get(child)?;
             // A tree's markers each have a gamut; `n_used` only grows with an
             // entry of `used`.
-            let (Some(&gamut), Some(used_now)) = (pred.gamut.get(child), used.get(..n_used)) else {
+            let (Some(&gamut), Some(used_now)) =
+                (pred.gamut.get(child), scratch.used.get(..n_used))
+            else {
                 debug_assert!(false, "marker {child} or {n_used} used blobs out of range");
                 return None;
             };
             match self.grid.nearest(p, radius, gamut, used_now) {
                 Some((i, d)) => {
                     let b = blobs.get(i as usize)?;
-                    *pos.get_mut(child)? = Point2::new(b.centroid[0], b.centroid[1]);
-                    *w.blob.get_mut(child)? = Some(i);
-                    if let Some(s) = used.get_mut(n_used) {
+                    *scratch.pos.get_mut(child)? = Point2::new(b.centroid[0], b.centroid[1]);
+                    *scratch.blob.get_mut(child)? = Some(i);
+                    if let Some(s) = scratch.used.get_mut(n_used) {
                         *s = i;
                         n_used += 1;
                     }
-                    w.error_px += d;
-                    w.cost += d;
+                    error_px += d;
+                    cost += d;
                 }
                 None => {
                     missing += 1;
-                    w.cost += radius;
-                    *pos.get_mut(child)? = p;
+                    cost += radius;
+                    *scratch.pos.get_mut(child)? = p;
+                    *scratch.blob.get_mut(child)? = None;
                 }
             }
-            if missing > params.max_missing || w.cost > bound {
+            if missing > params.max_missing || cost > bound {
                 return None;
             }
         }
-        Some(w)
+        Some((error_px, cost))
     }
+}
+
+/// A walk's working state (see [`Matcher::walk`]).
+struct Scratch {
+    /// The blob matched to each canonical marker, `None` where missing.
+    blob: [Option<u32>; MAX_MARKERS],
+    /// Each marker's position: its blob's centroid, or where it was predicted.
+    pos: [Point2<f64>; MAX_MARKERS],
+    /// The blobs matched so far, first `n_used` entries.
+    used: [u32; MAX_MARKERS],
 }
 
 /// Whether two walks use a common blob.
@@ -714,6 +751,7 @@ fn shares_blobs(a: &[Option<u32>; MAX_MARKERS], b: &[Option<u32>; MAX_MARKERS]) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pattern::Pattern;
     use proptest::prelude::*;
 
     /// A one-pixel blob of gamut `gamut` at `c`.
@@ -749,7 +787,139 @@ mod tests {
         best.map(|(i, d2)| (i, d2.sqrt()))
     }
 
+    /// Eq. (6) from every candidate as marker `anchor`, each walk from fresh
+    /// state and with the brute-force nearest: what `Matcher::search`, whose
+    /// walks share one scratch and the grid, must answer. The pruning and the
+    /// rival's rule are the search's own.
+    fn reference_search(
+        blobs: &[Blob],
+        cands: &[u32],
+        pred: &Target,
+        max_missing: usize,
+        radius: f64,
+        anchor: usize,
+    ) -> Option<([Option<u32>; MAX_MARKERS], f64, f64, f64)> {
+        let tree = pred.pattern.tree(anchor);
+        let mut best: Option<([Option<u32>; MAX_MARKERS], f64, f64)> = None;
+        let mut rival = f64::INFINITY;
+        for &c in cands {
+            let cb = &blobs[c as usize];
+            if cb.gamut != pred.gamut[anchor] {
+                continue;
+            }
+            let mut blob = [None; MAX_MARKERS];
+            let mut pos = vec![Point2::origin(); pred.pixels.len()];
+            let mut used = vec![c];
+            blob[anchor] = Some(c);
+            pos[anchor] = Point2::new(cb.centroid[0], cb.centroid[1]);
+            let (mut error, mut cost, mut missing) = (0.0, 0.0, 0);
+            let mut alive = true;
+            for &(child, parent) in tree {
+                let p = pos[parent] + (pred.pixels[child] - pred.pixels[parent]);
+                match brute(blobs, cands, p, radius, pred.gamut[child], &used) {
+                    Some((i, d)) => {
+                        let b = &blobs[i as usize];
+                        pos[child] = Point2::new(b.centroid[0], b.centroid[1]);
+                        blob[child] = Some(i);
+                        used.push(i);
+                        error += d;
+                        cost += d;
+                    }
+                    None => {
+                        missing += 1;
+                        cost += radius;
+                        pos[child] = p;
+                    }
+                }
+                if missing > max_missing || cost > rival {
+                    alive = false;
+                    break;
+                }
+            }
+            if !alive {
+                continue;
+            }
+            let shares = |a: &[Option<u32>; MAX_MARKERS]| shares_blobs(a, &blob);
+            match &best {
+                Some((b, _, bc)) if cost >= *bc => {
+                    if !shares(b) {
+                        rival = rival.min(cost);
+                    }
+                }
+                _ => {
+                    if let Some((b, _, bc)) = &best {
+                        if !shares(b) {
+                            rival = rival.min(*bc);
+                        }
+                    }
+                    best = Some((blob, error, cost));
+                }
+            }
+        }
+        best.map(|(b, e, c)| (b, e, c, rival))
+    }
+
     proptest! {
+        /// A pattern's markers (some missing, each a few pixels off its
+        /// prediction) among clutter of both gamuts: the search from every
+        /// anchor finds what walks from fresh state find, blobs, error, cost
+        /// and rival alike. Walks that fail midway leave their blobs in the
+        /// shared scratch; a later walk that misses a marker there must not
+        /// report them.
+        #[test]
+        fn the_search_answers_as_walks_from_fresh_state(
+            present in proptest::collection::vec(0.0f64..1.0, 9),
+            jitter in proptest::collection::vec((-6.0f64..6.0, -6.0f64..6.0), 9),
+            clutter in proptest::collection::vec((-90.0f64..90.0, -90.0f64..90.0, 0u8..2), 0..40),
+            keep in 0.3f64..1.0,
+            max_missing in 0usize..4,
+            two_gamuts in any::<bool>(),
+        ) {
+            let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+            let pitch = 30.0;
+            // Predicted pixels in canonical order, as the walks index them.
+            let pixels: Vec<Point2<f64>> = pattern
+                .order()
+                .iter()
+                .map(|&i| pattern.markers()[i])
+                .map(|m| Point2::new(320.0 + m.x / 4.0 * pitch, 240.0 + m.y / 4.0 * pitch))
+                .collect();
+            // Canonical order puts the RCM first; with two gamuts every other
+            // marker is of the second.
+            let gamut: Vec<u8> = (0..pixels.len())
+                .map(|i| u8::from(two_gamuts && i % 2 == 1))
+                .collect();
+            let mut blobs = Vec::new();
+            for (i, p) in pixels.iter().enumerate() {
+                if present[i] < keep {
+                    blobs.push(blob([p.x + jitter[i].0, p.y + jitter[i].1], gamut[i]));
+                }
+            }
+            for &(dx, dy, g) in &clutter {
+                blobs.push(blob([320.0 + dx, 240.0 + dy], g));
+            }
+            let pred = Target {
+                pixels: &pixels,
+                pattern: &pattern,
+                gamut: &gamut,
+                marker_area_px: 1.0,
+            };
+            let params = MatchParams { max_missing, ..MatchParams::default() };
+            let radius = params.gate_fraction * pitch;
+            let mut m = Matcher {
+                cands: (0..blobs.len() as u32).collect(),
+                ..Matcher::default()
+            };
+            m.grid.build(&blobs, &m.cands, 640, 480, radius);
+            for anchor in 0..pixels.len() {
+                let got = m
+                    .search(&blobs, &pred, &params, radius, anchor)
+                    .map(|w| (w.blob, w.error_px, w.cost, w.rival_cost));
+                let want = reference_search(&blobs, &m.cands, &pred, max_missing, radius, anchor);
+                prop_assert_eq!(got, want, "anchor {}", anchor);
+            }
+        }
+
         /// Whatever the spread of the candidates (a cluster in a corner, or the
         /// whole frame), their number against the cells the gate asks for, and
         /// queries inside, beside or far outside the grid, the grid's nearest is
