@@ -160,6 +160,9 @@ pub(crate) struct Setup {
     pub(crate) canon_gamut: Vec<u8>,
     /// The gamut index of each marker in the pattern's given order.
     pub(crate) given_gamut: Vec<u8>,
+    /// Which markers land on one of their colour under each step of the
+    /// pattern (the relaxed matches' test for a shifted reading).
+    pub(crate) steps: crate::recover::Steps,
 }
 
 /// The buffers of the stages after classification, reserved once.
@@ -283,6 +286,7 @@ impl Detector {
             setup: Setup {
                 gamuts,
                 canon_gamut,
+                steps: crate::recover::Steps::new(&config.pattern, &given_gamut),
                 given_gamut,
                 config,
             },

@@ -33,6 +33,7 @@ use crate::predict::Prediction;
 use crate::runs::Window;
 
 pub(crate) use contrast::Scratch as ContrastScratch;
+pub(crate) use relaxed::Steps;
 
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;

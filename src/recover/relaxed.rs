@@ -105,7 +105,7 @@ pub(super) fn on_blobs<'r>(
     }
     let d = locate_with(setup, stages, frame, runs, pred, &params).ok()?;
     let gamut_of = &setup.given_gamut;
-    match least_off_shift(&config.pattern, gamut_of, &d) {
+    match least_off_shift(&setup.steps, &d) {
         // A hidden row: which reading is right, the frame's edge or an
         // occluder's edge may tell (see `occlusion`).
         0 => super::occlusion::resolve(
@@ -131,7 +131,7 @@ pub(super) fn on_blobs<'r>(
         // blobs are the frame's own, and such readings of them were right on
         // the real-photograph edge set (five of five).
         1 if cut == Cut::Recut => {
-            deciders_marker_like(&config.pattern, gamut_of, &d, &stages.blobs, side).then_some(d)
+            deciders_marker_like(&setup.steps, &d, &stages.blobs, side).then_some(d)
         }
         _ => Some(d),
     }
@@ -140,7 +140,7 @@ pub(super) fn on_blobs<'r>(
 /// Whether the markers `d` saw are shift-ambiguous: [`least_off_shift`] is 0.
 #[cfg(test)]
 fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> bool {
-    least_off_shift(pattern, gamut_of, d) == 0
+    least_off_shift(&Steps::new(pattern, gamut_of), d) == 0
 }
 
 /// How many of the markers `d` saw, at the fewest, miss a marker of their own
@@ -154,18 +154,18 @@ fn shift_ambiguous(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> bool {
 /// (`gamut_of`, each marker's gamut in the pattern's order): colours tell the
 /// readings apart where they differ. With at most one marker missing a grid has
 /// no such step; with more it may.
-pub(super) fn least_off_shift(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> usize {
+pub(super) fn least_off_shift(steps: &Steps, d: &Detection) -> usize {
     let mut least = usize::MAX;
-    for_each_step(pattern, gamut_of, d, |off, _| least = least.min(off));
+    steps.for_each(d, |off, _| least = least.min(off));
     least
 }
 
 /// The markers `d` saw that are, each, the only one to miss a marker of its
 /// own colour under some step of the pattern (see [`least_off_shift`]): the
 /// blobs a reading rests on, `true` at their index in the pattern's order.
-fn deciding_markers(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> [bool; MAX_MARKERS] {
+fn deciding_markers(steps: &Steps, d: &Detection) -> [bool; MAX_MARKERS] {
     let mut deciding = [false; MAX_MARKERS];
-    for_each_step(pattern, gamut_of, d, |off, last| {
+    steps.for_each(d, |off, last| {
         if let (1, Some(slot)) = (off, last.and_then(|i| deciding.get_mut(i))) {
             *slot = true;
         }
@@ -173,38 +173,79 @@ fn deciding_markers(pattern: &Pattern, gamut_of: &[u8], d: &Detection) -> [bool;
     deciding
 }
 
-/// Calls `each` for every step between two markers of the pattern with how
-/// many of the markers `d` saw miss a marker of their own colour when moved by
-/// it, and the index of the last of those.
-fn for_each_step(
-    pattern: &Pattern,
-    gamut_of: &[u8],
-    d: &Detection,
-    mut each: impl FnMut(usize, Option<usize>),
-) {
-    let world = pattern.markers();
-    let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
-    let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
-    let lands = |p: nalgebra::Vector3<f64>, g: u8| {
-        world
+/// For every step between two markers of a pattern (from one marker to
+/// another, each ordered pair once), the markers that land on a marker of
+/// their own colour when moved by it, as a mask (bit k: marker k in the
+/// pattern's order): what [`least_off_shift`] and [`deciding_markers`] ask of
+/// every relaxed match that completes, worked out once a detector. Worked out
+/// for each match, the 72 steps of a 3×3 grid by 81 marker pairs took about
+/// 67,000 instructions a match, 3 % of a real-photograph edge frame whose
+/// re-cuts read eight relaxed matches.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Steps {
+    /// The pattern's marker count: a detection's markers past it are none of
+    /// the pattern's.
+    n: usize,
+    lands: Vec<u32>,
+}
+
+impl Steps {
+    /// The steps of `pattern` whose markers' colours are `gamut_of` (each
+    /// marker's gamut in the pattern's order; a marker past its end has gamut
+    /// 0). Markers lie within [`SAME_POSITION_FRACTION`] of the marker size of
+    /// where they land.
+    pub(crate) fn new(pattern: &Pattern, gamut_of: &[u8]) -> Self {
+        let world = pattern.markers();
+        let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
+        let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
+        let lands = |p: nalgebra::Vector3<f64>, g: u8| {
+            world
+                .iter()
+                .enumerate()
+                .any(|(j, q)| (q - p).norm() <= tol && gamut(j) == g)
+        };
+        let mut masks = Vec::with_capacity(world.len() * world.len().saturating_sub(1));
+        for (i, a) in world.iter().enumerate() {
+            for (j, b) in world.iter().enumerate() {
+                if i == j {
+                    continue;
+                }
+                let step = b - a;
+                let mut mask = 0u32;
+                // A pattern has at most MAX_MARKERS (32) markers: a bit each.
+                for (k, m) in world.iter().enumerate().take(MAX_MARKERS) {
+                    if lands(m + step, gamut(k)) {
+                        mask |= 1 << k;
+                    }
+                }
+                masks.push(mask);
+            }
+        }
+        Self {
+            n: world.len(),
+            lands: masks,
+        }
+    }
+
+    /// Calls `each` for every step with how many of the markers `d` saw miss
+    /// a marker of their own colour when moved by it, and the index of the
+    /// last of those.
+    fn for_each(&self, d: &Detection, mut each: impl FnMut(usize, Option<usize>)) {
+        let mut seen = 0u32;
+        for (k, px) in d
+            .markers_px()
             .iter()
             .enumerate()
-            .any(|(j, q)| (q - p).norm() <= tol && gamut(j) == g)
-    };
-    for (i, a) in world.iter().enumerate() {
-        for (j, b) in world.iter().enumerate() {
-            if i == j {
-                continue;
+            .take(self.n.min(MAX_MARKERS))
+        {
+            if px.is_some() {
+                seen |= 1 << k;
             }
-            let step = b - a;
-            let (mut off, mut last) = (0, None);
-            for (k, (px, m)) in d.markers_px().iter().zip(world).enumerate() {
-                if px.is_some() && !lands(m + step, gamut(k)) {
-                    off += 1;
-                    last = Some(k);
-                }
-            }
-            each(off, last);
+        }
+        for &lands in &self.lands {
+            let off = seen & !lands;
+            let last = off.checked_ilog2().map(|k| k as usize);
+            each(off.count_ones() as usize, last);
         }
     }
 }
@@ -238,14 +279,8 @@ fn compactness(b: &Blob) -> f64 {
 /// narrower hue window cut apart, must then have a marker's size and shape as
 /// well as a marker's place. A seen marker without its blob (see [`blob_at`])
 /// refuses the reading.
-fn deciders_marker_like(
-    pattern: &Pattern,
-    gamut_of: &[u8],
-    d: &Detection,
-    blobs: &[Blob],
-    side_px: f64,
-) -> bool {
-    let deciding = deciding_markers(pattern, gamut_of, d);
+fn deciders_marker_like(steps: &Steps, d: &Detection, blobs: &[Blob], side_px: f64) -> bool {
+    let deciding = deciding_markers(steps, d);
     let mut peer_areas = [0u32; MAX_MARKERS];
     let mut deciders = [None; MAX_MARKERS];
     let (mut n_peers, mut n_deciders) = (0, 0);
@@ -339,6 +374,70 @@ mod tests {
         Detection::new([0.0, 0.0], 0.0, 0.0, &px).unwrap()
     }
 
+    /// Every step's misses counted marker by marker, as [`Steps`] worked
+    /// them out before it kept them: how many of the seen markers miss one of
+    /// their colour, and the last that does, for each step.
+    fn misses_by_hand(
+        pattern: &Pattern,
+        gamut_of: &[u8],
+        d: &Detection,
+    ) -> Vec<(usize, Option<usize>)> {
+        let world = pattern.markers();
+        let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
+        let colour = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
+        let mut out = Vec::new();
+        for (i, a) in world.iter().enumerate() {
+            for (j, b) in world.iter().enumerate() {
+                if i == j {
+                    continue;
+                }
+                let (mut off, mut last) = (0, None);
+                for (k, px) in d.markers_px().iter().enumerate().take(world.len()) {
+                    let moved = world[k] + (b - a);
+                    let mut landed = false;
+                    for (m, q) in world.iter().enumerate() {
+                        landed |= colour(m) == colour(k) && (q - moved).norm() <= tol;
+                    }
+                    if px.is_some() && !landed {
+                        off += 1;
+                        last = Some(k);
+                    }
+                }
+                out.push((off, last));
+            }
+        }
+        out
+    }
+
+    proptest::proptest! {
+        /// Whichever markers are seen and whatever their colours (up to three
+        /// gamuts), on the 3×3 grid and on an irregular layout, the table of
+        /// steps answers every step as counting marker by marker does.
+        #[test]
+        fn the_step_table_counts_as_marker_by_marker(
+            seen in proptest::collection::vec(proptest::bool::ANY, 9),
+            colours in proptest::collection::vec(0u8..3, 9),
+            irregular in proptest::bool::ANY,
+        ) {
+            let pattern = if irregular {
+                let markers = [
+                    [0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [6.0, 0.0, 0.0], [0.0, 4.0, 0.0],
+                    [3.0, 4.0, 0.0], [9.0, 4.0, 0.0], [0.0, 8.0, 0.0], [6.0, 8.0, 0.0],
+                    [3.0, 12.0, 0.0],
+                ];
+                Pattern::new(&markers, 1.0).unwrap()
+            } else {
+                Pattern::grid3x3(2.0, 4.0).unwrap()
+            };
+            let hidden: Vec<usize> = (0..9).filter(|&i| !seen[i]).collect();
+            let d = seen_all_but(&pattern, &hidden);
+            let steps = Steps::new(&pattern, &colours);
+            let mut table = Vec::new();
+            steps.for_each(&d, |off, last| table.push((off, last)));
+            proptest::prop_assert_eq!(table, misses_by_hand(&pattern, &colours, &d));
+        }
+    }
+
     /// The index of the marker of `pattern` at (`x`, `y`).
     fn marker_at(pattern: &Pattern, x: f64, y: f64) -> usize {
         pattern
@@ -391,7 +490,10 @@ mod tests {
         let p = 4.0;
         let at = |x: f64, y: f64| marker_at(&pattern, x, y);
         let off = |hidden: &[usize]| {
-            least_off_shift(&pattern, &ONE_COLOUR, &seen_all_but(&pattern, hidden))
+            least_off_shift(
+                &Steps::new(&pattern, &ONE_COLOUR),
+                &seen_all_but(&pattern, hidden),
+            )
         };
         // A whole row hidden: ambiguous.
         assert_eq!(off(&[at(-p, -p), at(0.0, -p), at(p, -p)]), 0);
@@ -438,7 +540,7 @@ mod tests {
             .collect();
         let d = Detection::new([100.0, 100.0], 0.0, 0.0, &markers).unwrap();
         // Only the third marker of the half-hidden row tells the readings apart.
-        let deciding = deciding_markers(&pattern, &ONE_COLOUR, &d);
+        let deciding = deciding_markers(&Steps::new(&pattern, &ONE_COLOUR), &d);
         let decider = at(p, -p);
         for (i, &dec) in deciding.iter().enumerate().take(pattern.len()) {
             assert_eq!(dec, i == decider, "marker {i}");
@@ -458,7 +560,8 @@ mod tests {
                 })
                 .collect()
         };
-        let like = |blobs: &[Blob]| deciders_marker_like(&pattern, &ONE_COLOUR, &d, blobs, side);
+        let steps = Steps::new(&pattern, &ONE_COLOUR);
+        let like = |blobs: &[Blob]| deciders_marker_like(&steps, &d, blobs, side);
         let centre = px(&pattern.markers()[decider]);
         assert!(like(&blobs_with(square(centre, side))), "a marker's blob");
         // A blob four times the others' area (two sides a side) is no marker.
