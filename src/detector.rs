@@ -183,6 +183,11 @@ pub(crate) struct Stages {
     pub(crate) streak_box: Option<[u32; 4]>,
     /// The local-contrast cut's block statistics.
     pub(crate) contrast: crate::recover::ContrastScratch,
+    /// The last hidden row's reading whose evidence the occlusion test found
+    /// undecided in this recovery (see `recover::relaxed::on_blobs`), as its
+    /// match placed the markers: a later relaxed match of the same markers at
+    /// the same places is not refined and tested again.
+    pub(crate) undecided: Option<crate::recover::Reading>,
 }
 
 /// What tracking keeps from frame to frame.
@@ -494,6 +499,21 @@ pub(crate) fn locate_with<'r>(
     pred: &Prediction,
     params: &MatchParams,
 ) -> Outcome {
+    locate_unless(setup, stages, frame, runs, pred, params, |_, _| false)
+}
+
+/// [`locate_with`], unless `skip` says of the match (before its markers are
+/// refined) and the blobs it indexes that it is not worth refining: then
+/// [`NotFound::NoMatch`].
+pub(crate) fn locate_unless<'r>(
+    setup: &Setup,
+    stages: &mut Stages,
+    frame: &Frame,
+    runs: impl Fn(usize) -> Option<&'r Runs>,
+    pred: &Prediction,
+    params: &MatchParams,
+    skip: impl FnOnce(&crate::matching::Match, &[Blob]) -> bool,
+) -> Outcome {
     let config = &setup.config;
     let k = config.intrinsics;
     let params = *params;
@@ -522,6 +542,9 @@ pub(crate) fn locate_with<'r>(
         return Err(NotFound::Ambiguous {
             ambiguity: m.ambiguity(),
         });
+    }
+    if skip(&m, blobs) {
+        return Err(NotFound::NoMatch { candidates });
     }
     let refiner = &mut stages.refiner;
     let Some(fit) = fit::refine_and_fit(frame, runs, blobs, &m, pred, refiner, &params) else {

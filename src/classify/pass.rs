@@ -44,6 +44,7 @@ impl BlockOut {
     /// mark, are written by the pass, so nothing is cleared: a block that changes
     /// size (a tracking window, then a whole frame) only initialises the entries
     /// it gains.
+    #[inline]
     fn prepare(&mut self, rows: usize, chunks_per_row: usize) {
         let (n, words) = (rows * chunks_per_row, rows * chunks_per_row.div_ceil(64));
         self.chunks.resize(n, ChunkOut::EMPTY);
@@ -107,6 +108,11 @@ impl Band {
     }
 
     /// Scans `rows × cols` into the histogram and `out` (prepared for these rows).
+    // `#[inline]` here, on `scan_row_vector`, `BlockOut::prepare` and
+    // `simd::values_row`: the pass's pieces stay inlined whichever codegen
+    // unit the compiler files them in (an unrelated change once split them
+    // apart, and a found frame cost 0.5 % more instructions).
+    #[inline]
     fn scan<const BPP: usize, const R: usize>(
         &mut self,
         frame: &Frame,
@@ -257,6 +263,7 @@ impl Band {
     /// One row by a vector kernel: the value histogram from the kernel's values,
     /// the busy chunks and their bits straight from the kernel. `false` when the
     /// kernel declined the row.
+    #[inline]
     fn scan_row_vector<const BPP: usize, const R: usize>(
         &mut self,
         row: &[u8],

@@ -33,7 +33,7 @@ use crate::predict::Prediction;
 use crate::runs::Window;
 
 pub(crate) use contrast::Scratch as ContrastScratch;
-pub(crate) use relaxed::Steps;
+pub(crate) use relaxed::{Reading, Steps};
 
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;
@@ -351,8 +351,10 @@ pub(crate) fn recover(
     budget.spend(first_work(classified, stages.blobs.len()));
     // Whether a share ran out is this call's own: `track` calls this in its
     // window and then over the whole frame with one budget, and only a
-    // refusal stops the second call's retries.
+    // refusal stops the second call's retries. So is the undecided reading:
+    // the whole frame's first labelling is not the window's.
     budget.cut_short = false;
+    stages.undecided = None;
     let win = window(setup, pred);
     if win.x0 >= win.x1 || win.y0 >= win.y1 {
         return Err(miss);

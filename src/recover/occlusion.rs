@@ -92,9 +92,11 @@ type Seen = (Vector3<f64>, [f64; 2], u8);
 /// markers taken as others of their own colour; `gamut_of` gives each
 /// marker's gamut in the pattern's order), the one the frame and the image
 /// explain best: `d` itself, or `d` read shifted, its RCM another of its
-/// markers. `None` when no reading is clearly best (the rival's evidence over
-/// the best's above [`RIVAL_RATIO`] or `params.max_ambiguity`), or the
-/// pattern is not planar. Allocates nothing (`detect` allocates nothing).
+/// markers. [`Unresolved::Undecided`] when no reading is clearly best (the
+/// rival's evidence over the best's above [`RIVAL_RATIO`] or
+/// `params.max_ambiguity`), [`Unresolved::Refused`] when a marker-sized blob
+/// of `blobs` lies over a hidden place or the pattern is not planar. Allocates
+/// nothing (`detect` allocates nothing).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn resolve(
     frame: &Frame,
@@ -105,12 +107,13 @@ pub(super) fn resolve(
     side_px: f64,
     params: &MatchParams,
     d: &Detection,
-) -> Option<Detection> {
+) -> Result<Detection, Unresolved> {
+    use Unresolved::Refused;
     let world = pattern.markers();
-    let z0 = world.first()?.z;
+    let z0 = world.first().ok_or(Refused)?.z;
     let tol = SAME_POSITION_FRACTION * pattern.marker_size_m();
     if world.iter().any(|m| (m.z - z0).abs() > tol) || side_px.is_nan() || side_px <= 0.0 {
-        return None;
+        return Err(Refused);
     }
     let gamut = |i: usize| gamut_of.get(i).copied().unwrap_or(0);
     let mut seen_buf = [(Vector3::zeros(), [0.0; 2], 0u8); MAX_MARKERS];
@@ -121,15 +124,15 @@ pub(super) fn resolve(
             n_seen += 1;
         }
     }
-    let seen = seen_buf.get(..n_seen)?;
-    let map = Affine::fit(seen)?;
+    let seen = seen_buf.get(..n_seen).ok_or(Refused)?;
+    let map = Affine::fit(seen).ok_or(Refused)?;
     // The marker at pattern position p, if any.
     let index_of = |p: Vector3<f64>| world.iter().position(|q| (q - p).norm() <= tol);
 
     // A reading moves every seen marker by one step onto a marker of its own
     // colour; the first seen marker then lands on some marker b, so the steps
     // are b − m_0 (step 0 is the match's own reading).
-    let first = seen.first()?.0;
+    let first = seen.first().ok_or(Refused)?.0;
     let area_min = params.area_ratio.0 * side_px * side_px;
     let (mut best, mut rival) = ((f64::NEG_INFINITY, Vector3::zeros()), f64::NEG_INFINITY);
     for b in world {
@@ -157,12 +160,12 @@ pub(super) fn resolve(
                 .iter()
                 .any(|bl| bl.gamut == colour && f64::from(bl.area) >= area_min && covers(bl, at))
             {
-                return None;
+                return Err(Refused);
             }
             evidence = evidence.min(hidden_evidence(frame, k, side_px, &map, seen, h));
         }
         if evidence.is_nan() {
-            return None;
+            return Err(Refused);
         }
         if evidence > best.0 {
             rival = best.0;
@@ -172,8 +175,21 @@ pub(super) fn resolve(
         }
     }
     let (best, step) = best;
-    let ratio = decided(best, rival, params.max_ambiguity)?;
-    shifted(d, world, seen, &map, step, tol, k, ratio)
+    let ratio = decided(best, rival, params.max_ambiguity).ok_or(Unresolved::Undecided)?;
+    shifted(d, world, seen, &map, step, tol, k, ratio).ok_or(Refused)
+}
+
+/// Why [`resolve`] took no reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Unresolved {
+    /// The evidence beside the hidden places told no reading from the others
+    /// (see [`decided`]): what the frame's pixels about the markers show,
+    /// whichever cut the markers' blobs came from.
+    Undecided,
+    /// Any other reason: a blob of the cut over a hidden place (a re-cut that
+    /// parts it may decide), a degenerate pattern or fit, a reading that
+    /// leaves the frame.
+    Refused,
 }
 
 /// Whether the best reading's evidence `best` clearly beats the rival's
@@ -495,6 +511,17 @@ mod tests {
         k: &Intrinsics,
         d: &Detection,
     ) -> Option<Detection> {
+        resolve_why(frame, blobs, pattern, k, d).ok()
+    }
+
+    /// [`resolve_grid`] with why it took no reading.
+    fn resolve_why(
+        frame: &Frame,
+        blobs: &[Blob],
+        pattern: &Pattern,
+        k: &Intrinsics,
+        d: &Detection,
+    ) -> Result<Detection, Unresolved> {
         resolve(
             frame,
             blobs,
@@ -570,7 +597,11 @@ mod tests {
             gamut: 0,
         };
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve_grid(&frame, &[blob], &pattern, &k, &d).is_none());
+        // Refused, not undecided: a re-cut that parts that blob may decide.
+        assert_eq!(
+            resolve_why(&frame, &[blob], &pattern, &k, &d).err(),
+            Some(Unresolved::Refused)
+        );
     }
 
     #[test]
@@ -606,7 +637,11 @@ mod tests {
         let rgb = scene(&pattern, &TOP_ROW, None);
         let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
         let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
-        assert!(resolve_grid(&frame, &[], &pattern, &k, &d).is_none());
+        assert_eq!(
+            resolve_why(&frame, &[], &pattern, &k, &d).err(),
+            Some(Unresolved::Undecided),
+            "the evidence tells the readings apart no better"
+        );
         // The same frame cut so the top row lies beyond its top border: the
         // reading whose hidden row is off the frame is taken.
         let cut = (C[1] - PITCH / 2.0) as usize;

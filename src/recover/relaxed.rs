@@ -8,13 +8,14 @@
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
 
 use super::hue::TIGHT_RESIDUAL_FRACTION;
+use super::occlusion::Unresolved;
 use super::{marker_sized, Budget};
 use crate::blobs::Blob;
 use crate::classify::Classified;
 use crate::detection::Detection;
-use crate::detector::{locate_with, Setup, Stages};
+use crate::detector::{locate_unless, Setup, Stages};
 use crate::frame::Frame;
-use crate::matching::MatchParams;
+use crate::matching::{Match, MatchParams};
 use crate::pattern::{Pattern, MAX_MARKERS};
 use crate::predict::Prediction;
 use crate::runs::{Runs, Window};
@@ -26,6 +27,12 @@ const RELAXED_MISSING: usize = 3;
 const RELAXED_AMBIGUITY: f64 = 0.5;
 /// Two pattern positions closer than this fraction of the marker size are one.
 pub(super) const SAME_POSITION_FRACTION: f64 = 0.25;
+/// Two matches read the same markers where each blob's centroid lies within
+/// this fraction of the marker side of the other's. On the real-photograph
+/// edge frame whose re-cuts read one hidden row's markers eight times, the
+/// blobs moved by up to 0.7 px from the first reading (15 px markers, 0.05 of
+/// the side) as the floors rose; a tenth of the side allows twice that.
+const SAME_READING_FRACTION: f64 = 0.1;
 
 /// Matches the first labelling's blobs within `win` again with up to
 /// [`RELAXED_MISSING`] markers missing, under the tight fit and rival limits
@@ -103,21 +110,44 @@ pub(super) fn on_blobs<'r>(
     if !budget.take_matching(&stages.blobs, side, &params, n, 1, true) {
         return None;
     }
-    let d = locate_with(setup, stages, frame, runs, pred, &params).ok()?;
+    // A hidden row's reading whose evidence the occlusion test found
+    // undecided is not refined and tested again where a later re-cut's match
+    // puts the same markers at the same places: that evidence is read from
+    // the frame's pixels about the markers, not from the cut, and would be
+    // found again. On a real-photograph edge frame the re-cuts read one such
+    // reading eight times (the RCM within 0.02 px of the first), each read
+    // costing about 0.8 M instructions, far past what the budget charges for
+    // a match (which stays charged: only the time is saved).
+    let undecided = stages.undecided;
+    let mut reading = Reading::default();
+    let d = locate_unless(setup, stages, frame, runs, pred, &params, |m, blobs| {
+        reading = Reading::of(m, blobs);
+        undecided.is_some_and(|u| u.same_as(&reading, SAME_READING_FRACTION * side))
+    })
+    .ok()?;
     let gamut_of = &setup.given_gamut;
     match least_off_shift(&setup.steps, &d) {
         // A hidden row: which reading is right, the frame's edge or an
         // occluder's edge may tell (see `occlusion`).
-        0 => super::occlusion::resolve(
-            frame,
-            &stages.blobs,
-            &config.pattern,
-            gamut_of,
-            &config.intrinsics,
-            side,
-            &params,
-            &d,
-        ),
+        0 => {
+            let resolved = super::occlusion::resolve(
+                frame,
+                &stages.blobs,
+                &config.pattern,
+                gamut_of,
+                &config.intrinsics,
+                side,
+                &params,
+                &d,
+            );
+            // Only an undecided reading of every marker the match found: a
+            // blob over a hidden place may be parted by a later re-cut, and a
+            // marker the refinement dropped may be kept there.
+            if resolved == Err(Unresolved::Undecided) && d.markers_matched == reading.seen() {
+                stages.undecided = Some(reading);
+            }
+            resolved.ok()
+        }
         // Every marker but one fits the pattern moved by a step as well: the
         // reading rests on that one blob. A re-cut leaves fragments of what
         // the markers merged with, and one where the shifted reading's hidden
@@ -134,6 +164,38 @@ pub(super) fn on_blobs<'r>(
             deciders_marker_like(&setup.steps, &d, &stages.blobs, side).then_some(d)
         }
         _ => Some(d),
+    }
+}
+
+/// Where a match put each marker (canonical order): its blob's centroid,
+/// before refinement; `None` where missing.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Reading {
+    pub(super) at: [Option<[f64; 2]>; MAX_MARKERS],
+}
+
+impl Reading {
+    /// The centroids of `m`'s blobs (indices into `blobs`).
+    fn of(m: &Match, blobs: &[Blob]) -> Self {
+        let mut at = [None; MAX_MARKERS];
+        for (slot, b) in at.iter_mut().zip(&m.blob) {
+            *slot = b.and_then(|i| blobs.get(i as usize)).map(|b| b.centroid);
+        }
+        Self { at }
+    }
+
+    /// How many markers it saw.
+    fn seen(&self) -> usize {
+        self.at.iter().flatten().count()
+    }
+
+    /// Whether `other` saw the same markers, each within `tol_px` of here.
+    fn same_as(&self, other: &Reading, tol_px: f64) -> bool {
+        self.at.iter().zip(&other.at).all(|(a, b)| match (a, b) {
+            (None, None) => true,
+            (Some(a), Some(b)) => (a[0] - b[0]).hypot(a[1] - b[1]) <= tol_px,
+            _ => false,
+        })
     }
 }
 
@@ -436,6 +498,31 @@ mod tests {
             steps.for_each(&d, |off, last| table.push((off, last)));
             proptest::prop_assert_eq!(table, misses_by_hand(&pattern, &colours, &d));
         }
+    }
+
+    /// Two readings are the same when they saw the same markers, each within
+    /// the tolerance of where the other put it; a marker seen in one only, or
+    /// moved past the tolerance, makes them differ.
+    #[test]
+    fn readings_agree_marker_by_marker() {
+        let mut a = Reading::default();
+        for (i, slot) in a.at.iter_mut().enumerate().take(6) {
+            *slot = Some([10.0 * i as f64, 5.0]);
+        }
+        // Within a tenth of a 15 px marker (1.5 px), as `on_blobs` asks.
+        let tol = SAME_READING_FRACTION * 15.0;
+        let mut b = a;
+        b.at[2] = Some([20.0 + 1.2, 5.0 + 0.9]);
+        assert!(a.same_as(&b, tol) && b.same_as(&a, tol));
+        b.at[2] = Some([20.0 + 1.2, 5.0 + 1.0]);
+        assert!(!a.same_as(&b, tol), "a marker 1.56 px away");
+        let mut c = a;
+        c.at[7] = Some([70.0, 5.0]);
+        assert!(!a.same_as(&c, tol), "a marker seen by one only");
+        c.at[7] = None;
+        c.at[0] = None;
+        assert!(!a.same_as(&c, tol));
+        assert!(Reading::default().same_as(&Reading::default(), tol));
     }
 
     /// The index of the marker of `pattern` at (`x`, `y`).

@@ -262,6 +262,7 @@ pub(crate) fn classify_row<const BPP: usize, const R: usize>(
 /// byte a pixel of the packed row `row` of `BPP`-byte pixels, `BPP` 3 or 4):
 /// what the pass's histogram counts, for pixels no gamut test needs. Returns
 /// `false`, touching nothing, on a size mismatch.
+#[inline]
 pub(crate) fn values_row<const BPP: usize>(kernel: Kernel, row: &[u8], v: &mut [u8]) -> bool {
     if !(BPP == 3 || BPP == 4) || v.len() != row.len() / BPP {
         return false;
