@@ -171,7 +171,7 @@ pub(super) fn on_blobs<'r>(
 /// before refinement; `None` where missing.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Reading {
-    pub(super) at: [Option<[f64; 2]>; MAX_MARKERS],
+    at: [Option<[f64; 2]>; MAX_MARKERS],
 }
 
 impl Reading {
