@@ -213,7 +213,10 @@ impl Labeller {
         let mut merges = 0usize;
         let mut prev_base = 0usize;
         let mut prev: &[Run] = &[];
-        for y in 0..height as usize {
+        // Rows before the first run and after the last add nothing; the row
+        // before the first holds no run, so `prev` starts right.
+        let rows = runs.occupied_rows();
+        for y in rows.start..rows.end.min(height as usize) {
             let cur = runs.row(y);
             let cur_base = prev_base + prev.len();
             let mut i = 0usize;
@@ -472,6 +475,32 @@ mod tests {
         assert_eq!(n, 1);
         assert_eq!(blobs, reference);
         assert_eq!(blobs[0].area, 24);
+    }
+
+    /// A window's re-cut fills a few rows of the frame's: the one-pass
+    /// labelling visits only the rows from the first run to the last, and gives
+    /// what the run-wise labelling over every row gives (rows, blobs and their
+    /// moments, in frame coordinates).
+    #[test]
+    fn one_pass_over_the_occupied_rows_only() {
+        let rows = [
+            ".......", ".......", "..##...", ".#..#..", "....##.", ".......", "#......", ".......",
+            ".......",
+        ];
+        let runs = runs_of(&rows);
+        assert_eq!(runs.occupied_rows(), 2..7);
+        let mut reference = Vec::new();
+        let n = Labeller::default().label_by_runs(&runs, 9, 100, 0, &mut reference);
+        let mut l = Labeller::default();
+        l.reserve(runs.len(), 100);
+        let mut blobs = Vec::new();
+        assert_eq!(l.label_one_pass(101, &runs, 9, 100, 0, &mut blobs), Some(n));
+        assert_eq!(n, 2);
+        assert_eq!(blobs, reference);
+        // No run at all, and runs on the first and last rows only.
+        assert_eq!(runs_of(&["...", "..."]).occupied_rows(), 2..2);
+        assert_eq!(runs_of(&["#..", "...", "..#"]).occupied_rows(), 0..3);
+        assert_eq!(Runs::default().occupied_rows(), 0..0);
     }
 
     /// On random masks the components equal an 8-connected flood fill's: count,

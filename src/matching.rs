@@ -425,11 +425,10 @@ impl Grid {
         self.index(p[1], 1) * self.cols + self.index(p[0], 0)
     }
 
-    /// Nearest candidate within `radius` of `p` that is not in `used`.
+    /// Nearest candidate within `radius` of `p` that is not in `used`. A point
+    /// that is not finite finds nothing: its distances are NaN or infinite,
+    /// and the radius is finite (see [`Matcher::run`]).
     fn nearest(&self, p: Point2<f64>, radius: f64, gamut: u8, used: &[u32]) -> Option<(u32, f64)> {
-        if !(p.x.is_finite() && p.y.is_finite()) {
-            return None;
-        }
         // The cells the gate's square overlaps, clamped to the grid (a gate
         // past the grid's edge visits the edge cells, whose candidates then
         // all lie beyond the gate).
@@ -437,16 +436,18 @@ impl Grid {
         let (x1, y1) = (self.index(p.x + radius, 0), self.index(p.y + radius, 1));
         let r2 = radius * radius;
         let mut best: Option<(u32, f64)> = None;
-        for cy in y0..=y1 {
-            // A row's cells are consecutive in `items`: cells `x0..=x1` of row
-            // `cy` are one slice, from the first's start to the next one's.
-            let (k0, k1) = (cy * self.cols + x0, cy * self.cols + x1 + 1);
-            // x0 <= x1 < cols and cy < rows, so k1 <= cols·rows, and the
-            // prefix offsets only grow up to `items.len()`.
-            let (Some(&s), Some(&e)) = (self.start.get(k0), self.start.get(k1)) else {
-                debug_assert!(false, "cells {k0}..{k1} of {}", self.start.len());
+        // A row's cells are consecutive in `items`: cells `x0..=x1` of row `cy`
+        // are one slice, from the first's start to the next one's. x0 <= x1 <
+        // cols and y1 < rows, so every offset is below cols·rows + 1, and the
+        // prefix offsets only grow up to `items.len()`.
+        let mut k0 = y0 * self.cols + x0;
+        let width = x1 - x0 + 1;
+        for _ in y0..y1 + 1 {
+            let (Some(&s), Some(&e)) = (self.start.get(k0), self.start.get(k0 + width)) else {
+                debug_assert!(false, "cells {k0}+{width} of {}", self.start.len());
                 return None;
             };
+            k0 += self.cols;
             let Some(items) = self.items.get(s as usize..e as usize) else {
                 debug_assert!(false, "items {s}..{e} of {}", self.items.len());
                 return None;
@@ -457,12 +458,14 @@ impl Grid {
                 let d2 = dx * dx + dy * dy;
                 // Ties go to the lower blob index, so the result does not depend
                 // on the order cells are visited in.
-                let better = match best {
-                    None => true,
-                    Some((bi, bd)) => d2 < bd || (d2 == bd && i < bi),
-                };
-                if d2 <= r2 && better && it.gamut == gamut && !used.contains(&i) {
-                    best = Some((i, d2));
+                if d2 <= r2 && it.gamut == gamut {
+                    let better = match best {
+                        None => true,
+                        Some((bi, bd)) => d2 < bd || (d2 == bd && i < bi),
+                    };
+                    if better && !used.contains(&i) {
+                        best = Some((i, d2));
+                    }
                 }
             }
         }

@@ -50,6 +50,18 @@ impl Runs {
     pub fn rows(&self) -> usize {
         self.row_end.len()
     }
+    /// The rows from the first that holds a run to the last that does (empty
+    /// when none does): a window's re-cut fills a few rows of the frame's, and
+    /// the rows outside it need not be visited.
+    pub(crate) fn occupied_rows(&self) -> core::ops::Range<usize> {
+        // `row_end` never decreases: rows before the first run end at 0, rows
+        // from the last run's on at `runs.len()`.
+        let first = self.row_end.partition_point(|&e| e == 0);
+        let last = self
+            .row_end
+            .partition_point(|&e| (e as usize) < self.runs.len());
+        first..(last + 1).min(self.row_end.len()).max(first)
+    }
     /// Total number of runs.
     pub fn len(&self) -> usize {
         self.runs.len()

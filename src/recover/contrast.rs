@@ -527,14 +527,9 @@ fn cut_runs(
         let row0 = by * grid.nx;
         let t = s.thr.get(row0..row0 + grid.nx).unwrap_or(&[]);
         if band != Some(by) {
-            // Each pixel's threshold, and the spans of consecutive blocks
-            // with a threshold that can be met, once a row of blocks.
-            s.thr_px.clear();
-            s.thr_px.resize(w, NEVER);
-            for (px, &th) in s.thr_px.chunks_mut(bs).zip(t) {
-                px.fill(th);
-            }
-            // What a row of the band reads of blocks that can be met. Spans
+            // The spans of consecutive blocks with a threshold that can be
+            // met, and their pixels' thresholds, once a row of blocks; and
+            // what a row of the band reads of those blocks. Spans
             // at most [`SPAN_GAP_PX`] apart (or a block, if wider) are tested
             // as one, the blocks between (whose threshold is never met) with
             // them: a span's setup costs more than testing that many pixels.
@@ -555,6 +550,24 @@ fn cut_runs(
                         open = None;
                     }
                     _ => {}
+                }
+            }
+            // Only the spans' pixels are tested, so only theirs are filled
+            // (filling the whole row was a tenth of the cut's time on a
+            // clutter frame, where few blocks can be met); the rest of
+            // `thr_px` keeps an earlier band's values, never read.
+            if s.thr_px.len() != w {
+                s.thr_px.clear();
+                s.thr_px.resize(w, NEVER);
+            }
+            for &(first, b) in &s.spans {
+                let px = s
+                    .thr_px
+                    .get_mut(first * bs..(b * bs).min(w))
+                    .unwrap_or(&mut []);
+                let blocks = t.get(first..b).unwrap_or(&[]);
+                for (px, &th) in px.chunks_mut(bs).zip(blocks) {
+                    px.fill(th);
                 }
             }
             band = Some(by);
@@ -833,8 +846,8 @@ mod tests {
     /// colours against thresholds drawn from their scores' range, a quarter of
     /// the blocks never cut, with blocks of 2, 4, 8 and 76 pixels, so that
     /// spans (whose words count from their first pixel) end at many offsets
-    /// within a word, on a word's edge, and past one word.
-    /// Where the CPU has a vector kernel, it is among those compared.
+    /// within a word, on a word's edge, and past one word. One scratch serves
+    /// every cut. Where the CPU has a vector kernel, it is among those compared.
     #[test]
     fn the_masked_cut_cuts_as_each_pixel_does() {
         let (w, h) = (203usize, 37usize);
@@ -860,6 +873,8 @@ mod tests {
             assert!(Kernel::available().len() > 1, "the AVX2 kernel is compared");
         }
         let mut cases = 0;
+        let mut s = Scratch::default();
+        s.reserve(w as u32);
         for (case, (win, side)) in [
             ((0, 0, 203, 37), 15.0),
             ((5, 3, 200, 36), 6.0),
@@ -892,8 +907,8 @@ mod tests {
                     let want = cut_by_pixel(frame, &grid, score, &thr);
                     assert!(want.runs.len() > 10, "{win:?}: too few runs to compare");
                     for kernel in Kernel::available() {
-                        let mut s = Scratch::default();
-                        s.reserve(w as u32);
+                        // One scratch for every cut, as a detector keeps it:
+                        // what an earlier cut or band left in it never shows.
                         s.thr = thr.clone();
                         let mut out = Runs::default();
                         let read = cut_runs(frame, kernel, &grid, score, &mut s, &mut out);
