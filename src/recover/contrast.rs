@@ -407,11 +407,48 @@ fn fold_band(s: &mut Scratch, grid: &Grid, by: usize, per_block: usize) {
         debug_assert!(false, "block row {by} of {}", grid.ny);
         return;
     };
-    for (p, hi) in peak.iter_mut().zip(s.col_hi.chunks(per_block)) {
-        *p = hi.iter().copied().fold(*p, i32::max);
+    fold_blocks(peak, &s.col_hi, per_block, i32::max);
+    fold_blocks(ground, &s.col_lo, per_block, i32::min);
+}
+
+/// Each block of `per_block` consecutive values of `cols` folded by `pick`
+/// into its entry of `blocks` (a last, shorter block too). The usual block
+/// widths get a loop of a known width, which the compiler unrolls: the loop
+/// of any width cost about seven instructions a value, a twentieth of a
+/// clutter frame's retries.
+fn fold_blocks(
+    blocks: &mut [i32],
+    cols: &[i32],
+    per_block: usize,
+    pick: impl Fn(i32, i32) -> i32 + Copy,
+) {
+    match per_block {
+        1 => fold_width::<1>(blocks, cols, pick),
+        2 => fold_width::<2>(blocks, cols, pick),
+        3 => fold_width::<3>(blocks, cols, pick),
+        4 => fold_width::<4>(blocks, cols, pick),
+        5 => fold_width::<5>(blocks, cols, pick),
+        6 => fold_width::<6>(blocks, cols, pick),
+        _ => {
+            for (b, c) in blocks.iter_mut().zip(cols.chunks(per_block.max(1))) {
+                *b = c.iter().copied().fold(*b, pick);
+            }
+        }
     }
-    for (g, lo) in ground.iter_mut().zip(s.col_lo.chunks(per_block)) {
-        *g = lo.iter().copied().fold(*g, i32::min);
+}
+
+/// [`fold_blocks`] for blocks of `N` values.
+fn fold_width<const N: usize>(
+    blocks: &mut [i32],
+    cols: &[i32],
+    pick: impl Fn(i32, i32) -> i32 + Copy,
+) {
+    let (whole, rest) = cols.as_chunks::<N>();
+    for (b, c) in blocks.iter_mut().zip(whole) {
+        *b = c.iter().copied().fold(*b, pick);
+    }
+    if let (Some(b), false) = (blocks.get_mut(whole.len()), rest.is_empty()) {
+        *b = rest.iter().copied().fold(*b, pick);
     }
 }
 
@@ -921,6 +958,36 @@ mod tests {
             }
         }
         assert!(cases >= 24);
+    }
+
+    /// The block folds of a known width give what folding each chunk of any
+    /// width gives, for every width the match names and past them, with a
+    /// last block shorter than the others, and with fewer blocks than chunks.
+    #[test]
+    fn blocks_fold_as_their_chunks_do() {
+        let cols: Vec<i32> = crate::simd::test_bytes(97, 5)
+            .iter()
+            .map(|&b| (i32::from(b) - 128) * 1000)
+            .collect();
+        for per_block in 1..=9 {
+            for len in [0, 1, per_block, 3 * per_block, 97] {
+                let cols = &cols[..len];
+                for n in [len.div_ceil(per_block), len / per_block / 2 + 1] {
+                    for (pick, start) in [
+                        (i32::max as fn(i32, i32) -> i32, i32::MIN),
+                        (i32::min, i32::MAX),
+                    ] {
+                        let mut want = vec![start; n];
+                        for (b, c) in want.iter_mut().zip(cols.chunks(per_block)) {
+                            *b = c.iter().copied().fold(*b, pick);
+                        }
+                        let mut got = vec![start; n];
+                        fold_blocks(&mut got, cols, per_block, pick);
+                        assert_eq!(got, want, "width {per_block}, {len} values, {n} blocks");
+                    }
+                }
+            }
+        }
     }
 
     /// The weights of r, g and b give the same score as the opponent form.
