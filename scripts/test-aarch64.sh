@@ -65,5 +65,13 @@ export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER=qemu-aarch64-static
 export CARGO_PROFILE_RELEASE_DEBUG=0
 # Release: the property tests render and detect 1280x720 scenes, far too slow
 # unoptimised under emulation. Own target dir so the host build is not rebuilt.
+# The dependencies unoptimised: building them was most of this script's time
+# (7.9 of 10 minutes in CI's selection), and what the tests run of them is
+# mostly generic code (nalgebra, rayon's iterators), which is compiled into
+# colormark at its own level; colormark and its NEON kernels stay at the
+# release profile's. Measured on this machine kind, each with other builds
+# running beside it: the cross build 7m54s -> 3m02s, the unit tests under
+# qemu 77 -> 74 s.
 time "$DEB_CARGO" test --locked --release --target "$TARGET" \
-    --target-dir target/aarch64 "$@"
+    --target-dir target/aarch64 \
+    --config 'profile.release.package."*".opt-level=0' "$@"
