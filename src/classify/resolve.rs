@@ -266,32 +266,24 @@ pub(super) fn cut_by_code(
             // Bit 0 of `prev`: the pixel before the group passes (then a run is
             // open, from `start`).
             let (mut prev, mut start) = (0u32, run.x0);
+            // The run's whole groups, whose mask and last pixel are the same
+            // for every group, then its last, shorter group: one loop with
+            // the group's width worked out each time cost a fifth more.
+            let whole = len - len % CODE_GROUP;
             let mut g = 0usize;
-            while g < len {
-                let n = (len - g).min(CODE_GROUP);
+            while g < whole {
+                let m = code_mask(codes, at + g, lo, hi) & WHOLE_GROUP;
+                cut_edges(m, WHOLE_GROUP, prev, run.x0 + g as u32, &mut start, out);
+                prev = m >> (CODE_GROUP - 1) & 1;
+                g += CODE_GROUP;
+            }
+            if g < len {
+                let n = len - g;
                 // The group's pixels of this run.
                 let live = (1u32 << n) - 1;
                 let m = code_mask(codes, at + g, lo, hi) & live;
-                let shifted = m << 1 | prev;
-                let rise = m & !shifted;
-                // Pixel i fails and pixel i − 1 passes: a run ends before i.
-                let fall = !m & shifted & live;
-                let mut edges = rise | fall;
-                let x = run.x0 + g as u32;
-                while edges != 0 {
-                    let i = edges.trailing_zeros();
-                    edges &= edges - 1;
-                    if rise >> i & 1 == 1 {
-                        start = x + i;
-                    } else {
-                        out.runs.push(Run {
-                            x0: start,
-                            x1: x + i,
-                        });
-                    }
-                }
+                cut_edges(m, live, prev, run.x0 + g as u32, &mut start, out);
                 prev = m >> (n - 1) & 1;
-                g += n;
             }
             if prev == 1 {
                 out.runs.push(Run {
@@ -306,6 +298,32 @@ pub(super) fn cut_by_code(
 
 /// Pixels [`code_mask`] tests at once.
 const CODE_GROUP: usize = simd::RANGE_LANES;
+/// The mask of a whole group's pixels.
+const WHOLE_GROUP: u32 = ((1u64 << CODE_GROUP) - 1) as u32;
+
+/// The runs that group mask `m` of a run's pixels from `x` (`live`: the
+/// group's pixels; bit 0 of `prev`: the pixel before it passes) ends, into
+/// `out`; a run it starts sets `start`.
+#[inline(always)]
+fn cut_edges(m: u32, live: u32, prev: u32, x: u32, start: &mut u32, out: &mut Runs) {
+    let shifted = m << 1 | prev;
+    let rise = m & !shifted;
+    // Pixel i fails and pixel i − 1 passes: a run ends before i.
+    let fall = !m & shifted & live;
+    let mut edges = rise | fall;
+    while edges != 0 {
+        let i = edges.trailing_zeros();
+        edges &= edges - 1;
+        if rise >> i & 1 == 1 {
+            *start = x + i;
+        } else {
+            out.runs.push(Run {
+                x0: *start,
+                x1: x + i,
+            });
+        }
+    }
+}
 
 /// Bit i set when `codes[at + i]` lies in `lo..=hi` (`lo ≤ hi`), for i in
 /// 0..16; codes past the slice's end count as failing.
