@@ -67,7 +67,7 @@ impl Moments {
         self.area += len;
         self.sum_x += sx;
         self.sum_y += len * yy;
-        self.sum_xx += sum_squares_below(u64::from(run.x1)) - sum_squares_below(u64::from(run.x0));
+        self.sum_xx += sum_squares(u64::from(run.x0), len);
         self.sum_yy += len * yy * yy;
         self.sum_xy += sx * yy;
         self.bbox[0] = self.bbox[0].min(run.x0);
@@ -107,13 +107,15 @@ impl Moments {
     }
 }
 
-/// `Σ_{x < n} x²`, exact (n below 2^15).
-fn sum_squares_below(n: u64) -> u64 {
-    if n == 0 {
-        0
-    } else {
-        (n - 1) * n * (2 * n - 1) / 6
-    }
+/// `Σ x²` over the `len` values from `x0`, exact (`x0 + len` below 2^15):
+/// `len·x0² + x0·len(len − 1) + (len − 1)len(2len − 1)/6`, one division where
+/// the difference of two sums from 0 takes two, and no branch.
+fn sum_squares(x0: u64, len: u64) -> u64 {
+    // (len − 1)·len is even and (len − 1)·len·(2len − 1) divisible by 6 for
+    // every len; `len` is at least 1 for a run, and 0 gives 0 (the wrapped
+    // factor is multiplied by 0).
+    let m = len.wrapping_sub(1).wrapping_mul(len);
+    len * x0 * x0 + x0 * m + m.wrapping_mul(2 * len).wrapping_sub(m) / 6
 }
 
 /// Connected-component labelling on runs with union-find. Owns its buffers.
@@ -475,6 +477,25 @@ mod tests {
         assert_eq!(n, 1);
         assert_eq!(blobs, reference);
         assert_eq!(blobs[0].area, 24);
+    }
+
+    /// The closed form of a run's Σx² against the sum itself, for runs at the
+    /// frame's left edge, of one pixel, and reaching the largest side.
+    #[test]
+    fn a_runs_sum_of_squares_is_the_sum() {
+        for (x0, len) in [
+            (0u64, 0u64),
+            (0, 1),
+            (0, 7),
+            (5, 1),
+            (5, 2),
+            (13, 100),
+            (16_000, 383),
+            (1, 16_382),
+        ] {
+            let want: u64 = (x0..x0 + len).map(|x| x * x).sum();
+            assert_eq!(sum_squares(x0, len), want, "x0 {x0}, len {len}");
+        }
     }
 
     /// A window's re-cut fills a few rows of the frame's: the one-pass
