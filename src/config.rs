@@ -46,7 +46,7 @@
 //! max_ambiguity = 0.7
 //! blur_merged = true   # find markers merged by motion blur as one group
 //! contrast_cut = true  # cut again by local contrast where blur mixed markers with the ground
-//! recovery_budget = 1500000  # pixel visits a failed first match and its retries may cost
+//! recovery_budget = 1300000  # pixel visits a failed first match and its retries may cost
 //! pose_error_deg = 0.75  # the pose's attitude error: the pattern is looked for within
 //! pose_error_m = 4.5     #   these errors' reach of the predicted one, 0 ..= 45 deg, >= 0 m
 //! whole_frame = false    # the first match searches the whole frame ("paper": true)

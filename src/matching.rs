@@ -147,16 +147,15 @@ impl MatchParams {
     }
 }
 
-/// Default [`MatchParams::recovery_budget`]. Raised from 1,000,000 when the
-/// retries' matches and contrast cut got cheaper per visit charged: 9 more of
-/// the 2800 real-photograph scenes are found, none lost. On the 40
-/// real-photograph bench frames the frame that costs most at 1,500,000 took
-/// fewer instructions (28.7 M) than the one that cost most at 1,000,000 before
-/// (29.9 M), though not less time: 5.45 ms, where that one took 4.81 ms in the
-/// bench before (one x86-64 core); since ac4f17c it takes 26.1 M.
-/// Set 1,000,000 for the tighter bound (`docs/performance.md` says what other
-/// budgets find and cost).
-pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_500_000;
+/// Default [`MatchParams::recovery_budget`]: what bounds a frame's time. A
+/// frame that spends it all costs the pixel pass (about 0.5 ms at 1280×720 on
+/// one x86-64 core, not charged) and the budget's visits; at 1,300,000 the
+/// clutter-only bench frame that spends it took 2.2-3.0 ms (median 2.5 ms),
+/// where at 1,500,000 it took 2.8-3.6 ms in the same runs, over the 3 ms a
+/// frame may take. Of the 2800 real-photograph scenes 3 are missed that
+/// 1,500,000 found (blurred, R = 0.0175-0.02), and one is found from fewer
+/// markers (`docs/performance.md` says what other budgets find and cost).
+pub const DEFAULT_RECOVERY_BUDGET: u64 = 1_300_000;
 
 /// What matching costs a blob that the area gate drops, in pixel visits: the
 /// gate and the grid's count, measured at 3-20 ns a blob on x86-64 (a re-cut
