@@ -424,16 +424,23 @@ impl Grid {
         self.index(p[1], 1) * self.cols + self.index(p[0], 0)
     }
 
-    /// Nearest candidate within `radius` of `p` that is not in `used`. A point
-    /// that is not finite finds nothing: its distances are NaN or infinite,
-    /// and the radius is finite (see [`Matcher::run`]).
+    /// Nearest candidate within `radius` of `p` that is not in `used`; a point
+    /// that is not finite finds nothing.
     fn nearest(&self, p: Point2<f64>, radius: f64, gamut: u8, used: &[u32]) -> Option<(u32, f64)> {
+        let r2 = radius * radius;
+        // Such a point's distances are NaN or infinite, beyond any gate whose
+        // square is finite: only a gate of 1e154 px or more (an overflowed
+        // prediction) needs the test, once a query rather than a candidate.
+        if !(r2.is_finite() || (p.x.is_finite() && p.y.is_finite())) {
+            return None;
+        }
         // The cells the gate's square overlaps, clamped to the grid (a gate
         // past the grid's edge visits the edge cells, whose candidates then
         // all lie beyond the gate).
         let (x0, y0) = (self.index(p.x - radius, 0), self.index(p.y - radius, 1));
         let (x1, y1) = (self.index(p.x + radius, 0), self.index(p.y + radius, 1));
-        let r2 = radius * radius;
+        // `index` never decreases as its argument grows (NaN gives 0 to both).
+        debug_assert!(x0 <= x1 && y0 <= y1, "cells {x0}..={x1}, {y0}..={y1}");
         let mut best: Option<(u32, f64)> = None;
         // A row's cells are consecutive in `items`: cells `x0..=x1` of row `cy`
         // are one slice, from the first's start to the next one's. x0 <= x1 <
@@ -970,6 +977,38 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A query point that is not finite finds nothing, whatever the gate,
+    /// one whose square overflows included (its distances would then pass).
+    #[test]
+    fn points_not_finite_find_nothing() {
+        let blobs: Vec<Blob> = [[0.0, 0.0], [5.0, 5.0], [f64::INFINITY, 2.0], [639.0, 479.0]]
+            .into_iter()
+            .map(|c| blob(c, 0))
+            .collect();
+        let cands: Vec<u32> = (0..blobs.len() as u32).collect();
+        let mut m = Matcher::default();
+        m.reserve(blobs.len(), 640, 480);
+        m.grid.build(&blobs, &cands, 640, 480, 3.0);
+        for radius in [3.0, 1e155, f64::MAX] {
+            for p in [
+                [f64::NAN, 5.0],
+                [f64::INFINITY, 5.0],
+                [5.0, f64::NEG_INFINITY],
+                [f64::INFINITY, f64::INFINITY],
+            ] {
+                let p = Point2::new(p[0], p[1]);
+                assert_eq!(
+                    m.grid.nearest(p, radius, 0, &[]),
+                    None,
+                    "{p:?}, radius {radius}"
+                );
+            }
+        }
+        // A finite point still finds its nearest under the widest gate.
+        let p = Point2::new(4.0, 4.0);
+        assert_eq!(m.grid.nearest(p, 1e155, 0, &[]).map(|(i, _)| i), Some(1));
     }
 
     /// Degenerate candidates and gates: NaN, infinite and off-frame
