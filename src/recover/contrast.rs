@@ -557,6 +557,13 @@ fn cut_runs(
     }
     let bs = grid.bs as usize;
     let w = (grid.win.x1 - grid.win.x0) as usize;
+    // A threshold a pixel of the window's width: each band fills its spans'
+    // (see below), and the rest keeps an earlier band's or cut's values,
+    // never read.
+    if s.thr_px.len() != w {
+        s.thr_px.clear();
+        s.thr_px.resize(w, NEVER);
+    }
     let (mut read, mut band_read) = (0u64, 0u64);
     let mut band: Option<usize> = None;
     for y in grid.win.y0..grid.win.y1 {
@@ -591,12 +598,7 @@ fn cut_runs(
             }
             // Only the spans' pixels are tested, so only theirs are filled
             // (filling the whole row was a tenth of the cut's time on a
-            // clutter frame, where few blocks can be met); the rest of
-            // `thr_px` keeps an earlier band's values, never read.
-            if s.thr_px.len() != w {
-                s.thr_px.clear();
-                s.thr_px.resize(w, NEVER);
-            }
+            // clutter frame, where few blocks can be met).
             for &(first, b) in &s.spans {
                 let px = s
                     .thr_px
