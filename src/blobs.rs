@@ -467,16 +467,26 @@ mod tests {
             "....#...#..",
             "....######.",
         ];
-        let runs = runs_of(&rows);
+        let blobs = one_pass_as_run_wise(&runs_of(&rows));
+        assert_eq!(blobs.len(), 1);
+        assert_eq!(blobs[0].area, 24);
+    }
+
+    /// The one-pass labelling of `runs` (all its rows, room for 100 blobs),
+    /// asserted equal to the run-wise labelling's count and blobs; its blobs.
+    fn one_pass_as_run_wise(runs: &Runs) -> Vec<Blob> {
+        let height = runs.rows() as u32;
         let mut reference = Vec::new();
-        let n = Labeller::default().label_by_runs(&runs, 5, 100, 0, &mut reference);
+        let n = Labeller::default().label_by_runs(runs, height, 100, 0, &mut reference);
         let mut l = Labeller::default();
         l.reserve(runs.len(), 100);
         let mut blobs = Vec::new();
-        assert_eq!(l.label_one_pass(101, &runs, 5, 100, 0, &mut blobs), Some(n));
-        assert_eq!(n, 1);
+        assert_eq!(
+            l.label_one_pass(101, runs, height, 100, 0, &mut blobs),
+            Some(n)
+        );
         assert_eq!(blobs, reference);
-        assert_eq!(blobs[0].area, 24);
+        blobs
     }
 
     /// The closed form of a run's Σx² against the sum itself, for runs at the
@@ -510,14 +520,7 @@ mod tests {
         ];
         let runs = runs_of(&rows);
         assert_eq!(runs.occupied_rows(), 2..7);
-        let mut reference = Vec::new();
-        let n = Labeller::default().label_by_runs(&runs, 9, 100, 0, &mut reference);
-        let mut l = Labeller::default();
-        l.reserve(runs.len(), 100);
-        let mut blobs = Vec::new();
-        assert_eq!(l.label_one_pass(101, &runs, 9, 100, 0, &mut blobs), Some(n));
-        assert_eq!(n, 2);
-        assert_eq!(blobs, reference);
+        assert_eq!(one_pass_as_run_wise(&runs).len(), 2);
         // No run at all, and runs on the first and last rows only.
         assert_eq!(runs_of(&["...", "..."]).occupied_rows(), 2..2);
         assert_eq!(runs_of(&["#..", "...", "..#"]).occupied_rows(), 0..3);
