@@ -188,6 +188,12 @@ pub(crate) struct Stages {
     /// match placed the markers: a later relaxed match of the same markers at
     /// the same places is not refined and tested again.
     pub(crate) undecided: Option<crate::recover::Reading>,
+    /// Whether the last whole frame's recovery read blur streaks among its
+    /// first blobs (`recover::relaxed::streaky`), which puts the contrast cut
+    /// first. Tracking's window orders its retries by it rather than by its
+    /// own blobs, which the window's edge may clip: the window then finds
+    /// what the whole frame found.
+    pub(crate) streaked: bool,
 }
 
 /// What tracking keeps from frame to frame.
@@ -403,6 +409,7 @@ impl Detector {
 
         // Eq. (1)-(3): the blobs.
         let stages = &mut self.stages;
+        stages.streaked = false;
         let cands = |g: usize| classified.candidates(g);
         if let Err(miss) = label(setup, stages, n_gamuts, cands) {
             return Ok(Err(miss));

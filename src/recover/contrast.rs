@@ -19,7 +19,7 @@
 
 // Bounds: a window lies inside a frame of sides at most 2^14
 // (`camera::MAX_SIDE`) with `x0 < x1` and `y0 < y1`, and a block's side is at
-// most the window's larger side rounded up to even (`Grid::new` checks both),
+// most the frame's larger side rounded up to even (`Grid::new` checks both),
 // so pixel and block counts and indices stay below 2^29, and a score is at most
 // 128 · 510 + 222 · 255 in size.
 #![cfg_attr(not(test), allow(clippy::arithmetic_side_effects))]
@@ -129,52 +129,127 @@ impl Scratch {
     }
 }
 
-/// The grid of blocks over a window.
-#[derive(Clone, Copy)]
+/// The grid of blocks a cut reads. Blocks are laid from the frame's corner,
+/// not the cut's window, and each is read wherever it lies within the pose
+/// error's window, as is every block within the reach of one the cut meets: a
+/// pixel's threshold then depends on the frame, the pose and that window
+/// alone, and the cut of a part of it (tracking's window) is its whole cut
+/// within that part, at no cost to the whole cut.
+#[derive(Clone, Copy, Debug)]
 struct Grid {
+    /// Where the blocks are: the blocks meeting `cut`, and [`Grid::reach`]
+    /// blocks beyond them each way, as far as they meet `read`.
     win: Window,
+    /// Where the cut tests pixels, within `read`.
+    cut: Window,
+    /// Where the statistics read pixels: the pose error's window, within the
+    /// frame.
+    read: Window,
     /// Block side, pixels.
     bs: u32,
+    /// Blocks either way over which a block's peak and ground are spread.
+    reach: usize,
     nx: usize,
     ny: usize,
 }
 
 impl Grid {
-    /// Blocks of about half `side_px` over `win` (an even number of pixels,
-    /// so that the statistics' every other pixel falls evenly into blocks),
-    /// larger where that would make more than [`MAX_BLOCKS`]; `None` when even
-    /// those would be larger than a marker side (the peak and ground would mix
-    /// markers and ground).
-    fn new(win: Window, side_px: f64) -> Option<Self> {
-        let (w, h) = (win.x1.checked_sub(win.x0)?, win.y1.checked_sub(win.y0)?);
-        if w == 0 || h == 0 || !side_px.is_finite() {
+    /// Blocks of about half `side_px` (an even number of pixels, so that the
+    /// statistics' every other pixel falls evenly into blocks) for a cut of
+    /// `cut`, a part of `basis`, in a frame of `frame` pixels. The block side
+    /// grows where the blocks `basis` needs would be more than [`MAX_BLOCKS`]:
+    /// it depends on `basis` (the pose error's window, the same for `detect` and
+    /// tracking), not on the part cut. `None` when the blocks would be larger
+    /// than a marker side (the peak and ground would mix markers and ground),
+    /// or `cut` is empty or not within `basis` and the frame.
+    fn new(cut: Window, basis: Window, frame: (u32, u32), side_px: f64) -> Option<Self> {
+        let (fw, fh) = frame;
+        let read = basis.within(&Window::whole(fw, fh));
+        let inside =
+            cut.x0 >= read.x0 && cut.y0 >= read.y0 && cut.x1 <= read.x1 && cut.y1 <= read.y1;
+        if cut.x0 >= cut.x1 || cut.y0 >= cut.y1 || !inside {
             return None;
         }
-        // A block larger than the window is the window: a marker side beyond
-        // the frame (a degenerate pose) gives one block, not a side past u32.
-        let most = 2 * w.max(h).div_ceil(2);
+        if !side_px.is_finite() {
+            return None;
+        }
+        // A block larger than the frame is the frame: a marker side beyond the
+        // frame (a degenerate pose) gives one block, not a side past u32.
+        let most = 2 * fw.max(fh).div_ceil(2);
         let half = (side_px / BLOCKS_PER_SIDE).clamp(1.0, f64::from(most));
         // At least 2 and at most `most`, both even and within u32.
         let mut bs = (2.0 * (half / 2.0).round()).max(2.0) as u32;
-        let count = |bs: u32| (w.div_ceil(bs) as usize) * (h.div_ceil(bs) as usize);
-        // Grow by steps of 2 until the blocks fit (a window of at most 2^28
+        let laid = |w: Window, bs: u32| Self::laid(w, cut, read, bs, side_px);
+        // Grow by steps of 2 until the blocks fit (a frame of at most 2^28
         // pixels fits in 2^14 blocks of side 2^7 or more).
-        while count(bs) > MAX_BLOCKS && bs < most {
+        while laid(basis, bs).blocks() > MAX_BLOCKS && bs < most {
             bs += 2;
         }
-        if count(bs) > MAX_BLOCKS || f64::from(bs) > side_px {
+        if f64::from(bs) > side_px {
             return None;
         }
-        let (nx, ny) = (w.div_ceil(bs) as usize, h.div_ceil(bs) as usize);
-        Some(Self { win, bs, nx, ny })
+        let grid = laid(cut, bs);
+        // `cut` within `basis` needs no more blocks than it; any other is
+        // refused rather than overrun the reserved buffers.
+        (grid.blocks() <= MAX_BLOCKS).then_some(grid)
+    }
+
+    /// The grid of side `bs` for a cut of `cut`, its blocks laid over `over`
+    /// and [`REACH_SIDES`] beyond, as far as they meet `read` (a block
+    /// beyond it holds no statistics).
+    fn laid(over: Window, cut: Window, read: Window, bs: u32, side_px: f64) -> Self {
+        let (first, last) = (
+            (read.x0 / bs, read.y0 / bs),
+            (read.x1.div_ceil(bs), read.y1.div_ceil(bs)),
+        );
+        // More blocks than the frame has either way reach no farther (its
+        // sides, and so `read`'s, are below 2^14 + 1).
+        let reach = ((REACH_SIDES * side_px) / f64::from(bs))
+            .round()
+            .clamp(0.0, f64::from(last.0.max(last.1))) as u32;
+        let (bx0, by0) = (
+            (over.x0 / bs).saturating_sub(reach).max(first.0),
+            (over.y0 / bs).saturating_sub(reach).max(first.1),
+        );
+        let (bx1, by1) = (
+            (over.x1.div_ceil(bs) + reach).min(last.0).max(bx0),
+            (over.y1.div_ceil(bs) + reach).min(last.1).max(by0),
+        );
+        let win = Window {
+            x0: bx0 * bs,
+            y0: by0 * bs,
+            // The last block ends where `read` does, within the frame.
+            x1: (bx1 * bs).min(read.x1).max(bx0 * bs),
+            y1: (by1 * bs).min(read.y1).max(by0 * bs),
+        };
+        Self {
+            win,
+            cut,
+            read,
+            bs,
+            reach: reach as usize,
+            nx: (bx1 - bx0) as usize,
+            ny: (by1 - by0) as usize,
+        }
     }
 
     fn blocks(&self) -> usize {
         self.nx * self.ny
     }
 
+    /// Pixels of the blocks the statistics sample: those within `read`.
     fn pixels(&self) -> u64 {
-        u64::from(self.win.x1 - self.win.x0) * u64::from(self.win.y1 - self.win.y0)
+        let r = self.win.within(&self.read);
+        u64::from(r.x1.saturating_sub(r.x0)) * u64::from(r.y1.saturating_sub(r.y0))
+    }
+
+    /// The cut's columns, from the blocks' left edge: `(first, one past the
+    /// last)`.
+    fn cut_cols(&self) -> (usize, usize) {
+        (
+            (self.cut.x0 - self.win.x0) as usize,
+            (self.cut.x1 - self.win.x0) as usize,
+        )
     }
 }
 
@@ -225,26 +300,28 @@ impl Score {
     }
 }
 
-/// Cuts the frame inside `win` by local contrast for each gamut, at each of
-/// [`KEEP_FRACTIONS`], and labels and matches each cut until one gives a
-/// detection.
+/// Cuts the frame inside `win`, a part of `basis` (the pose error's window),
+/// by local contrast for each gamut, at each of [`KEEP_FRACTIONS`], and labels
+/// and matches each cut until one gives a detection. Which pixels are kept
+/// depends on the frame, the pose and `basis`, not on `win` (see [`Grid`]).
 pub(super) fn cut(
     setup: &Setup,
     stages: &mut Stages,
     classified: &Classified<'_>,
     pred: &Prediction,
+    basis: Window,
     win: Window,
     budget: &mut Budget,
 ) -> Option<Detection> {
     if !setup.config.matching.contrast_cut {
         return None;
     }
-    let grid = Grid::new(win, pred.side_px())?;
+    let frame = classified.frame();
+    let grid = Grid::new(win, basis, (frame.width(), frame.height()), pred.side_px())?;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
-    // The statistics read a quarter of the window's pixels.
+    // The statistics read a quarter of the blocks' pixels.
     let read =
         (grid.pixels() / (STATS_STEP * STATS_STEP) as u64).saturating_mul(STATS_VISITS_PER_PX);
-    let reach = ((REACH_SIDES * pred.side_px()) / f64::from(grid.bs)).round() as usize;
     let params = setup.config.matching;
     // The gamut whose block statistics the buffers hold: read once for the one
     // gamut of most patterns, again a fraction for each of several.
@@ -262,7 +339,7 @@ pub(super) fn cut(
                 if !budget.take(read) {
                     return None;
                 }
-                stats(classified.frame(), &grid, score, reach, s);
+                stats(classified.frame(), &grid, score, s);
                 held = Some(g);
             }
             thresholds(s, keep);
@@ -298,19 +375,13 @@ pub(super) fn cut(
 }
 
 /// Each block's highest and lowest score, then the highest and lowest within
-/// `reach` blocks either way (a square), into `s.peak` and `s.ground`. Every
+/// the grid's reach either way (a square), into `s.peak` and `s.ground`. Every
 /// other pixel of every other row is read: a marker blurred by the lens covers
 /// more than two pixels either way, and along a motion blur its plateau is
 /// as wide as the blur is longer than the marker (the score falls by 1/L of a
 /// marker a pixel off it, L the blur's length), so its peak is still seen, at
 /// a quarter of the reads.
-fn stats(
-    frame: &crate::frame::Frame<'_>,
-    grid: &Grid,
-    score: Score,
-    reach: usize,
-    s: &mut Scratch,
-) {
+fn stats(frame: &crate::frame::Frame<'_>, grid: &Grid, score: Score, s: &mut Scratch) {
     let nb = grid.blocks();
     s.peak.clear();
     s.peak.resize(nb, i32::MIN);
@@ -318,13 +389,20 @@ fn stats(
     s.ground.resize(nb, i32::MAX);
     let w = (grid.win.x1 - grid.win.x0) as usize;
     let bs = grid.bs as usize;
-    // Blocks have an even side (see `Grid::new`), so a block holds bs / 2 of
-    // a row's samples.
+    // Blocks have an even side (see `Grid::new`) and start at an even pixel,
+    // so a block holds bs / 2 of a row's samples, which are taken at even
+    // columns and rows of the frame: the same pixels whichever blocks are
+    // read. Those beyond `read` are never sampled and leave their columns'
+    // extremes empty.
     let per_block = (bs / STATS_STEP).max(1);
+    let r = grid.win.within(&grid.read);
+    let (x0, y0) = (r.x0.next_multiple_of(2), r.y0.next_multiple_of(2));
+    let skip = (x0.saturating_sub(grid.win.x0) / 2) as usize;
+    let len = r.x1.saturating_sub(x0) as usize;
     // The sampled rows of a row of blocks are reduced column by column first
     // (element by element, which the compiler vectorises), and the columns into
     // blocks once a row of blocks.
-    let rows = (grid.win.y0..grid.win.y1).step_by(STATS_STEP);
+    let rows = (y0..r.y1).step_by(STATS_STEP);
     let mut band: Option<usize> = None;
     for y in rows {
         let by = (y - grid.win.y0) as usize / bs;
@@ -334,29 +412,24 @@ fn stats(
             }
             band = Some(by);
             s.col_hi.clear();
+            s.col_hi.resize(w.div_ceil(STATS_STEP), i32::MIN);
             s.col_lo.clear();
+            s.col_lo.resize(w.div_ceil(STATS_STEP), i32::MAX);
         }
-        let at = Span {
-            y,
-            x0: grid.win.x0,
-            len: w,
+        scores_of(frame, Span { y, x0, len }, score, &mut s.scores);
+        let (Some(his), Some(los)) = (s.col_hi.get_mut(skip..), s.col_lo.get_mut(skip..)) else {
+            continue;
         };
-        scores_of(frame, at, score, &mut s.scores);
-        if s.col_hi.is_empty() {
-            s.col_hi.extend_from_slice(&s.scores);
-            s.col_lo.extend_from_slice(&s.scores);
-        } else {
-            for ((hi, lo), &v) in s.col_hi.iter_mut().zip(s.col_lo.iter_mut()).zip(&s.scores) {
-                *hi = (*hi).max(v);
-                *lo = (*lo).min(v);
-            }
+        for ((hi, lo), &v) in his.iter_mut().zip(los.iter_mut()).zip(&s.scores) {
+            *hi = (*hi).max(v);
+            *lo = (*lo).min(v);
         }
     }
     if let Some(done) = band {
         fold_band(s, grid, done, per_block);
     }
-    spread(&mut s.peak, &mut s.tmp, grid, reach, i32::max);
-    spread(&mut s.ground, &mut s.tmp, grid, reach, i32::min);
+    spread(&mut s.peak, &mut s.tmp, grid, grid.reach, i32::max);
+    spread(&mut s.ground, &mut s.tmp, grid, grid.reach, i32::min);
 }
 
 /// Pixels `x0 .. x0 + len` of row `y`.
@@ -520,28 +593,39 @@ fn thresholds(s: &mut Scratch, keep: f64) {
     }));
 }
 
-/// The pixels of the blocks whose threshold `thr` can be met: what
-/// [`cut_runs`] reads.
+/// The pixels of the cut's window in the blocks whose threshold `thr` can be
+/// met: what [`cut_runs`] reads.
 fn cut_pixels(grid: &Grid, thr: &[i32]) -> u64 {
-    let (w, h) = (grid.win.x1 - grid.win.x0, grid.win.y1 - grid.win.y0);
     let bs = grid.bs;
+    let (c0, c1) = grid.cut_cols();
     let mut px = 0u64;
     for (j, row) in thr.chunks(grid.nx.max(1)).enumerate() {
-        let rows = bs.min(h.saturating_sub(j as u32 * bs));
-        let cols: u32 = row
+        // The block row's rows within the cut.
+        let top = grid.win.y0 + j as u32 * bs;
+        let rows = (top + bs)
+            .min(grid.cut.y1)
+            .saturating_sub(top.max(grid.cut.y0));
+        if rows == 0 {
+            continue;
+        }
+        let cols: usize = row
             .iter()
             .enumerate()
             .filter(|&(_, &t)| t != NEVER)
-            .map(|(i, _)| bs.min(w.saturating_sub(i as u32 * bs)))
+            .map(|(i, _)| {
+                let at = i * bs as usize;
+                (at + bs as usize).min(c1).saturating_sub(at.max(c0))
+            })
             .sum();
-        px += u64::from(rows) * u64::from(cols);
+        px += u64::from(rows) * cols as u64;
     }
     px
 }
 
-/// The window's pixels whose score meets their block's threshold, as runs into
-/// `out` (rows before the window empty, rows after it left out). Only the
-/// blocks whose threshold can be met are read; the pixels read are returned.
+/// The pixels of the cut's window whose score meets their block's threshold,
+/// as runs into `out` (rows before the window empty, rows after it left out).
+/// Only the blocks whose threshold can be met are read; the pixels read are
+/// returned.
 fn cut_runs(
     frame: &crate::frame::Frame<'_>,
     kernel: Kernel,
@@ -552,68 +636,76 @@ fn cut_runs(
 ) -> u64 {
     out.runs.clear();
     out.row_end.clear();
-    for _ in 0..grid.win.y0 {
+    for _ in 0..grid.cut.y0 {
         out.row_end.push(0);
     }
     let bs = grid.bs as usize;
     let w = (grid.win.x1 - grid.win.x0) as usize;
-    // A threshold a pixel of the window's width: each band fills its spans'
+    // Columns from the blocks' left edge: the cut tests `c0 .. c1` only.
+    let (c0, c1) = grid.cut_cols();
+    // A threshold a pixel of the blocks' width: each band fills its spans'
     // (see below), and the rest keeps an earlier band's or cut's values,
     // never read.
     if s.thr_px.len() != w {
         s.thr_px.clear();
         s.thr_px.resize(w, NEVER);
     }
+    // Spans at most this many pixels apart are tested as one.
+    let gap = (SPAN_GAP_PX / bs.max(1)).max(1) * bs;
     let (mut read, mut band_read) = (0u64, 0u64);
     let mut band: Option<usize> = None;
-    for y in grid.win.y0..grid.win.y1 {
+    for y in grid.cut.y0..grid.cut.y1 {
         let by = (y - grid.win.y0) as usize / bs;
         let row0 = by * grid.nx;
         let t = s.thr.get(row0..row0 + grid.nx).unwrap_or(&[]);
         if band != Some(by) {
-            // The spans of consecutive blocks with a threshold that can be
-            // met, and their pixels' thresholds, once a row of blocks; and
-            // what a row of the band reads of those blocks. Spans
-            // at most [`SPAN_GAP_PX`] apart (or a block, if wider) are tested
-            // as one, the blocks between (whose threshold is never met) with
-            // them: a span's setup costs more than testing that many pixels.
+            // The spans of the cut's columns in consecutive blocks with a
+            // threshold that can be met, and their pixels' thresholds, once a
+            // row of blocks; and what a row of the band reads of those
+            // blocks. Spans at most `gap` apart are tested as one, the blocks
+            // between (whose threshold is never met) with them: a span's
+            // setup costs more than testing that many pixels.
             s.spans.clear();
             band_read = 0;
-            let gap = (SPAN_GAP_PX / bs.max(1)).max(1);
             let mut open = None;
             // A last block that can never be met closes the row's last span.
             for (i, th) in t.iter().copied().chain([NEVER]).enumerate() {
                 match (th != NEVER, open) {
                     (true, None) => open = Some(i),
                     (false, Some(first)) => {
-                        band_read += ((i * bs).min(w) - first * bs) as u64;
-                        match s.spans.last_mut() {
-                            Some(last) if first - last.1 <= gap => last.1 = i,
-                            _ => s.spans.push((first, i)),
-                        }
                         open = None;
+                        let (at, end) = ((first * bs).max(c0), (i * bs).min(c1));
+                        if at >= end {
+                            continue;
+                        }
+                        band_read += (end - at) as u64;
+                        match s.spans.last_mut() {
+                            Some(last) if at - last.1 <= gap => last.1 = end,
+                            _ => s.spans.push((at, end)),
+                        }
                     }
                     _ => {}
                 }
             }
             // Only the spans' pixels are tested, so only theirs are filled
             // (filling the whole row was a tenth of the cut's time on a
-            // clutter frame, where few blocks can be met).
-            for &(first, b) in &s.spans {
-                let px = s
-                    .thr_px
-                    .get_mut(first * bs..(b * bs).min(w))
-                    .unwrap_or(&mut []);
-                let blocks = t.get(first..b).unwrap_or(&[]);
-                for (px, &th) in px.chunks_mut(bs).zip(blocks) {
-                    px.fill(th);
+            // clutter frame, where few blocks can be met): each block's
+            // part of a span with its threshold.
+            for &(at, end) in &s.spans {
+                let mut x = at;
+                while x < end {
+                    let next = ((x / bs + 1) * bs).min(end);
+                    let th = t.get(x / bs).copied().unwrap_or(NEVER);
+                    if let Some(px) = s.thr_px.get_mut(x..next) {
+                        px.fill(th);
+                    }
+                    x = next;
                 }
             }
             band = Some(by);
         }
         read += band_read;
-        for &(first, b) in &s.spans {
-            let (at, end) = (first * bs, (b * bs).min(w));
+        for &(at, end) in &s.spans {
             let x0 = grid.win.x0 + at as u32;
             let len = end - at;
             let thr = s.thr_px.get(at..end).unwrap_or(&[]);
@@ -696,11 +788,12 @@ mod tests {
             x1: w,
             y1: h,
         };
-        let g = Grid::new(win(600, 500), 15.0).unwrap();
+        let whole = |w, h, side| Grid::new(win(w, h), win(w, h), (w, h), side);
+        let g = whole(600, 500, 15.0).unwrap();
         assert_eq!(g.bs, 8);
         assert!(g.blocks() <= MAX_BLOCKS);
         // A large window gets larger blocks, never more of them.
-        let g = Grid::new(win(16384, 16384), 200.0).unwrap();
+        let g = whole(16384, 16384, 200.0).unwrap();
         assert!(
             g.blocks() <= MAX_BLOCKS && g.bs >= 128,
             "{} blocks of {}",
@@ -710,29 +803,49 @@ mod tests {
         // Ordinary windows whose rounding alone would pass the block count
         // grow their blocks instead of refusing.
         for (w, h, side) in [(3840, 2160, 30.0), (1100, 720, 10.0), (580, 580, 6.0)] {
-            let g = Grid::new(win(w, h), side).unwrap();
+            let g = whole(w, h, side).unwrap();
             assert!(
                 g.blocks() <= MAX_BLOCKS && g.bs.is_multiple_of(2),
                 "{w}x{h} at {side} px"
             );
         }
         // A marker side far past the frame (a degenerate pose): one block the
-        // window's size, whose far edge stays within u32.
-        let g = Grid::new(
-            Window {
-                x0: 4000,
-                y0: 0,
-                x1: 4300,
-                y1: 200,
-            },
-            1e15,
-        )
-        .unwrap();
-        assert_eq!((g.nx, g.ny, g.bs), (1, 1, 300));
+        // frame's size, whose far edge stays within u32.
+        let part = Window {
+            x0: 4000,
+            y0: 0,
+            x1: 4300,
+            y1: 200,
+        };
+        let g = Grid::new(part, part, (4300, 200), 1e15).unwrap();
+        assert_eq!((g.nx, g.ny, g.bs), (1, 1, 4300));
+        assert_eq!(g.win, win(4300, 200));
         // Blocks that would have to be larger than a marker: no grid.
-        assert!(Grid::new(win(16384, 16384), 20.0).is_none());
-        assert!(Grid::new(win(100, 100), f64::NAN).is_none());
-        assert!(Grid::new(win(0, 100), 10.0).is_none());
+        assert!(whole(16384, 16384, 20.0).is_none());
+        assert!(whole(100, 100, f64::NAN).is_none());
+        assert!(Grid::new(win(0, 100), win(100, 100), (100, 100), 10.0).is_none());
+        // Nor for a cut past the frame.
+        assert!(Grid::new(win(101, 100), win(100, 100), (100, 100), 10.0).is_none());
+        // A part of a window: the blocks are laid from the frame's corner, a
+        // reach beyond the part, and their side is the whole window's.
+        let part = Window {
+            x0: 37,
+            y0: 21,
+            x1: 90,
+            y1: 60,
+        };
+        let g = Grid::new(part, win(600, 500), (600, 500), 15.0).unwrap();
+        assert_eq!((g.bs, g.reach), (8, 2));
+        assert_eq!(
+            (g.win.x0, g.win.y0, g.win.x1, g.win.y1),
+            (16, 0, 112, 80),
+            "{g:?}"
+        );
+        assert_eq!((g.nx, g.ny), (12, 10));
+        // Blocks grown for a wide window stay grown for its parts.
+        let wide = whole(2000, 1500, 20.0).unwrap();
+        let g = Grid::new(part, win(2000, 1500), (2000, 1500), 20.0).unwrap();
+        assert!(wide.bs > 10 && g.bs == wide.bs, "{} {}", wide.bs, g.bs);
     }
 
     /// Max and min over the square reach equal the brute-force extremes, on
@@ -747,7 +860,20 @@ mod tests {
                     x1: nx as u32,
                     y1: ny as u32,
                 },
+                cut: Window {
+                    x0: 0,
+                    y0: 0,
+                    x1: nx as u32,
+                    y1: ny as u32,
+                },
+                read: Window {
+                    x0: 0,
+                    y0: 0,
+                    x1: nx as u32,
+                    y1: ny as u32,
+                },
                 bs: 1,
+                reach: 0,
                 nx,
                 ny,
             };
@@ -813,11 +939,11 @@ mod tests {
             x1: w as u32,
             y1: h as u32,
         };
-        let grid = Grid::new(win, 15.0).unwrap();
+        let grid = Grid::new(win, win, (w as u32, h as u32), 15.0).unwrap();
         let score = Score::new((340.0, 20.0));
         let mut s = Scratch::default();
         s.reserve(w as u32);
-        stats(&frame, &grid, score, 3, &mut s);
+        stats(&frame, &grid, score, &mut s);
         thresholds(&mut s, KEEP_FRACTIONS[0]);
         let mut out = Runs::default();
         let paid = cut_pixels(&grid, &s.thr);
@@ -845,15 +971,104 @@ mod tests {
         assert!(gap.0 > 20.0 && gap.0 < 340.0, "gap hue {gap:?}");
     }
 
+    /// The cut of a part of a window keeps, within that part, the pixels the
+    /// whole window's cut keeps, and nothing outside it: tracking's window
+    /// then finds what `detect` found. Random colours on the left of the
+    /// frame (contrast in every block), plain grey with red squares on the
+    /// right (blocks never cut beside blocks cut), parts at the window's
+    /// edges, across the two halves and one pixel wide, at block sides of 2
+    /// to 16, in the whole frame and in a window whose edges fall at odd
+    /// pixels within blocks.
+    #[test]
+    fn a_part_is_cut_as_the_whole_window_cuts_it() {
+        let (w, h) = (160u32, 90u32);
+        let noise = crate::simd::test_bytes((w * h * 3) as usize, 21);
+        let mut data = vec![0u8; (w * h * 3) as usize];
+        for y in 0..h {
+            for x in 0..w {
+                let i = ((y * w + x) * 3) as usize;
+                let px = if x < 100 {
+                    [noise[i], noise[i + 1], noise[i + 2]]
+                } else if (x / 12 + y / 12).is_multiple_of(3) {
+                    [220, 40, 35]
+                } else {
+                    [128, 128, 128]
+                };
+                data[i..i + 3].copy_from_slice(&px);
+            }
+        }
+        let frame = Frame::rgb8(&data, w, h, (w * 3) as usize).unwrap();
+        let whole = Window::whole(w, h);
+        let score = Score::new((340.0, 20.0));
+        let mut s = Scratch::default();
+        s.reserve(w);
+        let mut cut = |grid: &Grid| {
+            stats(&frame, grid, score, &mut s);
+            thresholds(&mut s, KEEP_FRACTIONS[0]);
+            let mut out = Runs::default();
+            let read = cut_runs(&frame, Kernel::best(), grid, score, &mut s, &mut out);
+            assert_eq!(read, cut_pixels(grid, &s.thr));
+            out
+        };
+        let mut compared = 0;
+        let odd = Window {
+            x0: 21,
+            y0: 11,
+            x1: 151,
+            y1: 85,
+        };
+        for (basis, side) in [4.0, 9.0, 15.0, 31.0]
+            .into_iter()
+            .flat_map(|side| [(whole, side), (odd, side)])
+        {
+            let all = cut(&Grid::new(basis, basis, (w, h), side).unwrap());
+            for (x0, y0, x1, y1) in [
+                (37, 5, 150, 30),
+                (0, 0, w, h),
+                (101, 40, 107, 89),
+                (95, 60, w, h),
+                (1, 1, 2, 2),
+                (0, 33, 64, 34),
+                (22, 12, 23, 13),
+            ] {
+                let part = Window { x0, y0, x1, y1 }.within(&basis);
+                if part.x0 >= part.x1 || part.y0 >= part.y1 {
+                    continue;
+                }
+                let (y0, y1) = (part.y0, part.y1);
+                let grid = Grid::new(part, basis, (w, h), side).unwrap();
+                let got = cut(&grid);
+                assert_eq!(got.rows(), y1 as usize, "{part:?}");
+                for y in 0..y1 {
+                    let want: Vec<Run> = if y < y0 {
+                        Vec::new()
+                    } else {
+                        all.row(y as usize)
+                            .iter()
+                            .filter_map(|r| part.clip(r))
+                            .collect()
+                    };
+                    assert_eq!(
+                        got.row(y as usize),
+                        &want[..],
+                        "{side} px, {part:?}, row {y}"
+                    );
+                    compared += want.len();
+                }
+            }
+        }
+        assert!(compared > 1000, "{compared} runs compared");
+    }
+
     /// The cut of each pixel on its own: set where its block's threshold can be
     /// met and its score meets it, consecutive set pixels of a row one run.
     fn cut_by_pixel(frame: &Frame<'_>, grid: &Grid, score: Score, thr: &[i32]) -> Runs {
         let mut out = Runs::default();
-        out.row_end.extend((0..grid.win.y0).map(|_| 0));
+        out.row_end.extend((0..grid.cut.y0).map(|_| 0));
         let bs = grid.bs as usize;
-        for y in grid.win.y0..grid.win.y1 {
+        for y in grid.cut.y0..grid.cut.y1 {
             let mut open = None;
-            for x in grid.win.x0..grid.win.x1 {
+            for x in grid.cut.x0..grid.cut.x1 {
                 let (bx, by) = (
                     (x - grid.win.x0) as usize / bs,
                     (y - grid.win.y0) as usize / bs,
@@ -872,7 +1087,7 @@ mod tests {
             if let Some(from) = open {
                 out.runs.push(Run {
                     x0: from,
-                    x1: grid.win.x1,
+                    x1: grid.cut.x1,
                 });
             }
             out.row_end.push(out.runs.len() as u32);
@@ -914,11 +1129,15 @@ mod tests {
         let mut cases = 0;
         let mut s = Scratch::default();
         s.reserve(w as u32);
+        // The last two cut part of the frame: their blocks' edges lie
+        // outside it and their spans are clipped to it.
         for (case, (win, side)) in [
             ((0, 0, 203, 37), 15.0),
             ((5, 3, 200, 36), 6.0),
             ((1, 0, 131, 37), 150.0),
             ((63, 2, 66, 30), 4.0),
+            ((37, 5, 150, 30), 16.0),
+            ((3, 1, 11, 36), 76.0),
         ]
         .into_iter()
         .enumerate()
@@ -929,7 +1148,8 @@ mod tests {
                 x1: win.2,
                 y1: win.3,
             };
-            let grid = Grid::new(win, side).unwrap();
+            let whole = Window::whole(w as u32, h as u32);
+            let grid = Grid::new(win, whole, (w as u32, h as u32), side).unwrap();
             for hue in [(340.0, 20.0), (200.0, 260.0), (40.0, 80.0)] {
                 let score = Score::new(hue);
                 let thr: Vec<i32> = (0..grid.blocks())

@@ -333,7 +333,9 @@ const REFINE_VISITS_PER_PX: u64 = 1;
 /// `every_floor`: try every stricter floor (see [`recut::Floors`]). `scanned`:
 /// the part of the frame the pass classified (tracking's window; for `detect`
 /// the pose error's reach, or the whole frame), beyond which the contrast cut
-/// reads no pixel and at whose edge the blur-merged search takes no group.
+/// keeps no pixel (its statistics read a marker side beyond, so that its cut
+/// of a part is the whole window's there) and at whose edge the blur-merged
+/// search takes no group.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn recover(
     setup: &Setup,
@@ -401,7 +403,30 @@ pub(crate) fn recover(
         }
         early => early,
     };
+    // Blur streaks among the first labelling's blobs: the contrast cut, which
+    // parts blurred markers where no floor or hue window does, goes first (see
+    // [`EARLY_CONTRAST_SHARE`]), and the re-cuts after it.
+    // Tracking's window (`every_floor`) takes the whole frame's reading.
+    let blurred = if every_floor {
+        stages.streaked
+    } else {
+        let s = relaxed::streaky(&stages.blobs, &win, pred.side_px());
+        stages.streaked = s;
+        s
+    };
+    let mut early_cut_short = false;
     let found = early
+        .or_else(|| {
+            if !blurred {
+                return None;
+            }
+            let (d, short) = b.within_part(EARLY_CONTRAST_SHARE, |part| {
+                let d = cut_for_blur(setup, stages, classified, pred, win, scanned, part);
+                (d, part.refused)
+            });
+            early_cut_short = short;
+            d
+        })
         .or_else(|| {
             local(
                 setup,
@@ -449,9 +474,14 @@ pub(crate) fn recover(
         .or_else(|| {
             // A kept match of blur streaks waits for the contrast cut (whose
             // own blobs are not matched relaxed, see `label_cut`). The
-            // contrast cut reads the frame's own pixels: within what the
-            // pass classified (tracking's window stays a window).
-            contrast::cut(setup, stages, classified, pred, win.within(&scanned), b)
+            // contrast cut reads the frame's own pixels and keeps those
+            // within what the pass classified (tracking's window stays a
+            // window), as the pose error's window's cut keeps them there.
+            // One that ran first to its end would cut the same again.
+            let cut_again = !blurred || early_cut_short;
+            cut_again
+                .then(|| cut_for_blur(setup, stages, classified, pred, win, scanned, b))
+                .flatten()
                 .or_else(|| b.take_kept(true))
         })
         // The blur-merged search looks at all the pass classified (the pose
@@ -556,6 +586,36 @@ fn is_region(pred: &Prediction, area_px: u32) -> bool {
     // A degenerate prediction (NaN) compares false: the usual order.
     f64::from(area_px) > REGION_PATTERN_AREAS * extent
 }
+
+/// The contrast cut of the pose error's window `win` within `scanned`.
+fn cut_for_blur(
+    setup: &Setup,
+    stages: &mut Stages,
+    classified: &Classified<'_>,
+    pred: &Prediction,
+    win: Window,
+    scanned: Window,
+    budget: &mut Budget,
+) -> Option<Detection> {
+    contrast::cut(
+        setup,
+        stages,
+        classified,
+        pred,
+        win,
+        win.within(&scanned),
+        budget,
+    )
+}
+
+/// Share of the budget the contrast cut may spend where it goes first (the
+/// first labelling's blobs streaked, see [`relaxed::streaky`]). On the
+/// real-photograph blur set, a contrast cut that found the pattern cost
+/// 0.05-0.5 M visits, most under 0.3 M; on a wide window (large markers, a large
+/// pose error) its statistics alone cost more than half of a 1.1 M budget, and
+/// spent first they left the re-cuts that find such frames too little. A cut
+/// this share stops runs again in its usual place, after the re-cuts.
+const EARLY_CONTRAST_SHARE: f64 = 0.45;
 
 /// Share of the budget the re-cuts in [`locus`]'s window may spend. On the
 /// hue photographs whose retries ran out, the partial match had put that window

@@ -400,6 +400,44 @@ fn anisotropy(b: &Blob) -> f64 {
     ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt() / (sxx + syy)
 }
 
+/// Whether the marker-scale blobs meeting `win` look like blur streaks: at
+/// least [`MIN_STREAK_BLOBS`] of them, the first [`STREAK_SAMPLE`] with a
+/// median anisotropy above [`STREAK_ANISOTROPY`]. Blobs from a third of a
+/// marker's area to [`STREAK_AREAS`] markers count: a streak spreads a marker
+/// along the blur. Clutter's blobs are often elongated too (on the
+/// real-photograph sets this holds for about two frames in five that reach the
+/// retries, nearly all of the blur set's): it only orders the retries.
+pub(super) fn streaky(blobs: &[Blob], win: &crate::runs::Window, side_px: f64) -> bool {
+    let area = side_px * side_px;
+    let (lo, hi) = (area / 3.0, area * STREAK_AREAS);
+    let mut a = [0.0f64; STREAK_SAMPLE];
+    let mut n = 0;
+    for b in blobs {
+        let ar = f64::from(b.area);
+        if ar < lo || ar > hi || !win.meets(b.bbox) {
+            continue;
+        }
+        let Some(slot) = a.get_mut(n) else { break };
+        *slot = anisotropy(b);
+        n += 1;
+    }
+    if n < MIN_STREAK_BLOBS {
+        return false;
+    }
+    let a = a.get_mut(..n).unwrap_or(&mut []);
+    a.sort_unstable_by(f64::total_cmp);
+    // A NaN median compares false: not streaked.
+    a.get(n / 2).is_some_and(|&m| m > STREAK_ANISOTROPY)
+}
+
+/// Fewest marker-scale blobs [`streaky`] judges.
+const MIN_STREAK_BLOBS: usize = 3;
+/// Largest blob [`streaky`] reads, in marker areas: a 15 px marker blurred by
+/// R = 0.025 (32 px) covers about 3.1 marker areas.
+const STREAK_AREAS: f64 = 6.0;
+/// Most blobs [`streaky`] reads: bounds its work and its stack array.
+const STREAK_SAMPLE: usize = 64;
+
 /// Whether the markers `d` matched among `blobs` are blur streaks: the median
 /// anisotropy of their blobs (see [`blob_at`]) above [`STREAK_ANISOTROPY`].
 pub(super) fn streaked(d: &Detection, blobs: &[Blob], side_px: f64) -> bool {
@@ -699,5 +737,69 @@ mod tests {
         assert!(streaked(&d, &streaks, side));
         // Without the blobs nothing is taken for a streak.
         assert!(!streaked(&d, &[], side));
+    }
+
+    /// The first labelling is read as streaked only from enough marker-scale
+    /// blobs, most of them elongated, meeting the window.
+    #[test]
+    fn streaks_are_read_from_enough_elongated_marker_scale_blobs() {
+        let side = 15.0;
+        let win = crate::runs::Window {
+            x0: 0,
+            y0: 0,
+            x1: 400,
+            y1: 400,
+        };
+        // A streak: a marker drawn out to 2.5 sides along a diagonal.
+        let streak = |c: [f64; 2]| Blob {
+            area: (2.5 * side * side) as u32,
+            spread: [
+                3.0 * side * side / 12.0,
+                3.0 * side * side / 12.0,
+                2.0 * side * side / 12.0,
+            ],
+            ..square(c, side)
+        };
+        let at = |i: usize| [50.0 + 40.0 * i as f64, 100.0];
+        let streaks: Vec<Blob> = (0..5).map(|i| streak(at(i))).collect();
+        let squares: Vec<Blob> = (0..5).map(|i| square(at(i), side)).collect();
+        assert!(streaky(&streaks, &win, side));
+        assert!(!streaky(&squares, &win, side));
+        // Three streaks of five blobs: the median is a streak's.
+        let mixed: Vec<Blob> = (0..5)
+            .map(|i| {
+                if i < 3 {
+                    streak(at(i))
+                } else {
+                    square(at(i), side)
+                }
+            })
+            .collect();
+        assert!(streaky(&mixed, &win, side));
+        // Too few to judge.
+        assert!(!streaky(&streaks[..MIN_STREAK_BLOBS - 1], &win, side));
+        // Fragments far below a marker's area, regions far above it, and
+        // streaks outside the window do not count.
+        let tiny: Vec<Blob> = (0..5)
+            .map(|i| Blob {
+                area: (side * side / 4.0) as u32,
+                ..streak(at(i))
+            })
+            .collect();
+        assert!(!streaky(&tiny, &win, side));
+        let huge: Vec<Blob> = (0..5)
+            .map(|i| Blob {
+                area: (side * side * (STREAK_AREAS + 1.0)) as u32,
+                ..streak(at(i))
+            })
+            .collect();
+        assert!(!streaky(&huge, &win, side));
+        let away = crate::runs::Window {
+            x0: 0,
+            y0: 300,
+            x1: 400,
+            y1: 400,
+        };
+        assert!(!streaky(&streaks, &away, side));
     }
 }
