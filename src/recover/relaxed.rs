@@ -402,16 +402,20 @@ fn anisotropy(b: &Blob) -> f64 {
 
 /// Whether the marker-scale blobs meeting `win` look like blur streaks: at
 /// least [`MIN_STREAK_BLOBS`] of them, the first [`STREAK_SAMPLE`] with a
-/// median anisotropy above [`STREAK_ANISOTROPY`]. Blobs from a third of a
-/// marker's area to [`STREAK_AREAS`] markers count: a streak spreads a marker
-/// along the blur. Clutter's blobs are often elongated too (on the
-/// real-photograph sets this holds for about two frames in five that reach the
-/// retries, nearly all of the blur set's): it only orders the retries.
+/// median anisotropy above [`STREAK_ANISOTROPY`], and those elongated that
+/// much lying along one direction ([`STREAK_COHERENCE`]). Blobs from a third
+/// of a marker's area to [`STREAK_AREAS`] markers count: a streak spreads a
+/// marker along the blur. Clutter's blobs are often elongated too, but every
+/// way, where motion blur draws every blob out along the same direction. It
+/// only orders the retries.
 pub(super) fn streaky(blobs: &[Blob], win: &crate::runs::Window, side_px: f64) -> bool {
     let area = side_px * side_px;
     let (lo, hi) = (area / 3.0, area * STREAK_AREAS);
     let mut a = [0.0f64; STREAK_SAMPLE];
     let mut n = 0;
+    // The elongated blobs' axes as unit vectors of twice their angle (an axis
+    // has no sign), summed, and their count.
+    let (mut axes, mut long) = ([0.0f64; 2], 0usize);
     for b in blobs {
         let ar = f64::from(b.area);
         if ar < lo || ar > hi || !win.meets(b.bbox) {
@@ -420,6 +424,14 @@ pub(super) fn streaky(blobs: &[Blob], win: &crate::runs::Window, side_px: f64) -
         let Some(slot) = a.get_mut(n) else { break };
         *slot = anisotropy(b);
         n += 1;
+        let [sxx, syy, sxy] = b.spread;
+        let (c, s) = (sxx - syy, 2.0 * sxy);
+        let norm = c.hypot(s);
+        // A NaN anisotropy compares false.
+        if *slot > STREAK_ANISOTROPY && norm > 0.0 {
+            axes = [axes[0] + c / norm, axes[1] + s / norm];
+            long += 1;
+        }
     }
     if n < MIN_STREAK_BLOBS {
         return false;
@@ -427,8 +439,17 @@ pub(super) fn streaky(blobs: &[Blob], win: &crate::runs::Window, side_px: f64) -
     let a = a.get_mut(..n).unwrap_or(&mut []);
     a.sort_unstable_by(f64::total_cmp);
     // A NaN median compares false: not streaked.
-    a.get(n / 2).is_some_and(|&m| m > STREAK_ANISOTROPY)
+    let elongated = a.get(n / 2).is_some_and(|&m| m > STREAK_ANISOTROPY);
+    // Past the median test at least half the blobs, so at least 2, are long.
+    elongated && axes[0].hypot(axes[1]) >= STREAK_COHERENCE * long as f64
 }
+
+/// Least length of the mean of the elongated blobs' axes (as unit vectors of
+/// twice their angle: 1 when all are parallel, about 1/√n for n lying every
+/// way) for [`streaky`]. On the real-photograph sets, the frames without blur
+/// whose blobs passed the median test had mostly 0.1-0.3 (three in four below
+/// 0.5), the blur set's mostly 0.8-1.0.
+const STREAK_COHERENCE: f64 = 0.5;
 
 /// Fewest marker-scale blobs [`streaky`] judges.
 const MIN_STREAK_BLOBS: usize = 3;
@@ -765,6 +786,28 @@ mod tests {
         let squares: Vec<Blob> = (0..5).map(|i| square(at(i), side)).collect();
         assert!(streaky(&streaks, &win, side));
         assert!(!streaky(&squares, &win, side));
+        // Streaks as long, but lying every way (along both diagonals, a row
+        // and a column, as clutter's elongated blobs do), are not blur's; the
+        // same all along a row are.
+        let s2 = side * side / 12.0;
+        let lying = |c: [f64; 2], spread: [f64; 3]| Blob {
+            spread,
+            ..streak(c)
+        };
+        let every_way: Vec<Blob> = [
+            [3.0 * s2, 3.0 * s2, 2.0 * s2],
+            [3.0 * s2, 3.0 * s2, -2.0 * s2],
+            [5.0 * s2, s2, 0.0],
+            [s2, 5.0 * s2, 0.0],
+            [3.0 * s2, 3.0 * s2, 2.0 * s2],
+        ]
+        .into_iter()
+        .enumerate()
+        .map(|(i, sp)| lying(at(i), sp))
+        .collect();
+        assert!(!streaky(&every_way, &win, side));
+        let along_rows: Vec<Blob> = (0..5).map(|i| lying(at(i), [5.0 * s2, s2, 0.0])).collect();
+        assert!(streaky(&along_rows, &win, side));
         // Three streaks of five blobs: the median is a streak's.
         let mixed: Vec<Blob> = (0..5)
             .map(|i| {
