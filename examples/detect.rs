@@ -154,6 +154,16 @@ fn main() -> ExitCode {
                 .file_stem()
                 .map_or("image".into(), |s| s.to_string_lossy().into_owned());
             let path = dir.join(format!("{stem}.png"));
+            // An overlay directory that holds the PNG itself would replace
+            // the user's image with its overlay: refused, the image kept.
+            if same_file(Path::new(image), &path) {
+                eprintln!(
+                    "error: {}: the overlay would overwrite the image itself; give --overlay another directory",
+                    path.display()
+                );
+                failed = true;
+                continue;
+            }
             if let Err(e) = out.save(&path) {
                 eprintln!("error: {}: cannot write overlay: {e}", path.display());
                 failed = true;
@@ -164,6 +174,14 @@ fn main() -> ExitCode {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+/// Whether `a` and `b` name one existing file (either missing: no).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
     }
 }
 

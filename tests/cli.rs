@@ -212,6 +212,43 @@ fn good_images_exit_zero_with_one_json_line_each() {
     assert_eq!(out.stdout.len(), 2, "{:?}", out.stdout);
 }
 
+/// An overlay directory that holds the image itself: the image is detected
+/// (its JSON line written) but its overlay is refused with one line naming
+/// it, exit 1, and the image left as it was; an image elsewhere still gets
+/// its overlay there.
+#[test]
+fn an_overlay_never_overwrites_its_own_image() {
+    let s = Scratch::new("overlay-self");
+    let own = s.fixture("flight_14px", "own");
+    let before = fs::read(&own).expect("read the image");
+    let other = Scratch::new("overlay-other");
+    let elsewhere = other.fixture("no_pattern", "elsewhere");
+    let out = command(detect_bin())
+        .arg("--overlay")
+        .arg(s.path(""))
+        .arg(&own)
+        .arg(&elsewhere)
+        .output()
+        .expect("run detect");
+    let stderr = lines(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr:?}");
+    assert_eq!(stderr.len(), 1, "want one line: {stderr:?}");
+    assert!(
+        stderr[0].contains("own.png") && stderr[0].contains("overwrite"),
+        "{stderr:?}"
+    );
+    assert_eq!(
+        fs::read(&own).expect("read the image"),
+        before,
+        "the image was overwritten"
+    );
+    assert_eq!(lines(&out.stdout).len(), 2, "one JSON line per image");
+    assert!(
+        s.path("elsewhere.png").is_file(),
+        "the other image's overlay"
+    );
+}
+
 #[test]
 fn truncated_png() {
     let s = Scratch::new("truncated");
