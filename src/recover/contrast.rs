@@ -300,24 +300,26 @@ impl Score {
     }
 }
 
-/// Cuts the frame inside `win`, a part of `basis` (the pose error's window),
-/// by local contrast for each gamut, at each of [`KEEP_FRACTIONS`], and labels
-/// and matches each cut until one gives a detection. Which pixels are kept
-/// depends on the frame, the pose and `basis`, not on `win` (see [`Grid`]).
+/// Cuts the frame inside `basis` (the pose error's window) within `scanned`
+/// (what the pass classified) by local contrast for each gamut, at each of
+/// [`KEEP_FRACTIONS`], and labels and matches each cut until one gives a
+/// detection. Which pixels are kept depends on the frame, the pose and
+/// `basis`, not on `scanned` (see [`Grid`]).
 pub(super) fn cut(
     setup: &Setup,
     stages: &mut Stages,
     classified: &Classified<'_>,
     pred: &Prediction,
     basis: Window,
-    win: Window,
+    scanned: Window,
     budget: &mut Budget,
 ) -> Option<Detection> {
     if !setup.config.matching.contrast_cut {
         return None;
     }
     let frame = classified.frame();
-    let grid = Grid::new(win, basis, (frame.width(), frame.height()), pred.side_px())?;
+    let (size, side) = ((frame.width(), frame.height()), pred.side_px());
+    let grid = Grid::new(basis.within(&scanned), basis, size, side)?;
     let n_gamuts = classified.gamuts().min(stages.runs.len());
     // The statistics read a quarter of the blocks' pixels.
     let read =
@@ -339,7 +341,7 @@ pub(super) fn cut(
                 if !budget.take(read) {
                     return None;
                 }
-                stats(classified.frame(), &grid, score, s);
+                stats(frame, &grid, score, s);
                 held = Some(g);
             }
             thresholds(s, keep);
@@ -349,14 +351,7 @@ pub(super) fn cut(
             if !budget.take(paid.saturating_mul(CUT_VISITS_PER_PX)) {
                 return None;
             }
-            let read = cut_runs(
-                classified.frame(),
-                classified.kernel(),
-                &grid,
-                score,
-                s,
-                out,
-            );
+            let read = cut_runs(frame, classified.kernel(), &grid, score, s, out);
             debug_assert_eq!(read, paid, "the cut read what it paid for");
         }
         if let Some(Ok(d)) = label_cut(

@@ -421,7 +421,7 @@ pub(crate) fn recover(
                 return None;
             }
             let (d, short) = b.within_part(EARLY_CONTRAST_SHARE, |part| {
-                let d = cut_for_blur(setup, stages, classified, pred, win, scanned, part);
+                let d = contrast::cut(setup, stages, classified, pred, win, scanned, part);
                 (d, part.refused)
             });
             early_cut_short = short;
@@ -480,7 +480,7 @@ pub(crate) fn recover(
             // One that ran first to its end would cut the same again.
             let cut_again = !blurred || early_cut_short;
             cut_again
-                .then(|| cut_for_blur(setup, stages, classified, pred, win, scanned, b))
+                .then(|| contrast::cut(setup, stages, classified, pred, win, scanned, b))
                 .flatten()
                 .or_else(|| b.take_kept(true))
         })
@@ -585,27 +585,6 @@ fn is_region(pred: &Prediction, area_px: u32) -> bool {
     let extent = (x1 - x0 + side) * (y1 - y0 + side);
     // A degenerate prediction (NaN) compares false: the usual order.
     f64::from(area_px) > REGION_PATTERN_AREAS * extent
-}
-
-/// The contrast cut of the pose error's window `win` within `scanned`.
-fn cut_for_blur(
-    setup: &Setup,
-    stages: &mut Stages,
-    classified: &Classified<'_>,
-    pred: &Prediction,
-    win: Window,
-    scanned: Window,
-    budget: &mut Budget,
-) -> Option<Detection> {
-    contrast::cut(
-        setup,
-        stages,
-        classified,
-        pred,
-        win,
-        win.within(&scanned),
-        budget,
-    )
 }
 
 /// Share of the budget the contrast cut may spend where it goes first (the

@@ -436,10 +436,7 @@ pub(super) fn streaky(blobs: &[Blob], win: &crate::runs::Window, side_px: f64) -
     if n < MIN_STREAK_BLOBS {
         return false;
     }
-    let a = a.get_mut(..n).unwrap_or(&mut []);
-    a.sort_unstable_by(f64::total_cmp);
-    // A NaN median compares false: not streaked.
-    let elongated = a.get(n / 2).is_some_and(|&m| m > STREAK_ANISOTROPY);
+    let elongated = median_above_streak(a.get_mut(..n).unwrap_or(&mut []));
     // Past the median test at least half the blobs, so at least 2, are long.
     elongated && axes[0].hypot(axes[1]) >= STREAK_COHERENCE * long as f64
 }
@@ -470,10 +467,14 @@ pub(super) fn streaked(d: &Detection, blobs: &[Blob], side_px: f64) -> bool {
             n += 1;
         }
     }
-    let a = a.get_mut(..n).unwrap_or(&mut []);
+    median_above_streak(a.get_mut(..n).unwrap_or(&mut []))
+}
+
+/// Whether the median of anisotropies `a` (sorted in place) is above
+/// [`STREAK_ANISOTROPY`]: none, or a NaN median, compares false.
+fn median_above_streak(a: &mut [f64]) -> bool {
     a.sort_unstable_by(f64::total_cmp);
-    // None found, or a NaN median, compares false: not streaked.
-    a.get(n / 2).is_some_and(|&m| m > STREAK_ANISOTROPY)
+    a.get(a.len() / 2).is_some_and(|&m| m > STREAK_ANISOTROPY)
 }
 
 #[cfg(test)]
