@@ -172,7 +172,15 @@ mod avx2 {
     /// The masks of all of `bytes` (see [`steps`](super::steps)).
     #[target_feature(enable = "avx2")]
     pub(super) fn masks(bytes: &[u8], w: [i16; 3], thr: &[i32], words: &mut [u64]) -> usize {
-        let tabs = G3.map(|c| c.map(|m| load16(&m, 0)));
+        // Loops rather than `array::map`: its closures are not compiled for
+        // AVX2, so whether they inline turned on unrelated changes to the
+        // crate, and one build paid a call per row for these 9 loads.
+        let mut tabs = [[_mm_setzero_si128(); 3]; 3];
+        for (tc, gc) in tabs.iter_mut().zip(&G3) {
+            for (t, m) in tc.iter_mut().zip(gc) {
+                *t = load16(m, 0);
+            }
+        }
         // (r, g) pairs times (w_r, w_g), and (b, 0) pairs times (w_b, 0).
         let w_rg = _mm256_set1_epi32(i32::from(w[1] as u16) << 16 | i32::from(w[0] as u16));
         let w_b = _mm256_set1_epi32(i32::from(w[2] as u16));
