@@ -278,3 +278,32 @@ fn blurred_markers_on_coloured_ground_are_found_by_local_contrast() {
         "found {found_without} of {n} without the cut as well"
     );
 }
+
+/// RCM accuracy required of markers cut out of ground of their own hue: the
+/// ceiling keeps each marker's core and a little of its edge, which refinement
+/// then reads from the frame (0.02-0.12 px on the real-photograph scenes).
+const CEILING_TOLERANCE_PX: f64 = 0.5;
+
+#[test]
+fn markers_on_more_saturated_ground_of_their_hue_are_cut_out_below_it() {
+    // Crimson markers (hue 358°, saturation 0.85) on a red of the same hue but
+    // saturation 0.99, as paint on a red flower's petals: every marker merges
+    // with the ground, and no hue window or saturation floor parts them.
+    for (i, roll) in [0.0, 30.0].into_iter().enumerate() {
+        let mut spec = SceneSpec::flight(15.0, [640.0, 360.0], roll, 10.0, 0.0).unwrap();
+        spec.intrinsics = blurred::window_384(&spec);
+        spec.background = Background::Flat([175, 2, 8]);
+        for m in &mut spec.markers {
+            m.rgb = [226, 35, 40];
+        }
+        spec.noise_sigma = 2.0;
+        spec.lens_blur_sigma_px = 0.6;
+        spec.seed = 90 + i as u64;
+        let cfg = DetectorConfig::new(spec.intrinsics, grid());
+        let (d, truth, _) = run(&spec, cfg, &spec.pose.clone());
+        let d = d.unwrap_or_else(|r| panic!("roll {roll}: {r:?}"));
+        let e = err(d.rcm_px, truth.rcm_px);
+        assert!(e <= CEILING_TOLERANCE_PX, "roll {roll}: {e} px off");
+        assert!(!d.rcm_inferred);
+    }
+}

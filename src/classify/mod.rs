@@ -31,7 +31,7 @@ mod resolve;
 #[cfg(test)]
 mod tests;
 
-pub(crate) use resolve::Classified;
+pub(crate) use resolve::{Classified, SHARE_SAMPLE_STEP};
 
 use crate::gamut::{ChromaTest, MAX_GAMUTS};
 use crate::runs::{Runs, Window};

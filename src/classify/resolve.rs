@@ -29,6 +29,13 @@ impl<'p> Scan<'p> {
     }
 }
 
+/// Rows and columns between the pixels [`Classified::saturated_share`] reads:
+/// one candidate in 64, enough to tell a region's saturation (it is larger
+/// than the pattern: hundreds of pixels read even at small markers) at a
+/// small part of a saturation read's cost (one in 16 made a found
+/// real-photograph frame cost 9 % more instructions).
+pub(crate) const SHARE_SAMPLE_STEP: u32 = 8;
+
 impl Classified<'_> {
     /// The frame the pass read.
     pub(crate) fn frame(&self) -> &Frame<'_> {
@@ -55,7 +62,51 @@ impl Classified<'_> {
     /// saturation (1/255) is at least `s_min`, into `out` (rows past the window's
     /// last are left out).
     pub(crate) fn cut(&mut self, g: usize, s_min: u8, win: &Window, out: &mut Runs) {
-        self.cl.cut(self.frame, g, s_min, win, out);
+        self.cl.cut(self.frame, g, (s_min, u8::MAX), win, out);
+    }
+
+    /// Whether the candidates' saturations in `win` are read already (a floor
+    /// or ceiling cut there last), so that the next cut there reads none.
+    pub(crate) fn saturations_read(&self, win: &Window) -> bool {
+        self.cl.cands.iter().all(|c| c.s_win == Some(*win))
+    }
+
+    /// The share of the candidates of every gamut inside `win` whose
+    /// saturation (1/255) exceeds `s`, read from one pixel in
+    /// [`SHARE_SAMPLE_STEP`] along every [`SHARE_SAMPLE_STEP`]-th row; 0 when
+    /// none is read.
+    pub(crate) fn saturated_share(&self, s: u8, win: &Window) -> f64 {
+        let (mut above, mut read) = (0u64, 0u64);
+        for cand in &self.cl.cands {
+            let last = win.y1.min(cand.runs.rows() as u32);
+            for y in (win.y0..last).step_by(SHARE_SAMPLE_STEP as usize) {
+                for run in cand.runs.row(y as usize) {
+                    let Some(run) = win.clip(run) else { continue };
+                    // Columns on a frame-wide lattice, so that a run's
+                    // place, not its start, decides what is read.
+                    let x0 = run.x0.next_multiple_of(SHARE_SAMPLE_STEP);
+                    for x in (x0..run.x1).step_by(SHARE_SAMPLE_STEP as usize) {
+                        let Some([r, g, b]) = self.frame.rgb_at(x, y) else {
+                            continue;
+                        };
+                        let sat = simd::saturation_255(r.max(g).max(b), r.min(g).min(b));
+                        above += u64::from(sat > s);
+                        read += 1;
+                    }
+                }
+            }
+        }
+        if read == 0 {
+            0.0
+        } else {
+            above as f64 / read as f64
+        }
+    }
+
+    /// [`Classified::cut`] to the pixels whose saturation is at most `s_max`
+    /// as well: markers on ground of their own hue but more saturated.
+    pub(crate) fn cut_below(&mut self, g: usize, s_max: u8, win: &Window, out: &mut Runs) {
+        self.cl.cut(self.frame, g, (0, s_max), win, out);
     }
 }
 
@@ -151,18 +202,19 @@ impl Classifier {
     }
 
     /// [`Classified::cut`]; `frame` is the frame the pass read.
-    fn cut(&mut self, frame: &Frame, g: usize, s_min: u8, win: &Window, out: &mut Runs) {
+    fn cut(&mut self, frame: &Frame, g: usize, band: (u8, u8), win: &Window, out: &mut Runs) {
         out.runs.clear();
         out.row_end.clear();
         let Some(cand) = self.cands.get_mut(g) else {
             return;
         };
-        if s_min == 0 {
+        let (s_min, s_max) = band;
+        if s_min == 0 && s_max == u8::MAX {
             cut_runs(&cand.runs, win, out);
             return;
         }
         if cand.s_win != Some(*win) {
-            // First stricter floor in this window this frame: the candidates'
+            // First floor or ceiling in this window this frame: the candidates'
             // saturations, once.
             fill_codes(frame, &cand.runs, win, &mut cand.s, |px, out| {
                 out.extend(px.iter().map(|c| {
@@ -172,7 +224,7 @@ impl Classifier {
             cand.s_win = Some(*win);
         }
         let cand = &*cand;
-        cut_by_code(&cand.runs, &cand.s, win, out, s_min..=u8::MAX);
+        cut_by_code(&cand.runs, &cand.s, win, out, s_min..=s_max);
     }
 }
 

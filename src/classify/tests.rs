@@ -98,17 +98,33 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
         let v = (64u8, 250u8);
         let mut runs = Runs::default();
         let mut classified = scan.resolve(&[Some(v)]);
-        // The whole frame, then a window inside it (the recovery's); floors in
-        // the order the detector's retries use them, and back to 0.
+        // The whole frame, then a window inside it (the recovery's); ceilings
+        // and floors in the orders the detector's retries use them, mixed
+        // (they share the saturations read once a window), and back to the
+        // whole band.
         let inner = Window {
             y0: h / 4,
             y1: h - h / 4,
             x0: w / 3 + 1,
             x1: w - w / 5,
         };
+        let bands = [
+            (0u8, 255u8),
+            (0, 240),
+            (0, 225),
+            (115, 255),
+            (150, 255),
+            (200, 255),
+            (0, 240),
+            (0, 255),
+        ];
         for win in [Window::whole(w, h), inner, Window::whole(w, h)] {
-            for s_min in [0u8, 115, 150, 200, 0] {
-                classified.cut(0, s_min, &win, &mut runs);
+            for (s_min, s_max) in bands {
+                if s_max == u8::MAX {
+                    classified.cut(0, s_min, &win, &mut runs);
+                } else {
+                    classified.cut_below(0, s_max, &win, &mut runs);
+                }
                 for y in 0..h {
                     let mut want = vec![false; w as usize];
                     for x in 0..w {
@@ -120,7 +136,8 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
                             && t.accepts(r, gg, b)
                             && val >= v.0
                             && val <= v.1
-                            && sat >= s_min;
+                            && sat >= s_min
+                            && sat <= s_max;
                     }
                     let mut got = vec![false; w as usize];
                     for run in runs.row(y as usize) {
@@ -130,7 +147,7 @@ fn check_kernel(buf: &[u8], w: u32, h: u32, presets: &[Preset], kernel: Kernel) 
                     }
                     assert_eq!(
                         got, want,
-                        "{kernel:?} {preset:?} floor {floor} {win:?} s_min {s_min} row {y}"
+                        "{kernel:?} {preset:?} floor {floor} {win:?} band {s_min}-{s_max} row {y}"
                     );
                 }
             }
@@ -512,4 +529,39 @@ fn the_outside_count_takes_the_frames_own_columns() {
             assert_eq!(cl.hist, want, "{kernel:?} rows {rows:?} cols {cols:?}");
         }
     }
+}
+
+#[test]
+fn the_saturated_share_reads_a_lattice_of_the_candidates() {
+    // Crimson (saturation 216 of 255) in the left half, a deeper red (252) in
+    // the right, both red to the gamut: a ceiling of 240 leaves out half.
+    let (w, h) = (128u32, 16u32);
+    let mut buf = Vec::with_capacity((w * h * 3) as usize);
+    for _ in 0..h {
+        for x in 0..w {
+            buf.extend_from_slice(if x < w / 2 {
+                &[226, 35, 40]
+            } else {
+                &[175, 2, 8]
+            });
+        }
+    }
+    let frame = Frame::rgb8(&buf, w, h, w as usize * 3).unwrap();
+    let t = Gamut::preset(Preset::Red).chroma_test();
+    let mut cl = Classifier::new(&[t]);
+    let classified = cl.scan(&frame, 1).resolve(&[Some((24, 255))]);
+    let whole = Window::whole(w, h);
+    assert_eq!(classified.saturated_share(240, &whole), 0.5);
+    assert_eq!(classified.saturated_share(200, &whole), 1.0);
+    assert_eq!(classified.saturated_share(255, &whole), 0.0);
+    // A window over the right half alone.
+    let right = Window { x0: w / 2, ..whole };
+    assert_eq!(classified.saturated_share(240, &right), 1.0);
+    // No candidate in the window: nothing read.
+    let empty = Window {
+        x0: 3,
+        x1: 3,
+        ..whole
+    };
+    assert_eq!(classified.saturated_share(240, &empty), 0.0);
 }

@@ -726,7 +726,9 @@ fn local(
 /// The stricter saturation `floors` and the hue windows in `area`, the hue
 /// windows first when the blob too large for a marker is a `region` (see
 /// [`is_region`]): no saturation floor parts markers from a region of their own
-/// hue and saturation, and on such frames the floors only cost time.
+/// hue and saturation, and on such frames the floors only cost time. There the
+/// saturation ceilings go first, where the region is more saturated than the
+/// loosest of them.
 #[allow(clippy::too_many_arguments)]
 fn floors_and_hues(
     setup: &Setup,
@@ -740,9 +742,17 @@ fn floors_and_hues(
     budget: &mut Budget,
 ) -> Option<Detection> {
     if region {
-        hue::windows(setup, stages, classified, pred, area, big, budget).or_else(|| {
-            recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
-        })
+        // A region of the markers' own hue that is more saturated than they
+        // are keeps them merged under every hue window and every floor, and
+        // the saturation ceilings part them. They go first where a sample
+        // says the region is that saturated (see `recut::lower_ceilings`):
+        // the hue windows and floors cost more, and in a found frame only
+        // the ceilings part such a region.
+        recut::lower_ceilings(setup, stages, classified, pred, area, floors, budget)
+            .or_else(|| hue::windows(setup, stages, classified, pred, area, big, budget))
+            .or_else(|| {
+                recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
+            })
     } else {
         recut::stricter_floors(setup, stages, classified, pred, area, floors, budget)
             .or_else(|| hue::windows(setup, stages, classified, pred, area, big, budget))
