@@ -25,7 +25,7 @@ mod relaxed;
 mod streaks;
 
 use crate::blobs::Blob;
-use crate::classify::Classified;
+use crate::classify::{Classified, SHARE_SAMPLE_STEP};
 use crate::detection::{Detection, NotFound, Outcome};
 use crate::detector::{label, locate_with, Setup, Stages};
 use crate::matching::MatchParams;
@@ -34,6 +34,9 @@ use crate::runs::Window;
 
 pub(crate) use contrast::Scratch as ContrastScratch;
 pub(crate) use relaxed::{Reading, Steps};
+
+/// Candidates per pixel [`Classified::saturated_share`] reads.
+const SHARE_SAMPLE_EVERY: u64 = SHARE_SAMPLE_STEP as u64 * SHARE_SAMPLE_STEP as u64;
 
 /// Marker sides added to the margin: a marker's own extent and its blur.
 const MARGIN_SIDES: f64 = 2.0;
@@ -64,6 +67,12 @@ impl Area {
         self.pixels
             .saturating_mul(SATURATION_VISITS)
             .saturating_add(self.runs.saturating_mul(READ_VISITS_PER_RUN))
+    }
+
+    /// What the sample of [`Classified::saturated_share`] costs: one visit
+    /// a pixel it reads, at least one.
+    pub(super) fn share_sample_cost(&self) -> u64 {
+        (self.pixels / SHARE_SAMPLE_EVERY).max(1)
     }
 
     /// What reading the candidates' hue codes costs, once a window.

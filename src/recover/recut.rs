@@ -4,7 +4,7 @@
 //! markers' hue that is more saturated than they are. Re-cutting reuses the pass's candidate runs, so a
 //! retry costs no pass over the frame.
 
-use crate::classify::{Classified, SHARE_SAMPLE_STEP};
+use crate::classify::Classified;
 use crate::detection::Detection;
 use crate::detector::{Setup, Stages};
 use crate::predict::Prediction;
@@ -119,9 +119,7 @@ pub(super) fn lower_ceilings(
     // would leave most of them out before their saturations are all read (on
     // a found real-photograph frame of the markers' hue that read and the
     // cuts had cost the budget its hue windows needed).
-    let per_read = u64::from(SHARE_SAMPLE_STEP).saturating_mul(u64::from(SHARE_SAMPLE_STEP));
-    let sample = area.pixels.checked_div(per_read).unwrap_or(area.pixels);
-    if !budget.take(sample.max(1)) {
+    if !budget.take(area.share_sample_cost()) {
         return None;
     }
     if classified.saturated_share(RETRY_CEILINGS[0], win) < ABOVE_CEILING_SHARE {
