@@ -17,6 +17,17 @@
 //! (every hidden marker must be explained), and a reading is taken only when it
 //! is clearly better explained than every other; else the frame stays
 //! ambiguous and nothing is reported.
+//!
+//! Where both readings show such a step (a wing's edge on one side of the
+//! pattern, a board's edge over plain ground on the other), the step's size
+//! says little: a board's edge over dark ground outscored a wing's by five
+//! times on a real-photograph edge frame, and that reading was a pitch off.
+//! What does tell them apart is how far the edge goes on: a wing's edge
+//! crosses the frame, a board's ends at the board's corners. The edge found
+//! beside the hidden places is followed past the pattern's ends (see
+//! [`continuation`]); a reading whose edge goes on where every other's stops
+//! is taken, and nothing is reported where that reading is not the one the
+//! local evidence chose.
 
 // Bounds: f64 sums and marker counts at most `MAX_MARKERS`; pixel indices are
 // rounded from finite coordinates checked against the frame first.
@@ -94,7 +105,9 @@ type Seen = (Vector3<f64>, [f64; 2], u8);
 /// explain best: `d` itself, or `d` read shifted, its RCM another of its
 /// markers. [`Unresolved::Undecided`] when no reading is clearly best (the
 /// rival's evidence over the best's above [`RIVAL_RATIO`] or
-/// `params.max_ambiguity`), [`Unresolved::Refused`] when a marker-sized blob
+/// `params.max_ambiguity`, see [`decided`], and no reading's edge alone
+/// goes on past the pattern, see [`going_on_decided`]) or when the two tests
+/// choose different readings, [`Unresolved::Refused`] when a marker-sized blob
 /// of `blobs` lies over a hidden place or the pattern is not planar. Allocates
 /// nothing (`detect` allocates nothing).
 #[allow(clippy::too_many_arguments)]
@@ -135,6 +148,8 @@ pub(super) fn resolve(
     let first = seen.first().ok_or(Refused)?.0;
     let area_min = params.area_ratio.0 * side_px * side_px;
     let (mut best, mut rival) = ((f64::NEG_INFINITY, Vector3::zeros()), f64::NEG_INFINITY);
+    let mut readings = [Going::default(); MAX_MARKERS];
+    let mut n_readings = 0;
     for b in world {
         let s = b - first;
         let fits = seen
@@ -146,6 +161,9 @@ pub(super) fn resolve(
         // Under step s the markers hidden are those no seen one lands on; in
         // the match's own coordinates they sit at m − s.
         let mut evidence = f64::INFINITY;
+        let mut edges = [Vector2::zeros(); 2 * MAX_MARKERS];
+        let mut n_edges = 0;
+        let mut toward = Vector2::zeros();
         for (j, m) in world.iter().enumerate() {
             if seen.iter().any(|(q, _, _)| (q + s - m).norm() <= tol) {
                 continue;
@@ -162,10 +180,40 @@ pub(super) fn resolve(
             {
                 return Err(Refused);
             }
-            evidence = evidence.min(hidden_evidence(frame, k, side_px, &map, seen, h));
+            let hid = hidden_evidence(frame, k, side_px, &map, seen, h);
+            evidence = evidence.min(hid.evidence);
+            for e in hid.edges.into_iter().flatten() {
+                if let Some(slot) = edges.get_mut(n_edges) {
+                    *slot = e;
+                    n_edges += 1;
+                }
+            }
+            toward += hid.at - hid.from;
         }
         if evidence.is_nan() {
             return Err(Refused);
+        }
+        // Only a reading whose hidden places show an occluder's step may be
+        // right, and only its edge is followed (the frame's edge has none).
+        let going_on = (MIN_EVIDENCE..OFF_FRAME_EVIDENCE)
+            .contains(&evidence)
+            .then(|| {
+                let mut places = [Vector2::zeros(); MAX_MARKERS];
+                for (p, m) in places.iter_mut().zip(world) {
+                    *p = Vector2::from(map.apply(m - s));
+                }
+                let edges = edges.get(..n_edges).unwrap_or(&[]);
+                let places = places.get(..world.len()).unwrap_or(&[]);
+                continuation(frame, side_px, edges, places, toward)
+            })
+            .flatten();
+        if let Some(slot) = readings.get_mut(n_readings) {
+            *slot = Going {
+                step: s,
+                evidence,
+                going_on,
+            };
+            n_readings += 1;
         }
         if evidence > best.0 {
             rival = best.0;
@@ -175,8 +223,63 @@ pub(super) fn resolve(
         }
     }
     let (best, step) = best;
-    let ratio = decided(best, rival, params.max_ambiguity).ok_or(Unresolved::Undecided)?;
+    let readings = readings.get(..n_readings).unwrap_or(&[]);
+    let local = decided(best, rival, params.max_ambiguity);
+    let going = going_on_decided(readings, params.max_ambiguity);
+    let (step, ratio) = match (local, going) {
+        // Only the local test tells (a reading the frame's edge explains, an
+        // edge that leaves the frame, or edges that go on alike): its
+        // reading.
+        (Some(ratio), None) => (step, ratio),
+        // The two tests agree.
+        (Some(ratio), Some((s, going_ratio))) if s == step => (step, ratio.max(going_ratio)),
+        // Steps beside both readings' hidden places, and only one of them
+        // goes on past the pattern: an occluder's edge, the other a board's.
+        (None, Some((s, going_ratio))) => (s, going_ratio),
+        // The tests disagree, or neither tells: nothing is reported.
+        _ => return Err(Unresolved::Undecided),
+    };
     shifted(d, world, seen, &map, step, tol, k, ratio).ok_or(Refused)
+}
+
+/// A reading of [`resolve`]: its step, its evidence beside the hidden places
+/// ([`hidden_evidence`], the weakest over them) and how far the edge found
+/// there goes on past the pattern ([`continuation`]'s median).
+#[derive(Debug, Clone, Copy, Default)]
+struct Going {
+    step: Vector3<f64>,
+    evidence: f64,
+    going_on: Option<f64>,
+}
+
+/// The reading whose edge clearly goes on past the pattern while every other
+/// reading's stops (see [`continuation`]), with the ratio of the next best
+/// going-on to its own: it shows an occluder's step beside its hidden places
+/// ([`MIN_EVIDENCE`]) and goes on at least as strongly, and every other
+/// reading that shows such a step goes on at most [`RIVAL_RATIO`] (and
+/// `max_ambiguity`) as strongly. `None` when no reading does so, or one whose
+/// edge could not be followed shows a step too.
+fn going_on_decided(readings: &[Going], max_ambiguity: f64) -> Option<(Vector3<f64>, f64)> {
+    let stepping = || readings.iter().filter(|r| r.evidence >= MIN_EVIDENCE);
+    let mut best: Option<(Vector3<f64>, f64)> = None;
+    let mut rival = 0.0f64;
+    for r in stepping() {
+        // A reading with a step whose edge could not be followed might be
+        // the right one: nothing is decided without it.
+        let g = r.going_on.filter(|g| !g.is_nan())?;
+        match best {
+            Some((_, b)) if g <= b => rival = rival.max(g),
+            _ => {
+                rival = rival.max(best.map_or(0.0, |(_, b)| b));
+                best = Some((r.step, g));
+            }
+        }
+    }
+    let (step, g) = best?;
+    let ratio = rival / g;
+    let limit = RIVAL_RATIO.min(max_ambiguity);
+    // A NaN compares false: undecided.
+    (g >= MIN_EVIDENCE && ratio <= limit).then_some((step, ratio))
 }
 
 /// Why [`resolve`] took no reading.
@@ -257,7 +360,7 @@ fn shifted(
 /// frame's border (where it could not have been seen; a rival reading must
 /// then show no occluder at all for this one to be taken), else the mean of
 /// the strongest steps along two lines beside the one from the nearest seen
-/// marker to it (see [`step_score`]).
+/// marker to it (see [`step_and_edge`]), with where those steps lie.
 fn hidden_evidence(
     frame: &Frame,
     k: &Intrinsics,
@@ -265,23 +368,164 @@ fn hidden_evidence(
     map: &Affine,
     seen: &[Seen],
     h: Vector3<f64>,
-) -> f64 {
+) -> Hidden {
     let at = map.apply(h);
     let beyond = OFF_FRAME_SIDES * side_px;
     let (w, hgt) = (f64::from(k.width()), f64::from(k.height()));
+    let mut out = Hidden {
+        evidence: 0.0,
+        from: Vector2::zeros(),
+        at: Vector2::from(at),
+        edges: [None; 2],
+    };
     if at[0] < -beyond || at[1] < -beyond || at[0] > w + beyond || at[1] > hgt + beyond {
-        return OFF_FRAME_EVIDENCE;
+        out.evidence = OFF_FRAME_EVIDENCE;
+        return out;
     }
     let Some((_, from, _)) = seen
         .iter()
         .min_by(|a, b| (a.0 - h).norm().total_cmp(&(b.0 - h).norm()))
     else {
-        return 0.0;
+        return out;
     };
     let (p0, p1) = (Vector2::from(*from), Vector2::from(at));
+    out.from = p0;
     let side = Vector2::new(p0.y - p1.y, p1.x - p0.x) * GAP_OFFSET;
-    let score = |o: Vector2<f64>| step_score(frame, side_px, p0 + o, p1 + o);
-    0.5 * (score(side) + score(-side))
+    let (a, ea) = step_and_edge(frame, side_px, p0 + side, p1 + side);
+    let (b, eb) = step_and_edge(frame, side_px, p0 - side, p1 - side);
+    out.evidence = 0.5 * (a + b);
+    out.edges = [ea, eb];
+    out
+}
+
+/// What [`hidden_evidence`] found about one hidden place.
+#[derive(Debug, Clone, Copy)]
+struct Hidden {
+    evidence: f64,
+    /// The seen marker's pixel the profiles start beside, and the hidden
+    /// place's.
+    from: Vector2<f64>,
+    at: Vector2<f64>,
+    /// Where each profile's best split lies.
+    edges: [Option<Vector2<f64>>; 2],
+}
+
+/// Distances beyond the pattern's ends, in marker sides, at which
+/// [`continuation`] looks for the edge going on: past the corners of a board
+/// up to about twice the pattern's size (the real-photograph sets' boards
+/// are squares of 4-12 sides about a pattern 5 sides across). A larger
+/// board's edge goes on over most of them, as a wing's does, and leaves the
+/// readings to the local evidence.
+const GOING_ON_SIDES: [f64; 4] = [2.0, 4.0, 6.0, 8.0];
+/// Half length of a profile across the edge line there, in marker sides:
+/// within a wing's strip (at least 0.8 of a side wide) beyond the edge.
+const ACROSS_EDGE_SIDES: f64 = 0.75;
+/// Fewest profiles [`continuation`] must measure within the frame.
+const MIN_GOING_ON: usize = 3;
+
+/// How strongly the edge a reading's profiles found (`edges`, fitted with a
+/// line) goes on beyond the pattern's ends (its places `places` projected on
+/// that line): the median step score across the line at [`GOING_ON_SIDES`]
+/// beyond either end, from the seen side (`toward`, a direction from the seen
+/// markers to the hidden places) to the hidden one, scored as
+/// [`step_and_edge`] scores a step. An occluder's edge (a wing's) crosses the
+/// frame; a board's edge ends at the board's corners, and beyond them both
+/// sides are ground. `None` for fewer than two edges or fewer than
+/// [`MIN_GOING_ON`] profiles within the frame.
+fn continuation(
+    frame: &Frame,
+    side_px: f64,
+    edges: &[Vector2<f64>],
+    places: &[Vector2<f64>],
+    toward: Vector2<f64>,
+) -> Option<f64> {
+    // A NaN side fails the comparison too.
+    if edges.len() < 2 || side_px.is_nan() || side_px <= 0.0 {
+        return None;
+    }
+    let n = edges.len() as f64;
+    let c = edges.iter().fold(Vector2::zeros(), |a, e| a + e) / n;
+    // The line's direction: the principal axis of the edge points.
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for e in edges {
+        let d = e - c;
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let dir = Vector2::new(angle.cos(), angle.sin());
+    let mut normal = Vector2::new(-dir.y, dir.x);
+    if normal.dot(&toward) < 0.0 {
+        normal = -normal;
+    }
+    let (lo, hi) = places
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = (p - c).dot(&dir);
+            (lo.min(t), hi.max(t))
+        });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return None;
+    }
+    let half = ACROSS_EDGE_SIDES * side_px;
+    let mut scores = [0.0; 2 * GOING_ON_SIDES.len()];
+    let mut measured = 0;
+    for d in GOING_ON_SIDES {
+        for t in [hi + d * side_px, lo - d * side_px] {
+            let q = c + dir * t;
+            let score = across_step(frame, side_px, q - normal * half, q + normal * half);
+            if let (Some(v), Some(slot)) = (score, scores.get_mut(measured)) {
+                *slot = v;
+                measured += 1;
+            }
+        }
+    }
+    let scores = scores.get_mut(..measured)?;
+    if measured < MIN_GOING_ON {
+        return None;
+    }
+    scores.sort_unstable_by(f64::total_cmp);
+    // The median: a wing edge that meets another edge of the ground, or a
+    // board's edge that a stripe of the ground happens to continue, moves one
+    // or two profiles.
+    let mid = measured / 2;
+    let upper = scores.get(mid).copied()?;
+    Some(if measured % 2 == 0 {
+        0.5 * (upper + scores.get(mid - 1).copied()?)
+    } else {
+        upper
+    })
+}
+
+/// The step score of the profile from `p0` to `p1` split near its middle
+/// (as [`step_and_edge`] scores one), `None` where the profile leaves the frame.
+fn across_step(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -> Option<f64> {
+    let span = p1 - p0;
+    let len = span.norm();
+    if len.is_nan() || len <= 0.0 {
+        return None;
+    }
+    let along = span / len;
+    let across = Vector2::new(-along.y, along.x);
+    let half = ACROSS_HALF_SIDES * side_px;
+    let mut profile = [[0.0f64; 3]; PROFILE_SAMPLES];
+    for (i, slot) in profile.iter_mut().enumerate() {
+        let t = len * i as f64 / (PROFILE_SAMPLES - 1) as f64;
+        let mut sum = [0.0; 3];
+        for j in 0..ACROSS_POINTS {
+            let o = -half + 2.0 * half * j as f64 / (ACROSS_POINTS - 1) as f64;
+            let rgb = rgb_near(frame, p0 + along * t + across * o)?;
+            for (s, v) in sum.iter_mut().zip(rgb) {
+                *s += f64::from(v);
+            }
+        }
+        *slot = sum.map(|s| s / ACROSS_POINTS as f64);
+    }
+    // The edge may lie a sixth of the profile either side of the line fitted
+    // near the pattern: that line's angle is read over the pattern alone.
+    let third = PROFILE_SAMPLES / 3;
+    Some(best_split(&profile, third..=PROFILE_SAMPLES - third).0)
 }
 
 /// Whether blob `b`'s box holds the pixel `at`.
@@ -293,13 +537,19 @@ fn covers(b: &Blob, at: [f64; 2]) -> bool {
 /// The strongest step in the colour profile from `p0` (beside a seen marker's
 /// centre) to `p1` (beside a hidden one's), and a little beyond: the
 /// distance between the mean colours either side of the best split over the
-/// far side's spread (plus [`NOISE_FLOOR`]). 0 when the profile leaves the
-/// frame.
-fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -> f64 {
+/// far side's spread (plus [`NOISE_FLOOR`]), 0 when the profile leaves the
+/// frame; and where that split lies (half way between the last sample before
+/// it and the first after), `None` when nothing was measured.
+fn step_and_edge(
+    frame: &Frame,
+    side_px: f64,
+    p0: Vector2<f64>,
+    p1: Vector2<f64>,
+) -> (f64, Option<Vector2<f64>>) {
     let span = p1 - p0;
     let len = span.norm();
     if len.is_nan() || len <= side_px {
-        return 0.0;
+        return (0.0, None);
     }
     let along = span / len;
     let across = Vector2::new(-along.y, along.x);
@@ -324,7 +574,7 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
         // A profile that leaves the frame is not measured: its samples would
         // no longer sit where the split's bound below puts them.
         if count < ACROSS_POINTS as f64 {
-            return 0.0;
+            return (0.0, None);
         }
         if let Some(slot) = profile.get_mut(n) {
             *slot = sum.map(|s| s / count);
@@ -333,7 +583,7 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
     }
     let profile = profile.get(..n).unwrap_or(&[]);
     if n < 2 * MIN_SIDE_SAMPLES {
-        return 0.0;
+        return (0.0, None);
     }
     // The occluder covers the hidden marker's centre by some margin, so its
     // edge lies before the hidden marker's near edge: the far side always
@@ -344,7 +594,19 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
     } else {
         0
     };
-    (MIN_SIDE_SAMPLES..=last.min(n - MIN_SIDE_SAMPLES))
+    let (score, split) = best_split(profile, MIN_SIDE_SAMPLES..=last.min(n - MIN_SIDE_SAMPLES));
+    let t = end * (split as f64 - 0.5) / (PROFILE_SAMPLES - 1) as f64;
+    (score, (score > 0.0).then(|| p0 + along * t))
+}
+
+/// The best split of `profile` among `splits` (the index of the first sample
+/// on the far side) and its score: the distance between the mean colours
+/// either side over the far side's spread (plus [`NOISE_FLOOR`]); 0 and the
+/// range's start when it is empty.
+fn best_split(profile: &[[f64; 3]], splits: core::ops::RangeInclusive<usize>) -> (f64, usize) {
+    let start = *splits.start();
+    splits
+        .filter(|&split| split > 0 && split < profile.len())
         .map(|split| {
             let (near, far) = profile.split_at(split);
             let (mn, _) = mean_and_squares(near);
@@ -354,9 +616,9 @@ fn step_score(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) -
             // lens is out of focus and plain, while ground beyond a board's
             // edge (the step a wrong reading may find) has texture.
             let spread = (sf / far.len() as f64).sqrt();
-            step / (spread + NOISE_FLOOR)
+            (step / (spread + NOISE_FLOOR), split)
         })
-        .fold(0.0, f64::max)
+        .fold((0.0, start), |a, b| if b.0 > a.0 { b } else { a })
 }
 
 /// The mean colour of `samples` and their summed squared distance from it.
@@ -453,18 +715,8 @@ mod tests {
         [C[0] + m.x / 4.0 * PITCH, C[1] + m.y / 4.0 * PITCH]
     }
 
-    /// A textured ground (a deterministic speckle of ±25 levels about grey
-    /// 120), the markers red except `hidden`, and with `occluder` the pixels
-    /// with y below it painted plain grey 60 (a wing across the top rows).
-    fn scene(pattern: &Pattern, hidden: &[usize], occluder: Option<f64>) -> Vec<u8> {
-        let mut rgb = vec![0u8; (W * H * 3) as usize];
-        for y in 0..H {
-            for x in 0..W {
-                let i = ((y * W + x) * 3) as usize;
-                let speckle = ((x * 7919 + y * 104_729) % 51) as u8;
-                rgb[i..i + 3].copy_from_slice(&[95 + speckle, 95 + speckle, 95 + speckle]);
-            }
-        }
+    /// The markers of `pattern` but `hidden`, red squares a side wide.
+    fn paint_markers(rgb: &mut [u8], pattern: &Pattern, hidden: &[usize]) {
         for (j, m) in pattern.markers().iter().enumerate() {
             if hidden.contains(&j) {
                 continue;
@@ -477,6 +729,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A textured ground (a deterministic speckle of ±25 levels about grey
+    /// 120), the markers red except `hidden`, and with `occluder` the pixels
+    /// with y below it painted plain grey 60 (a wing across the top rows).
+    fn scene(pattern: &Pattern, hidden: &[usize], occluder: Option<f64>) -> Vec<u8> {
+        let mut rgb = vec![0u8; (W * H * 3) as usize];
+        for y in 0..H {
+            for x in 0..W {
+                let i = ((y * W + x) * 3) as usize;
+                let speckle = ((x * 7919 + y * 104_729) % 51) as u8;
+                rgb[i..i + 3].copy_from_slice(&[95 + speckle, 95 + speckle, 95 + speckle]);
+            }
+        }
+        paint_markers(&mut rgb, pattern, hidden);
         if let Some(edge) = occluder {
             for y in 0..(edge as u32) {
                 for x in 0..W {
@@ -627,6 +894,112 @@ mod tests {
         assert!(!taken(f64::NEG_INFINITY, f64::NEG_INFINITY));
         // A stricter configured ambiguity limit holds as well.
         assert!(decided(7.0, 3.4, 0.3).is_none());
+    }
+
+    /// A frame of plain dark ground (grey `GROUND`) with the pattern on a
+    /// plain light board (grey `BOARD`, spanning the pattern's columns and a
+    /// margin, from above the top row to `board_bottom`), the top row hidden
+    /// by a wing (grey `wing`) over every row above `wing_edge`, across the
+    /// whole frame. The board's lower edge over the plain ground beyond is an
+    /// occluder-like step below the bottom row, where the other reading's
+    /// hidden row would lie, but it stops at the board's corners; the wing's
+    /// edge goes on.
+    const GROUND: u8 = 30;
+    const BOARD: u8 = 200;
+    fn board_and_wing(pattern: &Pattern, wing: u8, wing_edge: f64, board_bottom: f64) -> Vec<u8> {
+        let mut rgb = vec![GROUND; (W * H * 3) as usize];
+        let (x0, x1) = (C[0] - 1.5 * PITCH, C[0] + 1.5 * PITCH);
+        for y in 0..H {
+            for x in 0..W {
+                let (fx, fy) = (f64::from(x), f64::from(y));
+                let i = ((y * W + x) * 3) as usize;
+                if fy < wing_edge {
+                    rgb[i..i + 3].fill(wing);
+                } else if fx >= x0 && fx < x1 && fy < board_bottom {
+                    rgb[i..i + 3].fill(BOARD);
+                }
+            }
+        }
+        paint_markers(&mut rgb, pattern, &TOP_ROW);
+        rgb
+    }
+
+    #[test]
+    fn the_edge_that_goes_on_past_the_pattern_is_the_occluders() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let k = intrinsics();
+        let wing_edge = C[1] - PITCH / 2.0;
+        let board_bottom = C[1] + 1.5 * PITCH;
+        // A dark wing: both readings show a strong step beside their hidden
+        // rows (board to wing, board to ground), too alike for the local
+        // evidence; only the wing's edge goes on past the board.
+        let rgb = board_and_wing(&pattern, 70, wing_edge, board_bottom);
+        let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
+        for shift in [Vector3::zeros(), Vector3::new(0.0, 4.0, 0.0)] {
+            let d = detection(&pattern, &TOP_ROW, shift);
+            let r = resolve_grid(&frame, &[], &pattern, &k, &d)
+                .expect("the wing's edge goes on, the board's stops");
+            assert_eq!(r.rcm_px, C, "shift {shift:?}");
+            assert!(r.hidden_row_resolved);
+        }
+        // A pale wing, close to the board's grey: the board's edge over the
+        // dark ground now outscores the wing's step more than four times, and
+        // the local evidence alone would take the board's reading, a pitch
+        // off. Its edge stops where the wing's goes on: nothing is reported.
+        let rgb = board_and_wing(&pattern, 185, wing_edge, board_bottom);
+        let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
+        let d = detection(&pattern, &TOP_ROW, Vector3::zeros());
+        assert_eq!(
+            resolve_why(&frame, &[], &pattern, &k, &d).err(),
+            Some(Unresolved::Undecided),
+            "the two tests disagree"
+        );
+    }
+
+    #[test]
+    fn a_going_on_edge_decides_only_when_it_alone_goes_on() {
+        let ambiguity = MatchParams::default().max_ambiguity;
+        let r = |y: f64, evidence: f64, going_on: Option<f64>| Going {
+            step: Vector3::new(0.0, y, 0.0),
+            evidence,
+            going_on,
+        };
+        let step_of = |rs: &[Going]| going_on_decided(rs, ambiguity).map(|(s, _)| s.y);
+        // The wing's edge goes on, the board's stops: the wing's reading,
+        // though its step beside the hidden row is the smaller.
+        assert_eq!(
+            step_of(&[r(0.0, 36.9, Some(0.55)), r(4.0, 7.6, Some(39.7))]),
+            Some(4.0)
+        );
+        // Both go on (a board larger than the reach, or two long edges).
+        assert_eq!(
+            step_of(&[r(0.0, 20.0, Some(30.0)), r(4.0, 10.0, Some(40.0))]),
+            None
+        );
+        // A reading with no step beside its hidden places is out of it.
+        assert_eq!(
+            step_of(&[r(0.0, 2.0, Some(50.0)), r(4.0, 10.0, Some(20.0))]),
+            Some(4.0)
+        );
+        // A stepping reading whose edge could not be followed, or the best
+        // edge too weak to be an occluder's: nothing is decided.
+        assert_eq!(
+            step_of(&[r(0.0, 20.0, None), r(4.0, 10.0, Some(40.0))]),
+            None
+        );
+        assert_eq!(
+            step_of(&[r(0.0, 20.0, Some(0.5)), r(4.0, 10.0, Some(2.5))]),
+            None
+        );
+        assert_eq!(
+            step_of(&[r(0.0, 20.0, Some(f64::NAN)), r(4.0, 10.0, Some(40.0))]),
+            None
+        );
+        assert_eq!(step_of(&[]), None);
+        // A stricter configured ambiguity limit holds as well.
+        let rs = [r(0.0, 20.0, Some(15.0)), r(4.0, 10.0, Some(40.0))];
+        assert!(going_on_decided(&rs, ambiguity).is_some());
+        assert!(going_on_decided(&rs, 0.3).is_none());
     }
 
     #[test]
