@@ -35,6 +35,10 @@ def load(root):
     if not os.path.isdir(group):
         sys.exit("%s: not found (run `cargo bench --bench detect -- %s` first)" % (group, GROUP))
     out = {"found": [], "not-found": [], "track": []}
+    # A frame benched as found in one run and not found in another (after a
+    # change to the detector) leaves both folders behind: only the newer
+    # estimate of a frame's detect counts.
+    detect_at = {}
     for entry in sorted(os.listdir(group)):
         new = os.path.join(group, entry, "new")
         est = os.path.join(new, "estimates.json")
@@ -52,7 +56,14 @@ def load(root):
             continue
         with open(est) as f:
             median_ns = json.load(f)["median"]["point_estimate"]
-        out[kind].append((frame, median_ns / 1e6))
+        if kind == "track":
+            out[kind].append((frame, median_ns / 1e6))
+            continue
+        when = os.path.getmtime(est)
+        if frame not in detect_at or when > detect_at[frame][0]:
+            detect_at[frame] = (when, kind, median_ns / 1e6)
+    for frame, (_, kind, ms) in sorted(detect_at.items()):
+        out[kind].append((frame, ms))
     return out
 
 
