@@ -83,7 +83,8 @@ while read -r pkg; do
     ((need)) || continue
     echo "fetching $pkg (Debian)"
     mkdir -p "$WORK/$pkg"
-    (cd "$WORK/$pkg" && apt-get download "$pkg")
+    # apt-get reads nothing, but the loop's list is on standard input.
+    (cd "$WORK/$pkg" && apt-get download "$pkg" </dev/null)
     dpkg-deb -x "$(ls "$WORK/$pkg/$pkg"_*.deb | head -n 1)" "$WORK/$pkg/x"
 done < <(cut -d'|' -f2 <<<"$PHOTOS" | sort -u)
 
@@ -91,7 +92,12 @@ manifest="$DIR/manifest.tsv"
 printf 'name\tfile\tpackage\tlicence\tcategory\torigin\n' >"$manifest.tmp"
 while IFS='|' read -r name pkg file licence category; do
     out="$name.jpg"
-    [[ -f "$DIR/$out" ]] || cp "$WORK/$pkg/x/$file" "$DIR/$out"
+    # Copied under another name first: an interrupted copy is not taken
+    # for a photograph the next run.
+    if [[ ! -f "$DIR/$out" ]]; then
+        cp "$WORK/$pkg/x/$file" "$DIR/$out.part"
+        mv "$DIR/$out.part" "$DIR/$out"
+    fi
     printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$out" "$pkg" "$licence" "$category" "$file" >>"$manifest.tmp"
 done <<<"$PHOTOS"
 mv "$manifest.tmp" "$manifest"

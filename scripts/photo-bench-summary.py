@@ -60,6 +60,7 @@ def load(root):
             out[kind].append((frame, median_ns / 1e6))
             continue
         when = os.path.getmtime(est)
+        # Equal times (a copied folder) keep the first in name order.
         if frame not in detect_at or when > detect_at[frame][0]:
             detect_at[frame] = (when, kind, median_ns / 1e6)
     for frame, (_, kind, ms) in sorted(detect_at.items()):

@@ -20,8 +20,8 @@
 //!
 //! Where both readings show such a step (a wing's edge on one side of the
 //! pattern, a board's edge over plain ground on the other), the step's size
-//! says little: a board's edge over dark ground outscored a wing's by five
-//! times on a real-photograph edge frame, and that reading was a pitch off.
+//! says little: a board's edge over dark ground outscored a wing's nearly
+//! five times on a real-photograph edge frame, and that reading was a pitch off.
 //! What does tell them apart is how far the edge goes on: a wing's edge
 //! crosses the frame, a board's ends at the board's corners. The edge found
 //! beside the hidden places is followed past the pattern's ends (see
@@ -84,6 +84,10 @@ const NOISE_FLOOR: f64 = 4.0;
 const MIN_EVIDENCE: f64 = 3.0;
 /// Largest ratio of the second-best reading's evidence to the best's.
 const RIVAL_RATIO: f64 = 0.5;
+/// Least evidence of a reading whose edge the going-on test follows as a
+/// rival (see [`going_on_decided`]): one whose step [`decided`] would not
+/// let the best reading be taken against is not left out.
+const FOLLOWED_EVIDENCE: f64 = RIVAL_RATIO * MIN_EVIDENCE;
 /// Largest evidence the second-best reading may have under [`RIVAL_RATIO`]:
 /// above it the rival's place shows an occluder-like step too (a board's edge
 /// with plain ground beyond), and the best must then outscore it by
@@ -182,20 +186,27 @@ pub(super) fn resolve(
             }
             let hid = hidden_evidence(frame, k, side_px, &map, seen, h);
             evidence = evidence.min(hid.evidence);
+            let mut any = false;
             for e in hid.edges.into_iter().flatten() {
                 if let Some(slot) = edges.get_mut(n_edges) {
                     *slot = e;
                     n_edges += 1;
+                    any = true;
                 }
             }
-            toward += hid.at - hid.from;
+            // A place beyond the frame's border has no profile, and no
+            // direction from a seen marker.
+            if any {
+                toward += hid.at - hid.from;
+            }
         }
         if evidence.is_nan() {
             return Err(Refused);
         }
         // Only a reading whose hidden places show an occluder's step may be
-        // right, and only its edge is followed (the frame's edge has none).
-        let going_on = (MIN_EVIDENCE..OFF_FRAME_EVIDENCE)
+        // taken, but every one close to that is followed as a rival (the
+        // frame's edge has no edge to follow).
+        let going_on = (FOLLOWED_EVIDENCE..OFF_FRAME_EVIDENCE)
             .contains(&evidence)
             .then(|| {
                 let mut places = [Vector2::zeros(); MAX_MARKERS];
@@ -255,20 +266,28 @@ struct Going {
 /// The reading whose edge clearly goes on past the pattern while every other
 /// reading's stops (see [`continuation`]), with the ratio of the next best
 /// going-on to its own: it shows an occluder's step beside its hidden places
-/// ([`MIN_EVIDENCE`]) and goes on at least as strongly, and every other
-/// reading that shows such a step goes on at most [`RIVAL_RATIO`] (and
-/// `max_ambiguity`) as strongly. `None` when no reading does so, or one whose
-/// edge could not be followed shows a step too.
+/// ([`MIN_EVIDENCE`]) and its edge goes on at a median of at least that too,
+/// and every other reading with a step of at least [`FOLLOWED_EVIDENCE`]
+/// goes on at most [`RIVAL_RATIO`] (and `max_ambiguity`) as strongly (one
+/// too weak to be taken whose edge could not be followed goes on nowhere).
+/// `None` when no reading does so, or when one that could be taken could not
+/// be followed.
 fn going_on_decided(readings: &[Going], max_ambiguity: f64) -> Option<(Vector3<f64>, f64)> {
-    let stepping = || readings.iter().filter(|r| r.evidence >= MIN_EVIDENCE);
     let mut best: Option<(Vector3<f64>, f64)> = None;
     let mut rival = 0.0f64;
-    for r in stepping() {
-        // A reading with a step whose edge could not be followed might be
-        // the right one: nothing is decided without it.
-        let g = r.going_on.filter(|g| !g.is_nan())?;
+    for r in readings.iter().filter(|r| r.evidence >= FOLLOWED_EVIDENCE) {
+        let takeable = r.evidence >= MIN_EVIDENCE;
+        // A reading that could be taken but whose edge could not be
+        // followed might be the right one: nothing is decided without it. A
+        // weaker rival's steps too weak to place an edge go on nowhere.
+        let g = match r.going_on.filter(|g| !g.is_nan()) {
+            Some(g) => g,
+            None if !takeable && r.going_on.is_none() => 0.0,
+            None => return None,
+        };
         match best {
-            Some((_, b)) if g <= b => rival = rival.max(g),
+            Some((_, b)) if g <= b || !takeable => rival = rival.max(g),
+            None if !takeable => rival = rival.max(g),
             _ => {
                 rival = rival.max(best.map_or(0.0, |(_, b)| b));
                 best = Some((r.step, g));
@@ -286,8 +305,10 @@ fn going_on_decided(readings: &[Going], max_ambiguity: f64) -> Option<(Vector3<f
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Unresolved {
     /// The evidence beside the hidden places told no reading from the others
-    /// (see [`decided`]): what the frame's pixels about the markers show,
-    /// whichever cut the markers' blobs came from.
+    /// (see [`decided`]), nor did the edges followed past the pattern (see
+    /// [`going_on_decided`]), or the two chose different readings: what the
+    /// frame's pixels about the markers show, whichever cut the markers'
+    /// blobs came from.
     Undecided,
     /// Any other reason: a blob of the cut over a hidden place (a re-cut that
     /// parts it may decide), a degenerate pattern or fit, a reading that
@@ -394,7 +415,10 @@ fn hidden_evidence(
     let (a, ea) = step_and_edge(frame, side_px, p0 + side, p1 + side);
     let (b, eb) = step_and_edge(frame, side_px, p0 - side, p1 - side);
     out.evidence = 0.5 * (a + b);
-    out.edges = [ea, eb];
+    // Only a profile that found an occluder-like step places the edge: the
+    // best split of one that found none lies anywhere.
+    let edge = |score: f64, e: Option<Vector2<f64>>| e.filter(|_| score >= FOLLOWED_EVIDENCE);
+    out.edges = [edge(a, ea), edge(b, eb)];
     out
 }
 
@@ -406,7 +430,8 @@ struct Hidden {
     /// place's.
     from: Vector2<f64>,
     at: Vector2<f64>,
-    /// Where each profile's best split lies.
+    /// Where each profile's best split lies, where that profile found a
+    /// step of at least [`FOLLOWED_EVIDENCE`].
     edges: [Option<Vector2<f64>>; 2],
 }
 
@@ -422,6 +447,18 @@ const GOING_ON_SIDES: [f64; 4] = [2.0, 4.0, 6.0, 8.0];
 const ACROSS_EDGE_SIDES: f64 = 0.75;
 /// Fewest profiles [`continuation`] must measure within the frame.
 const MIN_GOING_ON: usize = 3;
+/// Least root-mean-square spread of the edge points along their line, in
+/// marker sides, for [`continuation`] to follow it: the hidden places of a
+/// row lie a pitch (two sides) apart, and each has two profiles.
+const MIN_EDGE_SPREAD_SIDES: f64 = 0.25;
+/// Least ratio of the edge points' spread along their line to the spread
+/// across it (of the second moments): points that do not lie along a line
+/// give no direction.
+const MIN_ELONGATION: f64 = 4.0;
+/// Least cosine between the line's normal and the direction from the seen
+/// markers to the hidden places: an edge between a seen row and a hidden
+/// one runs along the rows, not towards the hidden places.
+const MIN_TOWARD_COSINE: f64 = 0.5;
 
 /// How strongly the edge a reading's profiles found (`edges`, fitted with a
 /// line) goes on beyond the pattern's ends (its places `places` projected on
@@ -453,10 +490,26 @@ fn continuation(
         sxy += d.x * d.y;
         syy += d.y * d.y;
     }
+    // Edge points bunched together, or not along a line, or a line along
+    // the direction from the seen markers to the hidden places, give no
+    // line to follow.
+    let half_sum = 0.5 * (sxx + syy);
+    let spread = (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt();
+    let (major, minor) = (half_sum + spread, half_sum - spread);
+    let least = MIN_EDGE_SPREAD_SIDES * side_px;
+    if !(major / n >= least * least && minor <= MIN_ELONGATION.recip() * major) {
+        return None;
+    }
     let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let dir = Vector2::new(angle.cos(), angle.sin());
     let mut normal = Vector2::new(-dir.y, dir.x);
-    if normal.dot(&toward) < 0.0 {
+    let across = normal.dot(&toward);
+    // A NaN compares false: no line.
+    let towards = across.abs() >= MIN_TOWARD_COSINE * toward.norm();
+    if !towards || across == 0.0 {
+        return None;
+    }
+    if across < 0.0 {
         normal = -normal;
     }
     let (lo, hi) = places
@@ -522,8 +575,13 @@ fn across_step(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) 
         }
         *slot = sum.map(|s| s / ACROSS_POINTS as f64);
     }
-    // The edge may lie a sixth of the profile either side of the line fitted
-    // near the pattern: that line's angle is read over the pattern alone.
+    // The edge may lie a sixth of the profile (about a quarter of a side)
+    // either side of the line fitted near the pattern. A wider search finds
+    // more of the ground's own edges beside a board's line (on the edge sets
+    // it made a wrong reading's edge go on half as strongly as the wing's,
+    // where it had gone on at 0.4 of it); the line's angle error past the
+    // pattern can miss a wing's edge at the farthest profiles, which the
+    // median tolerates.
     let third = PROFILE_SAMPLES / 3;
     Some(best_split(&profile, third..=PROFILE_SAMPLES - third).0)
 }
@@ -539,7 +597,8 @@ fn covers(b: &Blob, at: [f64; 2]) -> bool {
 /// distance between the mean colours either side of the best split over the
 /// far side's spread (plus [`NOISE_FLOOR`]), 0 when the profile leaves the
 /// frame; and where that split lies (half way between the last sample before
-/// it and the first after), `None` when nothing was measured.
+/// it and the first after), `None` when nothing was measured or no step was
+/// found (a score of 0).
 fn step_and_edge(
     frame: &Frame,
     side_px: f64,
@@ -957,6 +1016,52 @@ mod tests {
     }
 
     #[test]
+    fn a_wings_edge_goes_on_and_a_boards_stops() {
+        let pattern = Pattern::grid3x3(2.0, 4.0).unwrap();
+        let wing_edge = C[1] - PITCH / 2.0;
+        let board_bottom = C[1] + 1.5 * PITCH;
+        let rgb = board_and_wing(&pattern, 70, wing_edge, board_bottom);
+        let frame = Frame::rgb8(&rgb, W, H, (W * 3) as usize).unwrap();
+        let places: Vec<Vector2<f64>> = pattern
+            .markers()
+            .iter()
+            .map(|m| Vector2::from(px_of(m)))
+            .collect();
+        // Edge points as the profiles beside the hidden row find them, one
+        // per profile, along each edge.
+        let along = |y: f64| -> Vec<Vector2<f64>> {
+            (0..6)
+                .map(|i| Vector2::new(C[0] - PITCH + f64::from(i) * 0.4 * PITCH, y))
+                .collect()
+        };
+        let up = Vector2::new(0.0, -1.0);
+        let down = Vector2::new(0.0, 1.0);
+        let wing = continuation(&frame, SIDE, &along(wing_edge), &places, up)
+            .expect("the wing's edge is followed");
+        let board = continuation(&frame, SIDE, &along(board_bottom), &places, down)
+            .expect("the board's edge is followed");
+        // Plain grey beyond the wing's edge, on the board and on the ground
+        // alike; ground on both sides past the board's corners.
+        assert!(wing >= MIN_EVIDENCE, "wing {wing}");
+        assert!(
+            board <= RIVAL_RATIO * wing && board < 1.0,
+            "board {board}, wing {wing}"
+        );
+        // No line to follow: one point, points bunched together, points
+        // across the rows, or no direction towards the hidden places.
+        let point = Vector2::new(C[0], wing_edge);
+        assert!(continuation(&frame, SIDE, &[point], &places, up).is_none());
+        assert!(continuation(&frame, SIDE, &[point; 6], &places, up).is_none());
+        let across: Vec<Vector2<f64>> = along(wing_edge)
+            .iter()
+            .map(|p| Vector2::new(C[0], p.x - C[0] + C[1]))
+            .collect();
+        assert!(continuation(&frame, SIDE, &across, &places, up).is_none());
+        assert!(continuation(&frame, SIDE, &along(wing_edge), &places, Vector2::zeros()).is_none());
+        assert!(continuation(&frame, f64::NAN, &along(wing_edge), &places, up).is_none());
+    }
+
+    #[test]
     fn a_going_on_edge_decides_only_when_it_alone_goes_on() {
         let ambiguity = MatchParams::default().max_ambiguity;
         let r = |y: f64, evidence: f64, going_on: Option<f64>| Going {
@@ -976,9 +1081,23 @@ mod tests {
             step_of(&[r(0.0, 20.0, Some(30.0)), r(4.0, 10.0, Some(40.0))]),
             None
         );
-        // A reading with no step beside its hidden places is out of it.
+        // A reading with no step beside its hidden places is out of it; one
+        // with a step too weak to be taken, but close, is still a rival.
+        assert_eq!(
+            step_of(&[r(0.0, 1.0, Some(50.0)), r(4.0, 10.0, Some(20.0))]),
+            Some(4.0)
+        );
         assert_eq!(
             step_of(&[r(0.0, 2.0, Some(50.0)), r(4.0, 10.0, Some(20.0))]),
+            None
+        );
+        assert_eq!(
+            step_of(&[r(0.0, 2.0, Some(0.5)), r(4.0, 3.2, Some(20.0))]),
+            Some(4.0)
+        );
+        // Such a rival's steps too weak to place an edge: it goes on nowhere.
+        assert_eq!(
+            step_of(&[r(0.0, 2.0, None), r(4.0, 3.2, Some(20.0))]),
             Some(4.0)
         );
         // A stepping reading whose edge could not be followed, or the best
