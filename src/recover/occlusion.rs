@@ -559,22 +559,7 @@ fn across_step(frame: &Frame, side_px: f64, p0: Vector2<f64>, p1: Vector2<f64>) 
     if len.is_nan() || len <= 0.0 {
         return None;
     }
-    let along = span / len;
-    let across = Vector2::new(-along.y, along.x);
-    let half = ACROSS_HALF_SIDES * side_px;
-    let mut profile = [[0.0f64; 3]; PROFILE_SAMPLES];
-    for (i, slot) in profile.iter_mut().enumerate() {
-        let t = len * i as f64 / (PROFILE_SAMPLES - 1) as f64;
-        let mut sum = [0.0; 3];
-        for j in 0..ACROSS_POINTS {
-            let o = -half + 2.0 * half * j as f64 / (ACROSS_POINTS - 1) as f64;
-            let rgb = rgb_near(frame, p0 + along * t + across * o)?;
-            for (s, v) in sum.iter_mut().zip(rgb) {
-                *s += f64::from(v);
-            }
-        }
-        *slot = sum.map(|s| s / ACROSS_POINTS as f64);
-    }
+    let profile = profile_along(frame, side_px, p0, span / len, len)?;
     // The edge may lie a sixth of the profile (about a quarter of a side)
     // either side of the line fitted near the pattern. A wider search finds
     // more of the ground's own edges beside a board's line (on the edge sets
@@ -611,39 +596,13 @@ fn step_and_edge(
         return (0.0, None);
     }
     let along = span / len;
-    let across = Vector2::new(-along.y, along.x);
     let end = len + PROFILE_END_SIDES * side_px;
-    let half = ACROSS_HALF_SIDES * side_px;
-    let mut profile = [[0.0f64; 3]; PROFILE_SAMPLES];
-    let mut n = 0;
-    for i in 0..PROFILE_SAMPLES {
-        let t = end * i as f64 / (PROFILE_SAMPLES - 1) as f64;
-        let mut sum = [0.0; 3];
-        let mut count = 0.0;
-        for j in 0..ACROSS_POINTS {
-            let o = -half + 2.0 * half * j as f64 / (ACROSS_POINTS - 1) as f64;
-            let q = p0 + along * t + across * o;
-            if let Some(rgb) = rgb_near(frame, q) {
-                for (s, v) in sum.iter_mut().zip(rgb) {
-                    *s += f64::from(v);
-                }
-                count += 1.0;
-            }
-        }
-        // A profile that leaves the frame is not measured: its samples would
-        // no longer sit where the split's bound below puts them.
-        if count < ACROSS_POINTS as f64 {
-            return (0.0, None);
-        }
-        if let Some(slot) = profile.get_mut(n) {
-            *slot = sum.map(|s| s / count);
-            n += 1;
-        }
-    }
-    let profile = profile.get(..n).unwrap_or(&[]);
-    if n < 2 * MIN_SIDE_SAMPLES {
+    // A profile that leaves the frame is not measured: its samples would no
+    // longer sit where the split's bound below puts them.
+    let Some(profile) = profile_along(frame, side_px, p0, along, end) else {
         return (0.0, None);
-    }
+    };
+    let n = PROFILE_SAMPLES;
     // The occluder covers the hidden marker's centre by some margin, so its
     // edge lies before the hidden marker's near edge: the far side always
     // holds that marker's whole place.
@@ -653,9 +612,38 @@ fn step_and_edge(
     } else {
         0
     };
-    let (score, split) = best_split(profile, MIN_SIDE_SAMPLES..=last.min(n - MIN_SIDE_SAMPLES));
+    let (score, split) = best_split(&profile, MIN_SIDE_SAMPLES..=last.min(n - MIN_SIDE_SAMPLES));
     let t = end * (split as f64 - 0.5) / (PROFILE_SAMPLES - 1) as f64;
     (score, (score > 0.0).then(|| p0 + along * t))
+}
+
+/// The mean colours of [`PROFILE_SAMPLES`] samples from `p0` along the unit
+/// direction `along` for `length` pixels, each of [`ACROSS_POINTS`] points
+/// across it within [`ACROSS_HALF_SIDES`] of a side (which suppresses
+/// texture); `None` where a point lies off the frame.
+fn profile_along(
+    frame: &Frame,
+    side_px: f64,
+    p0: Vector2<f64>,
+    along: Vector2<f64>,
+    length: f64,
+) -> Option<[[f64; 3]; PROFILE_SAMPLES]> {
+    let across = Vector2::new(-along.y, along.x);
+    let half = ACROSS_HALF_SIDES * side_px;
+    let mut profile = [[0.0f64; 3]; PROFILE_SAMPLES];
+    for (i, slot) in profile.iter_mut().enumerate() {
+        let t = length * i as f64 / (PROFILE_SAMPLES - 1) as f64;
+        let mut sum = [0.0; 3];
+        for j in 0..ACROSS_POINTS {
+            let o = -half + 2.0 * half * j as f64 / (ACROSS_POINTS - 1) as f64;
+            let rgb = rgb_near(frame, p0 + along * t + across * o)?;
+            for (s, v) in sum.iter_mut().zip(rgb) {
+                *s += f64::from(v);
+            }
+        }
+        *slot = sum.map(|s| s / ACROSS_POINTS as f64);
+    }
+    Some(profile)
 }
 
 /// The best split of `profile` among `splits` (the index of the first sample
